@@ -1,0 +1,1 @@
+"""Input and output: scene files, JSON, mesh export, plots."""

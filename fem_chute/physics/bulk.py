@@ -1,0 +1,335 @@
+"""Bulk relations of a thick layer (section 3) and the existence of a bottom layer (section 4).
+
+Leading order (3.9)-(3.11): production balances dissipation, Q(phi_o) = 0, so
+G_o = eps (D_phi/mu_phi)^(1/2) and the inclination follows in closed form,
+
+    tan(theta) = eps (mu_phi D_phi)^(1/2) / (p_phi - B_phi eps^2 D_phi / mu_phi)      (3.11)
+
+which depends on phi_o only through X_o = phi_o chi_o (see ``models``). Its
+expansion in 1/X, tan(theta) = tan(theta_c) + C_1/X + C_2/X^2 + O(X^-3), is
+(3.13)/(7.5); ``inclination_series`` derives the coefficients from Table 1 and
+``paper_inclination_series`` gives the printed (7.6)/(7.7).
+
+Boundary-layer quantities at the bulk state (all derivatives at fixed theta):
+
+* R_c = chi^2 dQ/dchi at chi_o (4.18), so Q ~ R_c (1/chi_o - 1/chi) near the
+  bulk (the sign of (4.16) as printed is reversed; (4.17) and (4.22) are right);
+* H = (F D_phi / (F' K_phi)) dQ/dphi at phi_o (4.12)/(4.19), F = p - B G^2;
+  the linearised layer decays as exp(-H^(1/2) y/delta) (4.13);
+* alpha^2 = R_c D_c / (2 K_c chi_o) (4.24) with the dense coefficients of (4.14);
+  the decaying bottom-layer profile grows like tanh(alpha y/(sqrt(2) delta) + const),
+  i.e. thickness delta/(sqrt(2) alpha) (the printed (4.24)-(4.29) lose this sqrt(2));
+* A = (alpha/delta)^2, the parameter of the simplified equation (6.4), in 1/d^2.
+
+A bottom boundary layer exists iff R_c > 0 (equivalently H > 0; Theorem 1:
+iff phi_o decreases as theta increases).
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+import numpy as np
+from scipy.optimize import brentq
+
+from ..errors import InvalidInputError, NoBulkState, StressRatioUnattainable, check_range
+from .constitutive import rheology, stress_ratio_root
+from .dual import Dual, sqrt, value
+from .material import Material
+
+
+def tan_inclination(material: Material, phi):
+    """tan(theta) of the bulk state at volume fraction phi, eq. (3.11), as a Dual in phi."""
+    phi_d = Dual(np.asarray(phi, dtype=float), 1.0)
+    chi_d = Dual(material.pair.chi(phi_d.val), material.pair.dchi_dphi(phi_d.val))
+    mu, D, p, B = (material.coefficient(n)(phi_d, chi_d) for n in ("mu", "D", "p", "B"))
+    eps2 = material.eps2
+    return np.sqrt(eps2) * sqrt(mu * D) / (p - B * eps2 * D / mu)
+
+
+def inclination(material: Material, phi_o) -> float:
+    """Inclination theta (radians) at which phi_o is the bulk volume fraction, eq. (3.11)."""
+    phi_o = material.check_density(phi_o)
+    return float(np.arctan(value(tan_inclination(material, phi_o))))
+
+
+def density_for_inclination(material: Material, theta: float) -> float:
+    """Bulk volume fraction phi_o at inclination theta (radians), by a bracketed root of (3.11).
+
+    tan(theta(phi)) need not be monotone; every sign change on a grid dense near
+    close packing is bracketed. Of the roots, the densest one on a branch where
+    phi_o decreases with theta is returned (by Theorem 1 the only kind with a
+    bottom boundary layer, hence a flowing layer); failing that, the densest root.
+    Raises :class:`NoBulkState` if theta is outside the attainable range.
+    """
+    theta = check_range("theta", theta, 0.0, np.pi / 2, unit="rad")
+    t = np.tan(theta)
+    phi_max = material.phi_max
+    # grid uniform in log(phi_max - phi) so that the dense end is resolved
+    gap = np.geomspace(phi_max - 1e-3, phi_max * 1e-12, 600)
+    grid = phi_max - gap
+    f = value(tan_inclination(material, grid)) - t
+    crossings = np.nonzero(np.sign(f[:-1]) * np.sign(f[1:]) <= 0)[0]
+    if crossings.size == 0:
+        lo, hi = float(np.min(f + t)), float(np.max(f + t))
+        raise NoBulkState(
+            f"no bulk density balances production and dissipation (3.11) at theta = "
+            f"{np.degrees(theta):.6g} deg; attainable range for phi in [1e-3, {phi_max:g}) is "
+            f"{np.degrees(np.arctan(lo)):.6g} .. {np.degrees(np.arctan(hi)):.6g} deg",
+            theta_deg=float(np.degrees(theta)))
+    g = lambda phi: float(value(tan_inclination(material, phi))) - t
+    roots = [brentq(g, grid[i], grid[i + 1], xtol=1e-15, rtol=8.9e-16, maxiter=200) for i in crossings]
+    decreasing = [r for r in roots if tan_inclination(material, r).der < 0]
+    return max(decreasing or roots)
+
+
+@dataclass(frozen=True)
+class InclinationSeries:
+    """tan(theta) = tan_theta_c + C1/X + C2/X^2 with X = phi_o chi_o, eqs (3.13)/(7.5)."""
+
+    tan_theta_c: float
+    C1: float
+    C2: float
+
+    def tan_theta(self, X):
+        return self.tan_theta_c + self.C1 / X + self.C2 / X**2
+
+    def inverse_X(self, tan_theta: float) -> float:
+        """The X = phi_o chi_o at which the two-term series gives tan_theta (largest root)."""
+        # C2 z^2 + C1 z + (tan_c - t) = 0 in z = 1/X; take the smallest positive z
+        roots = np.roots([self.C2, self.C1, self.tan_theta_c - tan_theta])
+        z = [r.real for r in roots if abs(r.imag) < 1e-14 and r.real > 0]
+        if not z:
+            raise NoBulkState(f"the series (7.5) has no positive root X at tan(theta) = {tan_theta:g}")
+        return 1.0 / min(z)
+
+
+def _series_mul(a, b):
+    return np.convolve(a, b)[:3]
+
+
+def _series_div(a, b):
+    q = np.zeros(3)
+    for n in range(3):
+        q[n] = (a[n] - sum(q[k] * b[n - k] for k in range(n))) / b[0]
+    return q
+
+
+def _series_sqrt(a):
+    s0 = np.sqrt(a[0])
+    s1 = a[1] / (2 * s0)
+    return np.array([s0, s1, (a[2] - s1 * s1) / (2 * s0)])
+
+
+def inclination_series(material: Material) -> InclinationSeries:
+    """Coefficients of (3.13)/(7.5) derived from Table 1 by expanding (3.11) in z = 1/X.
+
+    With C_phi = phi X (c_0 + c_1 z + c_2 z^2 + ...), the common factor phi X
+    cancels from (3.11): tan(theta) = eps (mu D)^(1/2) mu / (p mu - eps^2 B D) in
+    the reduced series. Truncated power series arithmetic to O(z^2) gives
+    tan(theta_c), C1, C2 exactly (no fitted constants).
+    """
+    def reduced(name):
+        c = np.zeros(3)
+        coeffs = material.coefficient(name).c[:3]
+        c[: len(coeffs)] = coeffs
+        return c
+
+    mu, D, p, B = (reduced(n) for n in ("mu", "D", "p", "B"))
+    eps2 = material.eps2
+    numerator = np.sqrt(eps2) * _series_mul(_series_sqrt(_series_mul(mu, D)), mu)
+    denominator = _series_mul(p, mu) - eps2 * _series_mul(B, D)
+    t = _series_div(numerator, denominator)
+    return InclinationSeries(float(t[0]), float(t[1]), float(t[2]))
+
+
+def paper_inclination_series(material: Material) -> InclinationSeries:
+    """The printed coefficients (7.6) (rough) and (7.7) (partially rough).
+
+    They were fitted to a slightly different evaluation of Table 1: (7.7) agrees
+    with ``inclination_series`` to about 4 digits, (7.6) only to about 3 (see
+    docs/errata.md); ``inclination_series`` is the one consistent with (3.11).
+    """
+    e2 = material.eps2
+    if material.model.name == "rough":
+        er = np.sqrt(e2 * (1.0 + material.a_t))
+        den = 0.874417 + er**2 - 0.437208 * e2
+        return InclinationSeries(
+            1.02693 * er / den,
+            -0.254845 * er * (0.376137 + 0.252379 * e2 - er**2) / den**2,
+            0.121859 * er * (er**4 + 0.298183 * er**2 + 0.307759 - 0.4743089 * er**2 * e2
+                             + 0.033950 * e2**2 - 0.020421 * e2) / den**3)
+    if material.model.name == "partially-rough":
+        er = np.sqrt(e2 * (1.0 + material.a_t / 4.0))
+        den = 0.50768 + er**2 - 0.25384 * e2
+        return InclinationSeries(
+            0.530463 * er / den,
+            0.223654 * er * (er**2 - 0.087067 * e2 - 0.126896) / den**2,
+            0.11272 * er * (er**4 - 0.022895 * er**2 - 0.197195 * er**2 * e2 - 0.013628 * e2
+                            + 0.00889 * e2**2 + 0.067511) / den**3)
+    raise InvalidInputError(f"the paper prints no series (7.6)/(7.7) for model {material.model.name!r}")
+
+
+@dataclass(frozen=True)
+class DenseLimit:
+    """Dense-limit coefficients (4.14) at a reference density, and G_c from (3.6).
+
+    p_c, mu_c, D_c, K_c, B_c are the coefficients of chi in Table 1 evaluated at
+    ``phi_ref`` (C_c = c_0 phi_ref^2). ``G_c`` is None and ``Q_c`` is None when
+    the dense-limit stress ratio has no real root (discriminant < 0).
+    Q_c = mu_c G_c^2 / (eps^2 D_c) - 1 is the production excess as chi -> infinity.
+    """
+
+    phi_ref: float
+    p_c: float
+    mu_c: float
+    D_c: float
+    K_c: float
+    B_c: float
+    G_c: float | None
+    Q_c: float | None
+    discriminant: float
+
+    @property
+    def F_c(self) -> float | None:
+        """p_c - B_c G_c^2: normal stress P = F_c chi T in the dense limit."""
+        return None if self.G_c is None else self.p_c - self.B_c * self.G_c**2
+
+
+def dense_limit(material: Material, tan_theta: float, phi_ref: float) -> DenseLimit:
+    """The chi -> infinity limit of the rheology at fixed inclination, eq. (4.14)."""
+    c = {n: material.coefficient(n).dense(phi_ref) for n in ("p", "mu", "D", "K", "B")}
+    disc = c["mu"] ** 2 + 4.0 * c["B"] * c["p"] * tan_theta**2
+    try:
+        G_c = float(stress_ratio_root(c["mu"], c["p"], c["B"], tan_theta))
+        Q_c = c["mu"] * G_c**2 / (material.eps2 * c["D"]) - 1.0
+    except StressRatioUnattainable:
+        G_c = Q_c = None
+    return DenseLimit(phi_ref, c["p"], c["mu"], c["D"], c["K"], c["B"], G_c, Q_c, float(disc))
+
+
+@dataclass(frozen=True)
+class BulkState:
+    """The bulk state of a thick layer and its boundary-layer parameters (sections 3-4).
+
+    Angles in radians unless named ``_deg``; lengths in particle diameters d.
+    """
+
+    phi_o: float
+    chi_o: float
+    theta: float
+    G: float
+    F: float
+    R_c: float
+    H: float
+    alpha: float | None
+    delta: float
+    A: float | None
+    dense: DenseLimit
+    series: InclinationSeries
+
+    @property
+    def theta_deg(self) -> float:
+        return float(np.degrees(self.theta))
+
+    @property
+    def tan_theta(self) -> float:
+        return float(np.tan(self.theta))
+
+    @property
+    def boundary_layer_exists(self) -> bool:
+        """R_c > 0: a bottom boundary layer decays into the bulk (section 4)."""
+        return self.R_c > 0.0
+
+    @property
+    def bottom_layer_thickness(self) -> float | None:
+        """delta / (sqrt(2) alpha), the e-folding length of the bottom layer, in d."""
+        return None if not self.alpha else self.delta / (np.sqrt(2.0) * self.alpha)
+
+    def summary(self) -> dict:
+        """Plain numbers for JSON output."""
+        out = {
+            "theta_deg": self.theta_deg, "tan_theta": self.tan_theta, "phi_o": self.phi_o,
+            "chi_o": self.chi_o, "X_o": self.phi_o * self.chi_o, "G": self.G, "F": self.F,
+            "tan_theta_c_series": self.series.tan_theta_c, "C1": self.series.C1,
+            "C2": self.series.C2, "theta_c_deg": float(np.degrees(np.arctan(self.series.tan_theta_c))),
+            "tan_theta_series": float(self.series.tan_theta(self.phi_o * self.chi_o)),
+            "R_c": self.R_c, "H": self.H, "alpha": self.alpha, "delta": self.delta, "A": self.A,
+            "bottom_layer_thickness": self.bottom_layer_thickness,
+            "boundary_layer_exists": self.boundary_layer_exists,
+        }
+        out["dense_limit"] = asdict(self.dense)
+        return out
+
+
+def bulk_state(material: Material, *, phi_o: float | None = None, theta: float | None = None) -> BulkState:
+    """Bulk state from phi_o or from theta (radians): exactly one must be given.
+
+    Raises :class:`StressRatioUnattainable` if the balance (3.10) is reached
+    only on the secondary root of the quadratic (3.6) (then the principal root
+    used throughout the layer cannot carry the bulk state).
+    """
+    if (phi_o is None) == (theta is None):
+        raise InvalidInputError("give exactly one of phi_o or theta")
+    if phi_o is None:
+        phi_o = density_for_inclination(material, theta)
+    phi_o = material.check_density(phi_o)
+    t = float(value(tan_inclination(material, phi_o)))
+    theta = float(np.arctan(t))
+    by_phi = rheology(material, t, phi=phi_o)
+    by_chi = rheology(material, t, chi=material.pair.chi(phi_o))
+    G_balance = np.sqrt(material.eps2 * by_phi.D.val / by_phi.mu.val)  # (3.10)
+    if abs(float(by_phi.G.val) - G_balance) > 1e-8 * G_balance:
+        raise StressRatioUnattainable(
+            f"at phi_o = {phi_o:g} the production-dissipation balance G = {G_balance:.6g} (3.10) is the "
+            f"secondary root of the stress ratio (3.6); the principal root is {float(by_phi.G.val):.6g}",
+            phi_o=phi_o, G_balance=float(G_balance), G_principal=float(by_phi.G.val))
+    chi_o = float(by_chi.chi.val)
+    R_c = float(chi_o**2 * by_chi.Q.der)                                            # (4.18)
+    F, dF = float(by_phi.F.val), float(by_phi.F.der)
+    H = float(F * by_phi.D.val / (dF * by_phi.K.val) * by_phi.Q.der)                # (4.12)/(4.19)
+    dense = dense_limit(material, t, phi_o)
+    alpha2 = R_c * dense.D_c / (2.0 * dense.K_c * chi_o)                           # (4.24)
+    alpha = float(np.sqrt(alpha2)) if alpha2 > 0 else None
+    return BulkState(phi_o=phi_o, chi_o=chi_o, theta=theta, G=float(by_phi.G.val), F=F,
+                     R_c=R_c, H=H, alpha=alpha, delta=material.delta,
+                     A=None if alpha is None else alpha**2 / material.delta**2,
+                     dense=dense, series=inclination_series(material))
+
+
+def bulk_density_correction(material: Material, state: BulkState, depth):
+    """(delta/h)^2 phi^(2) of (3.17): the O((delta/h)^2) bulk density correction.
+
+    phi^(2) = -K_o / (2 (1 - y*)^2) (d/dphi (mu G^2/eps^2 - D))^(-1) at phi_o.
+    Multiplied by (delta/h)^2 it depends only on the depth below the free
+    surface Y = h - y (in d): Delta phi = -K_o / (2 S'(phi_o) Y^2), with
+    S = mu G^2 - eps^2 D. Returned for the given depth(s) Y > 0.
+    """
+    r = rheology(material, state.tan_theta, phi=state.phi_o)
+    depth = np.asarray(depth, dtype=float)
+    return -float(r.K.val) / (2.0 * float(r.S.der) * depth**2)
+
+
+def critical_restitution(model, a_t: float, phi_o: float, pair="torquato") -> float | None:
+    """The e_n above which no bottom boundary layer exists (R_c = 0), at fixed a_t and phi_o.
+
+    e_t follows from a_t = (1 - e_t)/(1 - e_n). This traces the contours of
+    Figs 7-8. Returns None if R_c does not change sign from + to - in e_n.
+    States on the secondary root of (3.6) (strongly inelastic) are skipped.
+    """
+    def R_c(e_n):
+        e_t = 1.0 - a_t * (1.0 - e_n)
+        if e_t < -1.0:
+            return np.nan
+        try:
+            return bulk_state(Material(model, e_n, e_t, pair), phi_o=phi_o).R_c
+        except StressRatioUnattainable:
+            return np.nan
+
+    grid = np.linspace(0.3, 0.999, 300)
+    values = np.array([R_c(e) for e in grid])
+    change = np.nonzero((values[:-1] > 0) & (values[1:] <= 0))[0]
+    if change.size == 0:
+        return None
+    i = change[-1]
+    return brentq(R_c, grid[i], grid[i + 1], xtol=1e-12)

@@ -1,0 +1,91 @@
+"""Local rheology at fixed inclination: the stress ratio (3.6) and what follows from it.
+
+At a point with volume fraction phi (pair function chi) on a plane inclined at
+theta, the shear-to-normal stress ratio (3.2) with the Burnett normal stress
+(3.4) fixes G = gamma_dot d / T^(1/2) through (3.6),
+
+    tan(theta) = mu_phi G / (p_phi - B_phi G^2).
+
+Then, with m = d = g = 1,
+
+    normal stress   P = -sigma_yy = F T,      F = p_phi - B_phi G^2,
+    energy source   mu gamma_dot^2 - D = S T^(3/2),   S = mu_phi G^2 - eps^2 D_phi,
+    production / dissipation - 1:   Q = mu_phi G^2 / (eps^2 D_phi) - 1 = S / (eps^2 D_phi)   (4.31).
+
+(The dissipation is D_phi eps^2 T^(3/2)/d^4; the d^6 of eq. 3.5 is a typo.)
+
+All quantities are returned as :class:`Dual` numbers whose derivative is with
+respect to the chosen independent variable, chi (the solver's unknown) or phi
+(the bulk theory), so one formula serves both.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import StressRatioUnattainable
+from .dual import Dual, sqrt, value
+from .material import Material
+
+
+def stress_ratio_root(mu, p, B, tan_theta: float):
+    """G solving (3.6), mu G = tan(theta) (p - B G^2): the root tending to p tan/mu as B -> 0.
+
+    Written as G = 2 p t / (mu + sqrt(mu^2 + 4 B p t^2)), which has no
+    cancellation for either sign of B. Raises :class:`StressRatioUnattainable`
+    where the discriminant mu^2 + 4 B p t^2 is negative (no real root).
+    """
+    t = tan_theta
+    discriminant = mu * mu + 4.0 * t * t * (B * p)
+    disc = np.asarray(value(discriminant))
+    if np.any(disc < 0.0) or not np.all(np.isfinite(disc)):
+        worst = int(np.argmin(disc)) if disc.ndim else 0
+        raise StressRatioUnattainable(
+            "the stress ratio tan(theta) = mu G/(p - B G^2) (eq. 3.6) has no real root G: "
+            f"discriminant mu^2 + 4 B p tan^2 = {float(disc.flat[worst]):.4g} < 0",
+            tan_theta=float(t), discriminant=float(disc.flat[worst]), index=worst)
+    return 2.0 * p * t / (mu + sqrt(discriminant))
+
+
+@dataclass(frozen=True)
+class Rheology:
+    """Local coefficients and stress-ratio quantities, each a Dual (value, d/ds)."""
+
+    phi: Dual
+    chi: Dual
+    p: Dual
+    mu: Dual
+    D: Dual
+    K: Dual
+    B: Dual
+    G: Dual
+    F: Dual
+    S: Dual
+    Q: Dual
+
+
+def rheology(material: Material, tan_theta: float, *, chi=None, phi=None) -> Rheology:
+    """Evaluate the local rheology at given chi (derivatives d/dchi) or phi (d/dphi).
+
+    Exactly one of ``chi``, ``phi`` must be given; arrays are evaluated elementwise.
+    """
+    if (chi is None) == (phi is None):
+        raise TypeError("give exactly one of chi= or phi=")
+    pair = material.pair
+    if chi is not None:
+        chi_v = np.asarray(chi, dtype=float)
+        chi_d = Dual(chi_v, np.ones_like(chi_v))
+        phi_d = Dual(pair.phi(chi_v), pair.dphi_dchi(chi_v))
+    else:
+        phi_v = np.asarray(phi, dtype=float)
+        phi_d = Dual(phi_v, np.ones_like(phi_v))
+        chi_d = Dual(pair.chi(phi_v), pair.dchi_dphi(phi_v))
+    c = {name: material.coefficient(name)(phi_d, chi_d) for name in ("p", "mu", "D", "K", "B")}
+    G = stress_ratio_root(c["mu"], c["p"], c["B"], tan_theta)
+    G2 = G * G
+    F = c["p"] - c["B"] * G2
+    S = c["mu"] * G2 - material.eps2 * c["D"]
+    Q = S / (material.eps2 * c["D"])
+    return Rheology(phi=phi_d, chi=chi_d, G=G, F=F, S=S, Q=Q, **c)

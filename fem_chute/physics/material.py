@@ -1,0 +1,99 @@
+"""The description of a granular material: particle model, restitution, pair function."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from functools import cached_property
+
+import numpy as np
+
+from ..errors import InvalidInputError, check_range
+from .models import LaurentCoefficient, ParticleModel, particle_model
+from .pair import PHI_RCP, PairFunction, pair_function
+
+
+@dataclass(frozen=True)
+class Material:
+    """An immutable, validated material.
+
+    Parameters
+    ----------
+    model : ParticleModel or {'partially-rough', 'rough'}
+        Particle model of Table 1.
+    e_n : float
+        Normal coefficient of restitution, in (0, 1).
+    e_t : float
+        Tangential coefficient of restitution, in [-1, 1].
+    pair : PairFunction or {'torquato', 'carnahan-starling'}
+        Pair distribution function at contact (eqs 2.6, 2.7).
+
+    Derived quantities (units: particle diameter d = 1): ``eps2 = 1 - e_n``,
+    ``a_t = (1 - e_t)/(1 - e_n)``, conduction length ``delta = d/eps``.
+    """
+
+    model: ParticleModel | str
+    e_n: float
+    e_t: float
+    pair: PairFunction | str = "torquato"
+    _coefficients: dict = field(init=False, repr=False, compare=False, hash=False)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "model", particle_model(self.model))
+        object.__setattr__(self, "pair", pair_function(self.pair))
+        object.__setattr__(self, "e_n", check_range("e_n", self.e_n, 0.0, 1.0))
+        object.__setattr__(self, "e_t", check_range("e_t", self.e_t, -1.0, 1.0,
+                                                    low_open=False, high_open=False))
+        object.__setattr__(self, "_coefficients", self.model.series(self.eps2, self.a_t))
+
+    @property
+    def eps2(self) -> float:
+        """eps^2 = 1 - e_n."""
+        return 1.0 - self.e_n
+
+    @property
+    def eps(self) -> float:
+        """eps = (1 - e_n)^(1/2), the small parameter of the kinetic theory."""
+        return float(np.sqrt(self.eps2))
+
+    @property
+    def a_t(self) -> float:
+        """a_t = (1 - e_t)/(1 - e_n), Table 1."""
+        return (1.0 - self.e_t) / (1.0 - self.e_n)
+
+    @property
+    def delta(self) -> float:
+        """Conduction length delta = d/eps, in particle diameters."""
+        return 1.0 / self.eps
+
+    @cached_property
+    def phi_max(self) -> float:
+        """Largest admissible bulk volume fraction: the pair function's divergence or
+        random close packing (0.64), whichever is lower."""
+        return min(self.pair.phi_c, PHI_RCP)
+
+    def coefficient(self, name: str) -> LaurentCoefficient:
+        """The Table 1 coefficient ``name`` ('p', 'mu', 'D', 'K', 'B') of this material."""
+        return self._coefficients[name]
+
+    def check_density(self, phi, name: str = "phi_o") -> float:
+        """Validate a bulk volume fraction: phi in (0, phi_max)."""
+        return check_range(name, phi, 0.0, self.phi_max)
+
+    def describe(self) -> dict:
+        """Plain-data description (for JSON and TOML)."""
+        return {"model": self.model.name, "e_n": self.e_n, "e_t": self.e_t, "pair": self.pair.name}
+
+
+def material_from(obj) -> Material:
+    """A Material from itself or from a mapping with keys model, e_n, e_t, pair."""
+    if isinstance(obj, Material):
+        return obj
+    if isinstance(obj, dict):
+        unknown = set(obj) - {"model", "e_n", "e_t", "pair"}
+        if unknown:
+            raise InvalidInputError(f"unknown material key(s) {sorted(unknown)}; valid: model, e_n, e_t, pair")
+        missing = {"model", "e_n", "e_t"} - set(obj)
+        if missing:
+            raise InvalidInputError(f"material lacks required key(s) {sorted(missing)}")
+        return Material(**obj)
+    raise InvalidInputError(f"expected a Material or a dict, got {type(obj).__name__}")
