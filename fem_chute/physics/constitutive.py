@@ -89,3 +89,35 @@ def rheology(material: Material, tan_theta: float, *, chi=None, phi=None) -> Rhe
     S = c["mu"] * G2 - material.eps2 * c["D"]
     Q = S / (material.eps2 * c["D"])
     return Rheology(phi=phi_d, chi=chi_d, G=G, F=F, S=S, Q=Q, **c)
+
+
+def chi_for_normal_stress(material: Material, tan_theta: float, F_target, *, iterations: int = 200):
+    """chi at which the normal-stress function F(chi) = p - B G^2 equals F_target (> 0).
+
+    Vectorised bisection in log(chi - chi_0), chi_0 = chi(phi = 0) where F = 0,
+    up to the largest chi at which the stress ratio (3.6) still has a real root
+    (values beyond it are clipped there). Used to build initial guesses that
+    satisfy the momentum balance P = F T exactly.
+    """
+    F_target = np.asarray(F_target, dtype=float)
+    chi_0 = material.pair.chi_0
+
+    def F_of(log_excess):
+        chi = chi_0 + np.exp(log_excess)
+        t = tan_theta
+        c = {n: material.coefficient(n)(material.pair.phi(chi), chi) for n in ("p", "mu", "B")}
+        disc = c["mu"] ** 2 + 4.0 * c["B"] * c["p"] * t * t
+        G = 2.0 * c["p"] * t / (c["mu"] + np.sqrt(np.maximum(disc, 0.0)))
+        F = c["p"] - c["B"] * G * G
+        return np.where(disc >= 0.0, F, np.inf)
+
+    lo = np.full(F_target.shape, np.log(chi_0 * 1e-12))
+    hi = np.full(F_target.shape, np.log(1e12))
+    for _ in range(iterations):
+        mid = 0.5 * (lo + hi)
+        above = F_of(mid) > F_target
+        hi = np.where(above, mid, hi)
+        lo = np.where(above, lo, mid)
+        if np.max(hi - lo) < 1e-13:
+            break
+    return chi_0 + np.exp(0.5 * (lo + hi))

@@ -1,0 +1,163 @@
+"""The discrete complete-model equations: residual, exact Jacobian, parameter derivatives.
+
+The unknown vector is x = [chi_dofs, T_dofs] on a :class:`LayerSpace` of [0, 1]
+(xi = m/M). See ``forms`` for the weak formulation.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+import scipy.sparse as sp
+
+from ..errors import StressRatioUnattainable
+from ..physics.constitutive import rheology
+from ..physics.material import Material
+from .forms import (energy_jacobian_T, energy_jacobian_chi, energy_mass_derivative, energy_residual,
+                    momentum_jacobian_T, momentum_jacobian_chi, momentum_mass_derivative,
+                    momentum_residual, point_coefficients)
+from .space import LayerSpace
+
+
+@dataclass(frozen=True)
+class LayerParameters:
+    """Parameters of one layer: material, inclination, mass M (in d) and beta (in 1/d)."""
+
+    material: Material
+    tan_theta: float
+    mass: float
+    beta: float
+
+    @property
+    def c(self) -> float:
+        """Weight per unit mass normal to the plane, 6 cos(theta)/pi (momentum (3.1))."""
+        return 6.0 * np.cos(np.arctan(self.tan_theta)) / np.pi
+
+
+@dataclass
+class LayerEquations:
+    """Residual and Jacobian of the complete model on a space, for given parameters.
+
+    ``sources`` optionally maps 'momentum'/'energy' to callables s(xi) added to
+    the equations (manufactured solutions).
+    """
+
+    space: LayerSpace
+    parameters: LayerParameters
+    sources: dict = field(default_factory=dict)
+
+    def __post_init__(self):
+        N = self.space.N
+        self.n_unknowns = 2 * N
+        self.chi_slice, self.T_slice = slice(0, N), slice(N, 2 * N)
+        quad_x = self.space.basis.mapping.F(self.space.basis.X)[0]
+        self._sources = {name: np.asarray(self.sources[name](quad_x)) if name in self.sources else 0.0 * quad_x
+                         for name in ("momentum", "energy")}
+
+    def with_parameters(self, **changes) -> "LayerEquations":
+        return LayerEquations(self.space, replace(self.parameters, **changes), self.sources)
+
+    def split(self, x):
+        return x[self.chi_slice], x[self.T_slice]
+
+    def scale(self, x) -> np.ndarray:
+        """Magnitude of each unknown for Newton's scaled norm: |value| at vertex (and
+        Lagrange) DOFs; for hierarchical bubble DOFs, the element's vertex magnitude."""
+        s = np.abs(x).copy()
+        if self.space.order > 2:
+            dofs = self.space.basis.element_dofs
+            for part in (self.chi_slice, self.T_slice):
+                field = s[part]
+                vertex_size = 0.5 * (field[dofs[0]] + field[dofs[1]])
+                field[dofs[2:]] = vertex_size[None, :]
+                s[part] = field
+        return s
+
+    # -- admissibility ------------------------------------------------------------
+    def admissible(self, x) -> bool:
+        """T > 0 at vertices and quadrature points; chi above the dilute limit chi(0) and a
+        real root of the stress ratio at quadrature points and at the vertices below the
+        free surface. (At the free surface itself phi = 0, chi = chi(0) exactly; the
+        discrete chi may sit a rounding error either side, and no coefficient is
+        evaluated there.)"""
+        chi, T = self.split(x)
+        chi_q, T_q = self.space.interpolate(chi).value, self.space.interpolate(T).value
+        vertices = self.space.vertex_dofs
+        T_v = T[vertices]
+        chi_v = chi[vertices[vertices != self.space.top_dof]]
+        chi_0 = self.parameters.material.pair.chi_0
+        if not (np.all(np.isfinite(x)) and np.all(T_q > 0) and np.all(chi_q > chi_0) and np.all(T_v > 0)
+                and np.all(chi_v > chi_0)):
+            return False
+        try:
+            point_coefficients(self.parameters.material, self.parameters.tan_theta, chi_q, T_q)
+            point_coefficients(self.parameters.material, self.parameters.tan_theta,
+                               np.array([chi[self.space.base_dof]]), np.array([T[self.space.base_dof]]))
+        except StressRatioUnattainable:
+            return False
+        return True
+
+    # -- assembly ---------------------------------------------------------------------
+    def _fields(self, x):
+        chi, T = self.split(x)
+        chi_f, T_f = self.space.interpolate(chi), self.space.interpolate(T)
+        pc = point_coefficients(self.parameters.material, self.parameters.tan_theta, chi_f.value, T_f.value)
+        return chi, T, T_f, pc
+
+    def _base(self, chi, T):
+        """K_phi and its chi-derivative at the base vertex (for the Robin term)."""
+        i = self.space.base_dof
+        r = rheology(self.parameters.material, self.parameters.tan_theta, chi=np.array([chi[i]]))
+        return float(r.K.val[0]), float(r.K.der[0]), float(T[i])
+
+    def residual(self, x) -> np.ndarray:
+        chi, T, T_f, pc = self._fields(x)
+        return self._residual(chi, T, T_f, pc)
+
+    def _residual(self, chi, T, T_f, pc):
+        p, basis = self.parameters, self.space.basis
+        r_mom = momentum_residual.assemble(basis, F=pc.F, T=T_f, c=p.c, M=p.mass, s_mom=self._sources["momentum"])
+        r_en = energy_residual.assemble(basis, a=pc.a, b=pc.b, T=T_f, M=p.mass, s_en=self._sources["energy"])
+        K_b, _, T_b = self._base(chi, T)
+        r_en[self.space.base_dof] += p.beta / p.mass * K_b * T_b**1.5
+        return np.concatenate([r_mom, r_en])
+
+    def linearize(self, x):
+        """Residual and exact Jacobian (CSC) at x."""
+        chi, T, T_f, pc = self._fields(x)
+        r = self._residual(chi, T, T_f, pc)
+        p, basis, i = self.parameters, self.space.basis, self.space.base_dof
+        J_mc = momentum_jacobian_chi.assemble(basis, F_chi=pc.F_chi, T=T_f)
+        J_mT = momentum_jacobian_T.assemble(basis, F=pc.F)
+        J_ec = energy_jacobian_chi.assemble(basis, a_chi=pc.a_chi, b_chi=pc.b_chi, T=T_f, M=p.mass)
+        J_eT = energy_jacobian_T.assemble(basis, a=pc.a, a_T=pc.a_T, b_T=pc.b_T, T=T_f, M=p.mass)
+        K_b, dK_b, T_b = self._base(chi, T)
+        N = self.space.N
+        robin = sp.coo_matrix(([p.beta / p.mass * dK_b * T_b**1.5, p.beta / p.mass * K_b * 1.5 * T_b**0.5],
+                               ([i, i], [i, i + N])), shape=(N, 2 * N))
+        J = sp.bmat([[J_mc, J_mT], [J_ec, J_eT]], format="csr") + sp.bmat([[sp.csr_matrix((N, 2 * N))], [robin]])
+        return r, J.tocsc()
+
+    def parameter_derivative(self, x, name: str) -> np.ndarray:
+        """d residual / d parameter at fixed x, for name in {'mass', 'beta'}."""
+        chi, T, T_f, pc = self._fields(x)
+        p, basis, i = self.parameters, self.space.basis, self.space.base_dof
+        K_b, _, T_b = self._base(chi, T)
+        if name == "mass":
+            d_mom = momentum_mass_derivative.assemble(basis, c=p.c)
+            d_en = energy_mass_derivative.assemble(basis, a=pc.a, T=T_f, M=p.mass)
+            d_en[i] -= p.beta / p.mass**2 * K_b * T_b**1.5
+        elif name == "beta":
+            d_mom = np.zeros(self.space.N)
+            d_en = np.zeros(self.space.N)
+            d_en[i] = K_b * T_b**1.5 / p.mass
+        else:
+            raise ValueError(f"no parameter derivative for {name!r}; use 'mass' or 'beta'")
+        return np.concatenate([d_mom, d_en])
+
+
+def transfer_solution(target: LayerSpace, source: LayerSpace, x) -> np.ndarray:
+    """Carry x = [chi, T] from ``source`` to ``target`` (exact for nested spaces)."""
+    N = source.N
+    return np.concatenate([target.transfer(source, x[:N]), target.transfer(source, x[N:])])

@@ -1,0 +1,137 @@
+"""Quantities derived from a discrete solution (chi, T) on xi = m/M in [0, 1].
+
+Heights and velocity follow from the overburden coordinate, dm = -phi dy:
+
+    y(m) = int_m^M dm'/phi                                (height above the base, d)
+    u(m) = int_m^M G T^(1/2) / phi dm'                     (no slip at the base, gamma_dot = G T^(1/2))
+    Q    = int_0^M u dm = int_0^M m G T^(1/2) / phi dm     (particle volume flux per width, d^2 (g d)^(1/2))
+
+y diverges logarithmically at the free surface (phi ~ m there: the isothermal
+exponential atmosphere), so profiles start at the first sample point below it
+and the surface height is reported as the level where phi = phi_o/2. The
+flux uses integration by parts so that it is a single quadrature (finite: G/phi
+stays bounded as phi -> 0). Heat flux (upward): q = -K dT/dy = K_phi T^(1/2) phi dT/dm.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.optimize import brentq, minimize_scalar
+
+from ..physics.constitutive import rheology
+from .equations import LayerEquations
+
+_GAUSS_X, _GAUSS_W = np.polynomial.legendre.leggauss(12)
+
+
+@dataclass(frozen=True)
+class LayerFields:
+    """Pointwise fields at sorted sample points xi (all in the paper's units)."""
+
+    xi: np.ndarray
+    m: np.ndarray
+    y: np.ndarray
+    phi: np.ndarray
+    chi: np.ndarray
+    T: np.ndarray
+    strain_rate: np.ndarray
+    velocity: np.ndarray
+    pressure: np.ndarray
+    shear_stress: np.ndarray
+    heat_flux: np.ndarray
+
+
+class Evaluator:
+    """Evaluation of a solution x of ``equations`` at arbitrary points and by quadrature."""
+
+    def __init__(self, equations: LayerEquations, x):
+        self.eq = equations
+        self.p = equations.parameters
+        self.chi_dofs, self.T_dofs = equations.split(x)
+        self.space = equations.space
+
+    def at(self, xi):
+        """(chi, T) at points xi (probes)."""
+        E = self.space.evaluation_matrix(xi)
+        return E @ self.chi_dofs, E @ self.T_dofs
+
+    def _integrand_points(self, a, b):
+        """Gauss points and weights on the intervals [a_i, b_i] (vectorised)."""
+        a, b = np.asarray(a, float), np.asarray(b, float)
+        half = 0.5 * (b - a)
+        pts = 0.5 * (a + b)[:, None] + half[:, None] * _GAUSS_X[None, :]
+        return pts, half[:, None] * _GAUSS_W[None, :]
+
+    def _local(self, chi, T):
+        r = rheology(self.p.material, self.p.tan_theta, chi=chi)
+        return r.phi.val, r.G.val, r.K.val
+
+    def cumulative_from_base(self, xi, integrand):
+        """int_xi^1 integrand(chi, T, phi, G) dxi' at sorted points xi (xi[-1] = 1)."""
+        pts, w = self._integrand_points(xi[:-1], xi[1:])
+        chi, T = self.at(pts.ravel())
+        phi, G, _ = self._local(chi, T)
+        pieces = (integrand(chi, T, phi, G).reshape(pts.shape) * w).sum(axis=1)
+        return np.append(np.cumsum(pieces[::-1])[::-1], 0.0)
+
+    def flow_rate(self) -> float:
+        """Q = M^2 int_0^1 xi G T^(1/2)/phi dxi on the equations' own quadrature."""
+        basis = self.space.basis
+        chi = basis.interpolate(self.chi_dofs).value
+        T = basis.interpolate(self.T_dofs).value
+        phi, G, _ = self._local(chi, T)
+        xi = basis.mapping.F(basis.X)[0]
+        return float(self.p.mass**2 * np.sum(xi * G * np.sqrt(T) / phi * basis.dx))
+
+    def maximum_temperature(self, sample_xi, sample_T):
+        """(T_max, xi at T_max), polished by a bounded search around the best sample."""
+        k = int(np.argmax(sample_T))
+        lo, hi = sample_xi[max(k - 1, 0)], sample_xi[min(k + 1, sample_xi.size - 1)]
+        if hi <= lo:
+            return float(sample_T[k]), float(sample_xi[k])
+        found = minimize_scalar(lambda s: -float(self.at(s)[1][0]), bounds=(lo, hi), method="bounded",
+                                options={"xatol": 1e-13 * max(hi, 1e-300)})
+        if -found.fun >= sample_T[k]:
+            return float(-found.fun), float(found.x)
+        return float(sample_T[k]), float(sample_xi[k])
+
+    def level_of_density(self, phi_target: float, sample_xi, sample_phi):
+        """The xi below the free surface where phi first reaches phi_target (None if never)."""
+        above = np.nonzero(sample_phi >= phi_target)[0]
+        if above.size == 0 or above[0] == 0:
+            return None
+        i = above[0]
+
+        def f(s):
+            chi, T = self.at(s)
+            return float(self._local(chi, T)[0][0]) - phi_target
+
+        return brentq(f, sample_xi[i - 1], sample_xi[i], xtol=1e-15)
+
+    def height_above_base(self, xi: float) -> float:
+        """y at a single level xi."""
+        pts = np.array([xi, 1.0])
+        return float(self.p.mass * self.cumulative_from_base(pts, lambda chi, T, phi, G: 1.0 / phi)[0])
+
+    def fields(self, per_element: int | None = None) -> LayerFields:
+        """All profiles at the vertices and interior sample points, free surface excluded."""
+        sampler = self.space.sampler(per_element)
+        xi = sampler.points[1:]       # y is infinite at xi = 0 (the free surface)
+        chi = sampler.values(self.chi_dofs)[1:]
+        T = sampler.values(self.T_dofs)[1:]
+        dT = sampler.gradients(self.T_dofs)[1:] / self.p.mass
+        r = rheology(self.p.material, self.p.tan_theta, chi=chi)
+        phi, G, K = r.phi.val, r.G.val, r.K.val
+        M = self.p.mass
+        y = M * self.cumulative_from_base(xi, lambda c, t, ph, g: 1.0 / ph)
+        u = M * self.cumulative_from_base(xi, lambda c, t, ph, g: g * np.sqrt(t) / ph)
+        pressure = self.p.c * M * xi
+        return LayerFields(xi=xi, m=M * xi, y=y, phi=phi, chi=chi, T=T, strain_rate=G * np.sqrt(T),
+                           velocity=u, pressure=pressure, shear_stress=self.p.tan_theta * pressure,
+                           heat_flux=K * np.sqrt(T) * phi * dT)
+
+    def surface_velocity(self) -> float:
+        xi = np.concatenate([[0.0], self.space.nodes[1:]])
+        return float(self.p.mass * self.cumulative_from_base(xi, lambda c, t, ph, g: g * np.sqrt(t) / ph)[0])

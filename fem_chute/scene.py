@@ -1,0 +1,112 @@
+"""A scene: everything that defines one steady layer computation, as plain validated data.
+
+Units: lengths in particle diameters d, beta in 1/d (the paper's beta d),
+angles in degrees.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, fields, replace
+from functools import cached_property
+
+import numpy as np
+
+from .errors import InvalidInputError, check_range
+from .physics.material import Material
+
+QUANTITIES = ("T_base", "T_max", "chi_base", "flow_rate")
+
+
+@dataclass(frozen=True)
+class Scene:
+    """One layer on an incline.
+
+    Parameters
+    ----------
+    model, e_n, e_t, pair
+        The material (see :class:`fem_chute.physics.material.Material`).
+    phi_o : float, optional
+        Bulk volume fraction in (0, 0.64); the inclination follows from (3.11).
+    theta_deg : float, optional
+        Inclination in degrees, in (0, 90), instead of ``phi_o``.
+    h : float
+        Layer height h = M/phi_o in d (M is the hold-up, mass per unit area in
+        particle masses per d^2), in [0.01, 1e6].
+    beta : float
+        beta d of the base condition dT/dy = beta T (4.9): > 0 dissipative,
+        < 0 energising, 0 adiabatic; in [-100, 1e4].
+    rtol : float
+        Relative tolerance on the reported quantities, in [1e-12, 0.1].
+    order : int
+        Polynomial degree of the finite elements, 1 to 10.
+    mesh : str, optional
+        A mesh file (any meshio format) used as the initial mesh; its nodes are
+        scaled onto the layer.
+    quantities : tuple of str
+        The scalars the tolerance applies to: any of T_base, T_max, chi_base, flow_rate.
+    """
+
+    model: str = "partially-rough"
+    e_n: float = 0.7
+    e_t: float = 1.0
+    pair: str = "torquato"
+    phi_o: float | None = None
+    theta_deg: float | None = None
+    h: float = 100.0
+    beta: float = 1.0
+    rtol: float = 1e-6
+    order: int = 3
+    mesh: str | None = None
+    quantities: tuple[str, ...] = QUANTITIES
+
+    def __post_init__(self):
+        if self.phi_o is not None and self.theta_deg is not None:
+            raise InvalidInputError("give phi_o or theta_deg, not both")
+        if self.phi_o is None and self.theta_deg is None:
+            object.__setattr__(self, "phi_o", 0.6)
+        if self.theta_deg is not None:
+            object.__setattr__(self, "theta_deg", check_range("theta_deg", self.theta_deg, 0.0, 90.0, unit="deg"))
+        material = self.material  # validates model, e_n, e_t, pair
+        if self.phi_o is not None:
+            object.__setattr__(self, "phi_o", material.check_density(self.phi_o))
+        object.__setattr__(self, "h", check_range("h", self.h, 0.01, 1e6, low_open=False, high_open=False, unit="d"))
+        object.__setattr__(self, "beta", check_range("beta", self.beta, -100.0, 1e4, low_open=False,
+                                                      high_open=False, unit="1/d"))
+        object.__setattr__(self, "rtol", check_range("rtol", self.rtol, 1e-12, 0.1, low_open=False, high_open=False))
+        if isinstance(self.order, bool) or not isinstance(self.order, (int, np.integer)) or not 1 <= self.order <= 10:
+            raise InvalidInputError(f"order must be an integer in [1, 10], got {self.order!r}")
+        quantities = tuple(self.quantities)
+        unknown = [q for q in quantities if q not in QUANTITIES]
+        if unknown or not quantities:
+            raise InvalidInputError(f"unknown quantities {unknown}; valid: {', '.join(QUANTITIES)}")
+        object.__setattr__(self, "quantities", quantities)
+        if self.mesh is not None and not isinstance(self.mesh, str):
+            raise InvalidInputError(f"mesh must be a file path, got {self.mesh!r}")
+
+    @cached_property
+    def material(self) -> Material:
+        return Material(self.model, self.e_n, self.e_t, self.pair)
+
+    def to_dict(self) -> dict:
+        """Plain data, omitting unset optional entries (round-trips through ``from_dict``)."""
+        data = asdict(self)
+        data["quantities"] = list(self.quantities)
+        return {k: v for k, v in data.items() if v is not None}
+
+    @classmethod
+    def from_dict(cls, data: dict) -> "Scene":
+        if not isinstance(data, dict):
+            raise InvalidInputError(f"a scene must be a table of keys, got {type(data).__name__}")
+        known = {f.name for f in fields(cls)}
+        unknown = sorted(set(data) - known)
+        if unknown:
+            raise InvalidInputError(f"unknown scene key(s) {unknown}; valid keys: {', '.join(sorted(known))}")
+        return cls(**data)
+
+    def with_changes(self, **changes) -> "Scene":
+        """A copy with some entries changed; giving phi_o clears theta_deg and vice versa."""
+        if changes.get("theta_deg") is not None:
+            changes.setdefault("phi_o", None)
+        if changes.get("phi_o") is not None:
+            changes.setdefault("theta_deg", None)
+        return replace(self, **changes)

@@ -1,0 +1,80 @@
+"""Natural-parameter continuation with a secant predictor and step-size control.
+
+The problem is described by ``family(p)``, which returns the discrete
+equations (residual, linearize, admissible, scale) at parameter value p. From
+a solution x0 at p0, the driver steps towards p_target: predict by the secant
+through the last two solutions, correct by Newton, grow the step after an easy
+correction and halve it after a failure. The caller's arrays are never
+modified; ``callback(p, x, newton_result)`` is called after every accepted step.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..errors import ConvergenceError
+from .newton import NewtonResult, newton
+
+
+@dataclass
+class ContinuationPath:
+    parameters: list[float] = field(default_factory=list)
+    solutions: list[np.ndarray] = field(default_factory=list)
+    newton_iterations: list[int] = field(default_factory=list)
+
+    @property
+    def x(self) -> np.ndarray:
+        return self.solutions[-1]
+
+    @property
+    def parameter(self) -> float:
+        return self.parameters[-1]
+
+
+def natural_continuation(family, x0, p0: float, p_target: float, *, initial_step: float | None = None,
+                         min_step: float | None = None, max_steps: int = 200, growth: float = 1.6,
+                         callback=None, newton_options: dict | None = None) -> ContinuationPath:
+    """Follow the solution branch from (p0, x0) to p_target; raise ConvergenceError if it cannot."""
+    span = p_target - p0
+    if span == 0:
+        path = ContinuationPath([p0], [np.array(x0, copy=True)], [0])
+        return path
+    direction = np.sign(span)
+    step = abs(span) / 8 if initial_step is None else min(abs(initial_step), abs(span))
+    min_step = abs(span) * 1e-7 if min_step is None else abs(min_step)
+    options = dict(newton_options or {})
+    path = ContinuationPath([p0], [np.array(x0, copy=True)], [0])
+    for _ in range(max_steps):
+        p_prev = path.parameter
+        p_next = p_prev + direction * min(step, abs(p_target - p_prev))
+        equations = family(p_next)
+        guess = path.x
+        if len(path.solutions) > 1:
+            secant = (path.solutions[-1] - path.solutions[-2]) / (path.parameters[-1] - path.parameters[-2])
+            predicted = path.x + secant * (p_next - p_prev)
+            if equations.admissible(predicted):
+                guess = predicted
+        try:
+            result: NewtonResult = newton(equations, guess, **options)
+        except ConvergenceError:
+            step *= 0.5
+            if step < min_step:
+                raise ConvergenceError(
+                    f"continuation stalled at parameter {p_prev:.10g} (step below {min_step:.3g}) "
+                    f"on the way from {p0:.10g} to {p_target:.10g}",
+                    parameters={"parameter": p_prev, "target": p_target}, last_iterate=path.x.copy()) from None
+            continue
+        path.parameters.append(p_next)
+        path.solutions.append(result.x)
+        path.newton_iterations.append(result.iterations)
+        if callback is not None:
+            callback(p_next, result.x, result)
+        if p_next == p_target:
+            return path
+        if result.iterations <= 4:
+            step *= growth
+    raise ConvergenceError(f"continuation did not reach {p_target:.10g} in {max_steps} steps",
+                           parameters={"parameter": path.parameter, "target": p_target},
+                           last_iterate=path.x.copy())

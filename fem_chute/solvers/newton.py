@@ -1,0 +1,111 @@
+"""Damped Newton's method with an exact Jacobian, affine-covariant step control.
+
+The problem object supplies ``residual(x)``, ``linearize(x) -> (r, J)``,
+``admissible(x) -> bool`` and optionally ``scale(x)`` (the magnitude of each
+unknown; |x| by default). Each step solves J dx = -r with a sparse LU
+factorisation in the scaled unknowns x / s (s = scale(x), floored), then damps:
+a trial x + lam dx is accepted when it is admissible (e.g. T > 0) and the
+simplified Newton correction from the same factorisation shrinks,
+||J^-1 r(x + lam dx)|| <= (1 - lam/4) ||dx|| (the natural monotonicity test of
+Deuflhard's NLEQ). Convergence is declared when the scaled full step is below
+``xtol``; the step is applied, so with quadratic convergence the error left is
+about xtol^2.
+
+Failure (iteration cap, damping below ``lambda_min``, singular or non-finite
+linear solves, wall-time bound) raises :class:`ConvergenceError` with the
+residual and step histories, the parameters and the last iterate.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+
+from ..errors import ConvergenceError, SolveTimeout
+
+
+@dataclass
+class NewtonResult:
+    x: np.ndarray
+    iterations: int
+    residual_norms: list[float] = field(default_factory=list)
+    step_norms: list[float] = field(default_factory=list)
+    damping: list[float] = field(default_factory=list)
+
+
+def _solve(J, r, scale):
+    """Solve J (scale * y) = -r for dx = scale * y; returns (dx, solver)."""
+    Js = J @ sp.diags(scale)
+    try:
+        lu = spla.splu(Js.tocsc())
+    except RuntimeError as exc:  # "Factor is exactly singular"
+        raise np.linalg.LinAlgError(str(exc)) from exc
+
+    def correction(residual):
+        y = lu.solve(-residual)
+        if not np.all(np.isfinite(y)):
+            raise np.linalg.LinAlgError("non-finite Newton correction (singular Jacobian)")
+        return y  # in scaled units
+
+    return correction
+
+
+def newton(problem, x0, *, xtol: float = 1e-10, max_iterations: int = 40, lambda_min: float = 1e-6,
+           floor: np.ndarray | float = 1e-300, parameters: dict | None = None,
+           deadline: float | None = None) -> NewtonResult:
+    """Solve problem.residual(x) = 0 from x0 (which is not modified).
+
+    ``floor`` bounds the scaling s = max(|x|, floor) from below (an array sets
+    one floor per unknown). ``deadline`` is a ``time.perf_counter()`` value
+    after which :class:`SolveTimeout` is raised.
+    """
+    x = np.array(x0, dtype=float, copy=True)
+    result = NewtonResult(x=x, iterations=0)
+    params = dict(parameters or {})
+
+    def fail(message, cls=ConvergenceError):
+        raise cls(message, residual_history=result.residual_norms, parameters=params, last_iterate=x.copy())
+
+    if not problem.admissible(x):
+        fail("the initial guess is not admissible (non-positive temperature, density out of range or "
+             "unattainable stress ratio)")
+    for k in range(1, max_iterations + 1):
+        if deadline is not None and time.perf_counter() > deadline:
+            fail(f"Newton exceeded its wall-time bound after {k - 1} iterations", SolveTimeout)
+        r, J = problem.linearize(x)
+        result.residual_norms.append(float(np.linalg.norm(r)))
+        scale = np.maximum(problem.scale(x) if hasattr(problem, "scale") else np.abs(x), floor)
+        try:
+            correction = _solve(J, r, scale)
+            y = correction(r)
+        except np.linalg.LinAlgError as exc:
+            fail(f"singular Jacobian at Newton iteration {k}: {exc}")
+        step = float(np.max(np.abs(y)))
+        result.step_norms.append(step)
+        lam = 1.0
+        while True:
+            trial = x + lam * scale * y
+            if problem.admissible(trial):
+                if step <= xtol:
+                    break
+                try:
+                    y_bar = correction(problem.residual(trial))
+                except np.linalg.LinAlgError:
+                    y_bar = None
+                if y_bar is not None and float(np.max(np.abs(y_bar))) <= (1.0 - lam / 4.0) * step:
+                    break
+            lam *= 0.5
+            if lam < lambda_min:
+                fail(f"Newton damping fell below {lambda_min:g} at iteration {k} (step norm {step:.3e}): "
+                     "no admissible decrease along the Newton direction")
+        x = trial
+        result.damping.append(lam)
+        if step <= xtol:
+            result.x, result.iterations = x, k
+            result.residual_norms.append(float(np.linalg.norm(problem.residual(x))))
+            return result
+    fail(f"Newton did not converge in {max_iterations} iterations (last scaled step {result.step_norms[-1]:.3e})")
