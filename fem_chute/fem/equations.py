@@ -82,7 +82,7 @@ class LayerEquations:
         discrete chi may sit a rounding error either side, and no coefficient is
         evaluated there.)"""
         chi, T = self.split(x)
-        chi_q, T_q = self.space.interpolate(chi).value, self.space.interpolate(T).value
+        chi_q, T_q = np.asarray(self.space.interpolate(chi)), np.asarray(self.space.interpolate(T))
         vertices = self.space.vertex_dofs
         T_v = T[vertices]
         chi_v = chi[vertices[vertices != self.space.top_dof]]
@@ -98,11 +98,32 @@ class LayerEquations:
             return False
         return True
 
+    def amplitude_functional(self, kind: str) -> np.ndarray:
+        """A linear functional ell with ell . x = the base temperature ('base_temperature')
+        or the mass-averaged temperature int_0^1 T dxi ('mean_temperature')."""
+        ell = np.zeros(self.n_unknowns)
+        if kind == "base_temperature":
+            ell[self.space.N + self.space.base_dof] = 1.0
+        elif kind == "mean_temperature":
+            ell[self.T_slice] = self.space.integrals
+        else:
+            raise ValueError(f"unknown amplitude {kind!r}")
+        return ell
+
+    def stress_ratio_margin(self, x) -> float:
+        """min over quadrature points of (mu^2 + 4 B p t^2)/mu^2: how far the state is from
+        losing the real root of the stress ratio (3.6); 0 at a terminal point of the branch."""
+        from ..physics.constitutive import stress_ratio_discriminant
+
+        chi, _ = self.split(x)
+        chi_q = np.asarray(self.space.interpolate(chi))
+        return float(np.min(stress_ratio_discriminant(self.parameters.material, self.parameters.tan_theta, chi_q)))
+
     # -- assembly ---------------------------------------------------------------------
     def _fields(self, x):
         chi, T = self.split(x)
         chi_f, T_f = self.space.interpolate(chi), self.space.interpolate(T)
-        pc = point_coefficients(self.parameters.material, self.parameters.tan_theta, chi_f.value, T_f.value)
+        pc = point_coefficients(self.parameters.material, self.parameters.tan_theta, np.asarray(chi_f), np.asarray(T_f))
         return chi, T, T_f, pc
 
     def _base(self, chi, T):

@@ -91,13 +91,23 @@ def nodes_of(mesh: MeshLine) -> np.ndarray:
     return np.sort(mesh.p[0])
 
 
-def refine_elements(mesh: MeshLine, marked) -> MeshLine:
-    """Bisect the marked elements (indices into the sorted element order) and return a
-    mesh with sorted nodes and named boundaries."""
+def subdivide(mesh: MeshLine, pieces) -> MeshLine:
+    """Split element i (sorted order) into pieces[i] >= 1 equal elements; sorted, named mesh."""
     nodes = nodes_of(mesh)
-    marked = np.unique(np.asarray(marked, dtype=int))
-    midpoints = 0.5 * (nodes[marked] + nodes[marked + 1])
-    return layer_mesh(np.concatenate([nodes, midpoints]))
+    pieces = np.asarray(pieces, dtype=int)
+    if pieces.shape != (nodes.size - 1,) or np.any(pieces < 1):
+        raise ValueError("pieces must give a positive count for every element")
+    left, width = nodes[:-1], np.diff(nodes)
+    inner = [left[pieces == k, None] + width[pieces == k, None] * (np.arange(1, k) / k)[None, :]
+             for k in np.unique(pieces) if k > 1]
+    return layer_mesh(np.concatenate([nodes, *[a.ravel() for a in inner]]))
+
+
+def refine_elements(mesh: MeshLine, marked) -> MeshLine:
+    """Bisect the marked elements (indices into the sorted element order)."""
+    pieces = np.ones(mesh.t.shape[1], dtype=int)
+    pieces[np.asarray(marked, dtype=int)] = 2
+    return subdivide(mesh, pieces)
 
 
 def read_mesh(path: str | Path, mass: float | None = None) -> MeshLine:

@@ -79,8 +79,8 @@ class Evaluator:
     def flow_rate(self) -> float:
         """Q = M^2 int_0^1 xi G T^(1/2)/phi dxi on the equations' own quadrature."""
         basis = self.space.basis
-        chi = basis.interpolate(self.chi_dofs).value
-        T = basis.interpolate(self.T_dofs).value
+        chi = np.asarray(basis.interpolate(self.chi_dofs))
+        T = np.asarray(basis.interpolate(self.T_dofs))
         phi, G, _ = self._local(chi, T)
         xi = basis.mapping.F(basis.X)[0]
         return float(self.p.mass**2 * np.sum(xi * G * np.sqrt(T) / phi * basis.dx))

@@ -48,6 +48,13 @@ class LayerSpace:
     def element_sizes(self) -> np.ndarray:
         return np.diff(self.nodes)
 
+    @cached_property
+    def integrals(self) -> np.ndarray:
+        """int_0^1 phi_i dxi for every basis function (so integrals @ dofs = int u dxi)."""
+        from skfem import LinearForm
+
+        return LinearForm(lambda v, w: v).assemble(self.basis)
+
     @property
     def n_elements(self) -> int:
         return self.mesh.t.shape[1]
@@ -128,7 +135,7 @@ class Sampler:
         return np.append(array[:, :-1].ravel(), array[-1, -1])
 
     def values(self, dofs) -> np.ndarray:
-        return self._flatten(self.basis.interpolate(dofs).value)
+        return self._flatten(np.asarray(self.basis.interpolate(dofs)))
 
     def gradients(self, dofs) -> np.ndarray:
         """d/dxi; at interior vertices the value from the element on the right."""

@@ -35,18 +35,28 @@ def stress_ratio_root(mu, p, B, tan_theta: float):
 
     Written as G = 2 p t / (mu + sqrt(mu^2 + 4 B p t^2)), which has no
     cancellation for either sign of B. Raises :class:`StressRatioUnattainable`
-    where the discriminant mu^2 + 4 B p t^2 is negative (no real root).
+    where the discriminant mu^2 + 4 B p t^2 is not positive (no real root, or
+    the double root at which dG/dchi is infinite).
     """
     t = tan_theta
     discriminant = mu * mu + 4.0 * t * t * (B * p)
     disc = np.asarray(value(discriminant))
-    if np.any(disc < 0.0) or not np.all(np.isfinite(disc)):
+    if np.any(disc <= 0.0) or not np.all(np.isfinite(disc)):
         worst = int(np.argmin(disc)) if disc.ndim else 0
         raise StressRatioUnattainable(
             "the stress ratio tan(theta) = mu G/(p - B G^2) (eq. 3.6) has no real root G: "
-            f"discriminant mu^2 + 4 B p tan^2 = {float(disc.flat[worst]):.4g} < 0",
+            f"discriminant mu^2 + 4 B p tan^2 = {float(disc.flat[worst]):.4g} <= 0",
             tan_theta=float(t), discriminant=float(disc.flat[worst]), index=worst)
     return 2.0 * p * t / (mu + sqrt(discriminant))
+
+
+def stress_ratio_discriminant(material: Material, tan_theta: float, chi):
+    """(mu^2 + 4 B p tan^2)/mu^2 at chi: the relative discriminant of (3.6), negative
+    where no real root G exists."""
+    chi = np.asarray(chi, dtype=float)
+    phi = material.pair.phi(chi)
+    mu, p, B = (material.coefficient(n)(phi, chi) for n in ("mu", "p", "B"))
+    return 1.0 + 4.0 * tan_theta**2 * B * p / mu**2
 
 
 @dataclass(frozen=True)
@@ -104,12 +114,9 @@ def chi_for_normal_stress(material: Material, tan_theta: float, F_target, *, ite
 
     def F_of(log_excess):
         chi = chi_0 + np.exp(log_excess)
-        t = tan_theta
-        c = {n: material.coefficient(n)(material.pair.phi(chi), chi) for n in ("p", "mu", "B")}
-        disc = c["mu"] ** 2 + 4.0 * c["B"] * c["p"] * t * t
-        G = 2.0 * c["p"] * t / (c["mu"] + np.sqrt(np.maximum(disc, 0.0)))
-        F = c["p"] - c["B"] * G * G
-        return np.where(disc >= 0.0, F, np.inf)
+        disc = stress_ratio_discriminant(material, tan_theta, chi)
+        r = rheology(material, tan_theta, chi=np.where(disc >= 0.0, chi, chi_0 * (1 + 1e-9)))
+        return np.where(disc >= 0.0, r.F.val, np.inf)
 
     lo = np.full(F_target.shape, np.log(chi_0 * 1e-12))
     hi = np.full(F_target.shape, np.log(1e12))

@@ -35,8 +35,14 @@ class ContinuationPath:
 
 def natural_continuation(family, x0, p0: float, p_target: float, *, initial_step: float | None = None,
                          min_step: float | None = None, max_steps: int = 200, growth: float = 1.6,
-                         callback=None, newton_options: dict | None = None) -> ContinuationPath:
-    """Follow the solution branch from (p0, x0) to p_target; raise ConvergenceError if it cannot."""
+                         callback=None, terminal=None, newton_options: dict | None = None) -> ContinuationPath:
+    """Follow the solution branch from (p0, x0) to p_target; raise ConvergenceError if it cannot.
+
+    ``terminal(x)`` returning True for the last accepted solution, once failed
+    steps have shrunk below 1e-3 of the span, stops there (the branch is known
+    to end nearby). The ConvergenceError
+    of a stall carries the last solution and ``parameters['parameter']``.
+    """
     span = p_target - p0
     if span == 0:
         path = ContinuationPath([p0], [np.array(x0, copy=True)], [0])
@@ -44,7 +50,8 @@ def natural_continuation(family, x0, p0: float, p_target: float, *, initial_step
     direction = np.sign(span)
     step = abs(span) / 8 if initial_step is None else min(abs(initial_step), abs(span))
     min_step = abs(span) * 1e-7 if min_step is None else abs(min_step)
-    options = dict(newton_options or {})
+    # a correction that needs many iterations or heavy damping means: take a shorter step
+    options = {"max_iterations": 12, "lambda_min": 1e-3, **(newton_options or {})}
     path = ContinuationPath([p0], [np.array(x0, copy=True)], [0])
     for _ in range(max_steps):
         p_prev = path.parameter
@@ -60,7 +67,8 @@ def natural_continuation(family, x0, p0: float, p_target: float, *, initial_step
             result: NewtonResult = newton(equations, guess, **options)
         except ConvergenceError:
             step *= 0.5
-            if step < min_step:
+            near_end = terminal is not None and step < 1e-3 * abs(span) and terminal(path.x)
+            if step < min_step or near_end:
                 raise ConvergenceError(
                     f"continuation stalled at parameter {p_prev:.10g} (step below {min_step:.3g}) "
                     f"on the way from {p0:.10g} to {p_target:.10g}",

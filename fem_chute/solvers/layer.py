@@ -8,25 +8,29 @@
 3. Newton from the corrected composite asymptotics (4.24)-(5.13); if that
    fails, natural continuation in h from a thick layer where the asymptotics
    are accurate.
-4. Adaptivity: each cycle solves on the mesh and on its uniform refinement.
-   Their difference gives, per reported scalar q, the Richardson estimate
-   |q_fine - q_coarse| / (2^(p+1) - 1) of the fine solution's error (the
-   observed convergence order of every scalar is p + 1, see the tests), and
-   per element the indicator max |dT|/T + |dchi|/chi. Elements above half the
-   largest indicator are bisected until every requested scalar meets the
-   tolerance. The fine solution is returned with its estimates.
+4. Adaptivity: each cycle solves with degree p and, on the same mesh, with
+   degree p + 1. Their difference is, per reported scalar q, the estimate
+   |q_(p+1) - q_p| of the degree-p error (the p+1 error is smaller by a factor
+   of order h); unlike a two-level Richardson estimate in h it also follows the
+   pointwise error of T_max, whose sign and size oscillate with the position of
+   the maximum inside its element. Per element, the indicator
+   max |dT|/T + |dchi|/chi; each element is cut in as many pieces as its
+   indicator predicts are needed (observed order p + 1, ``refinement_pieces``),
+   until every requested scalar meets the tolerance. The degree-p solution is
+   returned with its estimates.
 """
 
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
-from ..errors import BelowHStop, ConvergenceError, InvalidInputError, NoBoundaryLayer, StressRatioUnattainable
+from ..errors import (BelowHStop, BeyondFold, ConvergenceError, InvalidInputError, NoBoundaryLayer,
+                      StressRatioUnattainable)
 from ..fem.equations import LayerEquations, LayerParameters, transfer_solution
-from ..fem.mesh import LayerScales, graded_nodes, layer_mesh, read_mesh, refine_elements
+from ..fem.mesh import LayerScales, graded_nodes, layer_mesh, read_mesh, refine_elements, subdivide
 from ..fem.outputs import Evaluator
 from ..fem.space import LayerSpace
 from ..physics.asymptotics import composite_temperature
@@ -35,11 +39,14 @@ from ..physics.constitutive import chi_for_normal_stress
 from ..physics.hstop import dense_limit_hstop
 from ..results import ErrorEstimate, LayerSolution, Profiles
 from ..scene import Scene
-from .continuation import natural_continuation
+from .bordered import FoldReached, reach
 from .newton import newton
 from .verification import verify
 
 MAX_CYCLES = 14
+#: a stalled branch whose relative stress-ratio discriminant fell below this has reached the
+#: end of the principal root of (3.6), not a fold
+STRESS_RATIO_MARGIN = 1e-2
 
 
 @dataclass(frozen=True)
@@ -113,30 +120,86 @@ def asymptotic_guess(space: LayerSpace, s: LayerSetup, mass: float) -> np.ndarra
 
 
 def solve_on(space: LayerSpace, s: LayerSetup, guess=None, deadline=None):
-    """Solve on one space: Newton from ``guess`` (or the asymptotics), else continuation in h."""
+    """Solve on one space: Newton from ``guess``, or else from the asymptotics with fallbacks.
+
+    Without a guess: Newton from the composite asymptotics; failing that,
+    continuation in h from a thick layer (not for beta < 0); failing that,
+    continuation in beta from an adiabatic base (beta = 0). Where the beta-branch folds before the
+    target (energising bases), :class:`BeyondFold` is raised with the fold; where
+    it ends because the stress ratio loses its root, :class:`StressRatioUnattainable`.
+    Returns (equations, x, newton iteration counts, residual histories).
+    """
     equations = LayerEquations(space, s.parameters)
     context = {"h": s.scene.h, "beta": s.scene.beta, "phi_o": s.state.phi_o, "theta_deg": s.state.theta_deg,
                "n_elements": space.n_elements, "order": space.order}
-    first = asymptotic_guess(space, s, s.mass) if guess is None else guess
-    try:
-        result = newton(equations, first, parameters=context, deadline=deadline)
+    options = {"parameters": context, "deadline": deadline}
+    if guess is not None:
+        result = newton(equations, guess, **options)
         return equations, result.x, [result.iterations], [result.residual_norms]
-    except ConvergenceError as direct_failure:
-        if guess is not None:
-            raise
-        thick = max(4.0 * s.mass, s.mass + 40.0 * (s.scales.top_layer + s.scales.bottom_layer))
+    try:
+        result = newton(equations, asymptotic_guess(space, s, s.mass), **options)
+        return equations, result.x, [result.iterations], [result.residual_norms]
+    except ConvergenceError as exc:
+        failures = [f"Newton from the composite asymptotics: {exc.args[0].splitlines()[0]}"]
+    # An energising base has two steady branches for beta_fold < beta < 0 (a dense one
+    # connected to beta = 0 and one with a dilute, hot base); a thick-layer start can land
+    # on the second, so only the continuation from beta = 0 identifies the dense branch.
+    routes = (_from_adiabatic_base,) if s.scene.beta < 0 else (_from_thick_layer, _from_adiabatic_base)
+    for route in routes:
         try:
-            start = newton(equations.with_parameters(mass=thick), asymptotic_guess(space, s, thick),
-                           parameters=context, deadline=deadline)
-            path = natural_continuation(lambda M: equations.with_parameters(mass=M), start.x, thick, s.mass,
-                                        newton_options={"parameters": context, "deadline": deadline})
+            x = route(equations, space, s, options)
+            result = newton(equations, x, **options)
+            return equations, result.x, [result.iterations], [result.residual_norms]
         except ConvergenceError as exc:
-            raise ConvergenceError(
-                f"no converged flowing state: Newton from the asymptotic guess failed ({direct_failure.args[0]}), "
-                f"and so did continuation in h from h = {thick / s.state.phi_o:.4g} d ({exc.args[0]})",
-                residual_history=direct_failure.residual_history, parameters=context,
-                last_iterate=exc.last_iterate) from None
-        return equations, path.x, [start.iterations, *path.newton_iterations], [start.residual_norms]
+            failures.append(f"{route.__doc__.strip().splitlines()[0]}: {exc.args[0].splitlines()[0]}")
+    raise ConvergenceError("no converged flowing state; tried\n    " + "\n    ".join(failures), parameters=context)
+
+
+def _from_thick_layer(equations: LayerEquations, space: LayerSpace, s: LayerSetup, options) -> np.ndarray:
+    """continuation in h from a thick layer"""
+    thick = max(4.0 * s.mass, s.mass + 40.0 * (s.scales.top_layer + s.scales.bottom_layer))
+    family = lambda M: equations.with_parameters(mass=M)
+    start = newton(family(thick), asymptotic_guess(space, s, thick), **options).x
+    try:
+        return reach(family, "mass", equations.amplitude_functional("mean_temperature"), start, thick, s.mass,
+                     newton_options=options)
+    except FoldReached as fold:
+        h_fold = fold.point.p / s.state.phi_o
+        raise BelowHStop(
+            f"h = {s.scene.h:.6g} d is below h_stop = {h_fold:.6g} d, where the flowing branch folds "
+            f"(continuation in h at beta d = {s.scene.beta:g}, {space.n_elements} elements)",
+            h=s.scene.h, h_stop=h_fold, M_stop=fold.point.p, kind="fold") from None
+
+
+def _from_adiabatic_base(equations: LayerEquations, space: LayerSpace, s: LayerSetup, options) -> np.ndarray:
+    """continuation in beta from an adiabatic base"""
+    family = lambda b: equations.with_parameters(beta=b)
+    adiabatic = replace(s, scene=s.scene.with_changes(beta=0.0))
+    start = newton(family(0.0), asymptotic_guess(space, adiabatic, s.mass), **options).x
+    ell = equations.amplitude_functional("base_temperature")
+    ends_at_stress_limit = lambda x: equations.stress_ratio_margin(x) < STRESS_RATIO_MARGIN
+    try:
+        return reach(family, "beta", ell, start, 0.0, s.scene.beta, terminal=ends_at_stress_limit,
+                     newton_options=options)
+    except FoldReached as fold:
+        beta_fold = fold.point.p
+        raise BeyondFold(
+            f"beta d = {s.scene.beta:g} is beyond the fold of the steady branch at beta d = {beta_fold:.8g} "
+            f"(h = {s.scene.h:g} d; base temperature {fold.point.tau:.6g} at the fold): "
+            f"no steady state for beta d {'<' if beta_fold < 0 else '>'} {beta_fold:.6g}",
+            beta=s.scene.beta, beta_fold=beta_fold, T_base_fold=fold.point.tau, n_elements=space.n_elements) from None
+    except ConvergenceError as exc:
+        end = exc.last_iterate
+        if end is not None and end.size == equations.n_unknowns:
+            margin = equations.stress_ratio_margin(end)
+            if margin < STRESS_RATIO_MARGIN:
+                beta_end = exc.parameters.get("parameter")
+                raise StressRatioUnattainable(
+                    f"the steady branch from an adiabatic base ends at beta d = {beta_end:.6g} before reaching "
+                    f"{s.scene.beta:g}: the base layer needs a density at which the stress ratio (3.6) has no "
+                    f"real root (relative discriminant {margin:.2e} at the end)",
+                    beta=s.scene.beta, beta_end=beta_end, discriminant=margin) from None
+        raise
 
 
 def scalars(equations: LayerEquations, x, names) -> dict[str, float]:
@@ -154,7 +217,8 @@ def scalars(equations: LayerEquations, x, names) -> dict[str, float]:
 
 
 def element_indicator(coarse: LayerSpace, x_coarse, fine: LayerSpace, x_fine) -> np.ndarray:
-    """max over each coarse element of |T_f - T_c|/T_f + |chi_f - chi_c|/chi_f at Gauss points."""
+    """max over each element of ``coarse`` of |T_f - T_c|/T_f + |chi_f - chi_c|/chi_f at Gauss
+    points, where f is the better solution (higher degree, or a refined mesh)."""
     gauss = (np.polynomial.legendre.leggauss(coarse.order + 2)[0] + 1.0) / 2.0
     nodes = coarse.nodes
     pts = (nodes[:-1, None] + np.diff(nodes)[:, None] * gauss[None, :]).ravel()
@@ -166,43 +230,53 @@ def element_indicator(coarse: LayerSpace, x_coarse, fine: LayerSpace, x_fine) ->
     return local.reshape(-1, gauss.size).max(axis=1)
 
 
+def refinement_pieces(eta, excess: float, order: int, *, safety: float = 0.5, most: int = 16) -> np.ndarray:
+    """How many pieces to cut each element into, predicted from the indicator.
+
+    To reduce the worst error by ``excess`` (> 1), every element should end below
+    eta* = safety * max(eta) / excess; an element shrinks its indicator by 2^(p+1)
+    per halving, so element K is cut into 2^n pieces with n = ceil(log2(eta_K/eta*)/(p+1)).
+    """
+    target = safety * eta.max() / max(excess, 1.0)
+    halvings = np.ceil(np.log2(np.maximum(eta / target, 1.0)) / (order + 1))
+    return np.minimum(2 ** halvings.astype(int), most)
+
+
 def solve(scene: Scene, *, max_seconds: float | None = None, progress=None) -> LayerSolution:
     """Solve the complete model for ``scene`` to its tolerance ``scene.rtol``.
 
-    Returns a verified :class:`LayerSolution`; raises NoSteadyFlow (no flowing
-    state, with the reason) or ConvergenceError (with histories). ``max_seconds``
-    bounds the wall time (SolveTimeout). ``progress(cycle, n_elements, worst)``
-    is called after each adaptive cycle.
+    Returns a verified :class:`LayerSolution` (the degree-p solution, with error
+    estimates from the degree-(p+1) re-solve on the same mesh); raises
+    NoSteadyFlow (no flowing state, with the reason) or ConvergenceError (with
+    histories). ``max_seconds`` bounds the wall time (SolveTimeout).
+    ``progress(cycle, n_elements, worst)`` is called after each adaptive cycle.
     """
     deadline = None if max_seconds is None else time.perf_counter() + max_seconds
     s = setup(scene)
     order, names = scene.order, scene.quantities
-    coarse = LayerSpace(initial_mesh(s), order)
-    eq_c, x_c, its, history = solve_on(coarse, s, deadline=deadline)
+    space = LayerSpace(initial_mesh(s), order)
+    eq, x, its, history = solve_on(space, s, deadline=deadline)
     refinement_history = []
-    factor = 2.0 ** (order + 1) - 1.0
     for cycle in range(MAX_CYCLES):
-        fine = LayerSpace(refine_elements(coarse.mesh, np.arange(coarse.n_elements)), order)
-        eq_f, x_f, its_f, hist_f = solve_on(fine, s, guess=transfer_solution(fine, coarse, x_c), deadline=deadline)
-        its += its_f
-        history += hist_f
-        q_c, q_f = scalars(eq_c, x_c, names), scalars(eq_f, x_f, names)
-        estimate = {k: abs(q_f[k] - q_c[k]) / factor for k in names}
-        worst = max(estimate[k] / max(abs(q_f[k]), 1e-300) for k in names)
-        refinement_history.append({"cycle": cycle, "n_elements": fine.n_elements, "max_relative_estimate": worst,
+        richer = LayerSpace(space.mesh, order + 1)
+        eq_r, x_r, its_r, hist_r = solve_on(richer, s, guess=transfer_solution(richer, space, x), deadline=deadline)
+        its += its_r
+        history += hist_r
+        q, q_r = scalars(eq, x, names), scalars(eq_r, x_r, names)
+        estimate = {k: abs(q_r[k] - q[k]) for k in names}
+        worst = max(estimate[k] / max(abs(q[k]), 1e-300) for k in names)
+        refinement_history.append({"cycle": cycle, "n_elements": space.n_elements, "max_relative_estimate": worst,
                                    "estimate": estimate})
         if progress is not None:
-            progress(cycle, fine.n_elements, worst)
+            progress(cycle, space.n_elements, worst)
         if worst <= scene.rtol:
-            return package(s, eq_f, x_f, estimate, its, history, refinement_history)
-        eta = element_indicator(coarse, x_c, fine, x_f)
-        marked = np.nonzero(eta >= 0.5 * eta.max())[0]
-        new_coarse = LayerSpace(refine_elements(coarse.mesh, marked), order)
-        eq_c, x_c, its_c, hist_c = solve_on(new_coarse, s, guess=transfer_solution(new_coarse, fine, x_f),
-                                            deadline=deadline)
+            return package(s, eq, x, estimate, its, history, refinement_history)
+        eta = element_indicator(space, x, richer, x_r)
+        refined = LayerSpace(subdivide(space.mesh, refinement_pieces(eta, worst / scene.rtol, order)), order)
+        eq, x, its_c, hist_c = solve_on(refined, s, guess=transfer_solution(refined, richer, x_r), deadline=deadline)
         its += its_c
         history += hist_c
-        coarse = new_coarse
+        space = refined
     raise ConvergenceError(
         f"adaptive refinement did not reach rtol = {scene.rtol:g} in {MAX_CYCLES} cycles "
         f"(last estimate {refinement_history[-1]['max_relative_estimate']:.3g} with "
@@ -239,8 +313,8 @@ def package(s: LayerSetup, equations: LayerEquations, x, estimate, iterations, h
         flow_rate=flow, mean_velocity=mean_velocity, surface_velocity=evaluator.surface_velocity(),
         surface_height=None if surface is None else evaluator.height_above_base(surface),
         froude=mean_velocity / np.sqrt(h * np.cos(state.theta)), profiles=profiles,
-        error_estimate=ErrorEstimate(estimate, f"richardson: re-solve on the uniformly refined mesh, "
-                                               f"order {space.order + 1} (= p + 1)"),
+        error_estimate=ErrorEstimate(estimate, f"p-hierarchical: |q_p - q_(p+1)| from a re-solve with degree "
+                                               f"{space.order + 1} on the same mesh (p = {space.order})"),
         n_elements=space.n_elements, order=space.order, newton_iterations=list(iterations),
         residual_history=[list(h_) for h_ in history], refinement_history=refinement_history,
         verification=verification, mesh_nodes=space.nodes * s.mass)

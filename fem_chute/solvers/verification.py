@@ -40,8 +40,8 @@ def verify(equations: LayerEquations, x) -> dict:
     basis = space.basis
     chi, T = equations.split(x)
     chi_f, T_f = space.interpolate(chi), space.interpolate(T)
-    phi_q = p.material.pair.phi(chi_f.value)
-    pc = point_coefficients(p.material, p.tan_theta, chi_f.value, T_f.value)
+    phi_q = p.material.pair.phi(np.asarray(chi_f))
+    pc = point_coefficients(p.material, p.tan_theta, np.asarray(chi_f), np.asarray(T_f))
     r = equations.residual(x)
     N = space.N
     mom_size = _momentum_size.assemble(basis, F=pc.F, T=T_f, c=p.c, M=p.mass)
@@ -54,8 +54,8 @@ def verify(equations: LayerEquations, x) -> dict:
         "momentum_residual": float(np.linalg.norm(r[:N]) / np.linalg.norm(mom_size)),
         "energy_residual": float(np.linalg.norm(r[N:]) / np.linalg.norm(en_size)),
         "energy_balance": abs(production - base_loss) / energy_scale,
-        "base_pressure": abs(pc.F[-1, -1] * T_f.value[-1, -1] - p.c * p.mass) / (p.c * p.mass),
-        "T_min": float(min(T_f.value.min(), T[space.vertex_dofs].min())),
+        "base_pressure": abs(pc.F[-1, -1] * np.asarray(T_f)[-1, -1] - p.c * p.mass) / (p.c * p.mass),
+        "T_min": float(min(np.asarray(T_f).min(), T[space.vertex_dofs].min())),
         "phi_min": float(phi_q.min()),
         "phi_max": float(phi_q.max()),
         "production_minus_dissipation": production,

@@ -1,0 +1,203 @@
+"""Branches parameterised by an amplitude: the parameter becomes an unknown.
+
+Natural continuation in a parameter p (h or beta) fails where the branch folds
+(dp/ds = 0) or bifurcates from the static state (T -> 0): the Jacobian in x
+becomes singular there. Fixing instead a linear functional of the solution,
+an amplitude tau = ell . x (the base temperature, or the depth-averaged
+temperature), and solving for (x, p) gives the bordered system
+
+    [ J     R_p ] [dx]     [ R(x, p)       ]
+    [ ell^T  0  ] [dp] = - [ ell . x - tau ]
+
+which stays regular through folds in p and down to tau -> 0. Along the branch,
+dp/dtau follows from the same matrix with right-hand side (0, 1): a fold is a
+zero of dp/dtau, located here by a bracketed root (``locate_fold``).
+
+``family(p)`` returns the discrete equations at parameter p; they must provide
+residual, linearize, admissible, scale and parameter_derivative(x, name).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+from scipy.optimize import brentq
+
+from ..errors import ConvergenceError
+from .newton import newton
+
+
+@dataclass
+class AmplitudeProblem:
+    """Unknowns z = [x, p]; equations R(x, p) = 0 and ell . x = tau."""
+
+    family: object
+    name: str
+    ell: np.ndarray
+    tau: float
+
+    def split(self, z):
+        return z[:-1], float(z[-1])
+
+    def admissible(self, z) -> bool:
+        x, p = self.split(z)
+        return bool(np.isfinite(p)) and self.family(p).admissible(x)
+
+    def scale(self, z) -> np.ndarray:
+        x, p = self.split(z)
+        eq = self.family(p)
+        sx = eq.scale(x) if hasattr(eq, "scale") else np.abs(x)
+        return np.append(sx, max(abs(p), 1e-3))
+
+    def residual(self, z) -> np.ndarray:
+        x, p = self.split(z)
+        return np.append(self.family(p).residual(x), self.ell @ x - self.tau)
+
+    def linearize(self, z):
+        x, p = self.split(z)
+        eq = self.family(p)
+        r, J = eq.linearize(x)
+        r_p = eq.parameter_derivative(x, self.name)
+        bordered = sp.bmat([[J, sp.csc_matrix(r_p[:, None])], [sp.csr_matrix(self.ell[None, :]), None]],
+                           format="csc")
+        return np.append(r, self.ell @ x - self.tau), bordered
+
+    def tangent(self, z) -> tuple[np.ndarray, float]:
+        """(dx/dtau, dp/dtau) at a solution z."""
+        _, B = self.linearize(z)
+        rhs = np.zeros(B.shape[0])
+        rhs[-1] = 1.0
+        d = spla.spsolve(B, rhs)
+        return d[:-1], float(d[-1])
+
+
+@dataclass
+class BranchPoint:
+    """A solution on the branch at amplitude tau, with its tangent (dx/dtau, dp/dtau)."""
+
+    tau: float
+    x: np.ndarray
+    p: float
+    dx_dtau: np.ndarray
+    dp_dtau: float
+
+
+def branch_point(family, name: str, ell, tau: float, x_guess, p_guess: float, **newton_options) -> BranchPoint:
+    """Solve the bordered system at amplitude tau and attach the tangent there."""
+    problem = AmplitudeProblem(family, name, np.asarray(ell, dtype=float), float(tau))
+    result = newton(problem, np.append(x_guess, p_guess), **newton_options)
+    x, p = problem.split(result.x)
+    dx, dp = problem.tangent(result.x)
+    return BranchPoint(float(tau), x, p, dx, dp)
+
+
+def follow_amplitude(family, name: str, ell, start: BranchPoint, tau_end: float, *, steps: int = 40,
+                     stop=None, **newton_options) -> list[BranchPoint]:
+    """March the amplitude from start.tau to tau_end (geometric steps if both are positive).
+
+    The tangent predicts each step; a failed correction halves the step (up to
+    20 times, then ConvergenceError). ``stop(point)`` returning True ends the
+    march early (e.g. once p has passed a target).
+    """
+    geometric = start.tau > 0 and tau_end > 0
+    ratio = (tau_end / start.tau) ** (1.0 / steps) if geometric else None
+    points = [start]
+    while points[-1].tau != tau_end:
+        current = points[-1]
+        step = current.tau * (ratio - 1.0) if geometric else (tau_end - start.tau) / steps
+        for _ in range(20):
+            tau = current.tau + step
+            if (tau - tau_end) * (start.tau - tau_end) <= 0:
+                tau = tau_end
+            guess_x = current.x + current.dx_dtau * (tau - current.tau)
+            guess_p = current.p + current.dp_dtau * (tau - current.tau)
+            if not family(guess_p).admissible(guess_x):
+                guess_x, guess_p = current.x, current.p
+            try:
+                point = branch_point(family, name, ell, tau, guess_x, guess_p, **newton_options)
+                break
+            except ConvergenceError:
+                step *= 0.5
+        else:
+            raise ConvergenceError(f"amplitude continuation stalled at tau = {current.tau:.6g} "
+                                   f"({name} = {current.p:.10g})",
+                                   parameters={"tau": current.tau, "parameter": current.p},
+                                   last_iterate=current.x.copy())
+        points.append(point)
+        if stop is not None and stop(point):
+            break
+    return points
+
+
+def locate_fold(family, name: str, ell, a: BranchPoint, b: BranchPoint, *, rtol: float = 1e-12,
+                **newton_options) -> BranchPoint:
+    """The fold between branch points whose dp/dtau differ in sign: the root of dp/dtau(tau)."""
+    found = {}
+
+    def dp_dtau(tau):
+        near = a if abs(tau - a.tau) <= abs(tau - b.tau) else b
+        point = branch_point(family, name, ell, tau, near.x + near.dx_dtau * (tau - near.tau),
+                             near.p + near.dp_dtau * (tau - near.tau), **newton_options)
+        found[tau] = point
+        return point.dp_dtau
+
+    tau = brentq(dp_dtau, a.tau, b.tau, rtol=rtol, xtol=1e-300)
+    return found[tau] if tau in found else found[min(found, key=lambda t: abs(t - tau))]
+
+
+class FoldReached(Exception):
+    """Internal signal: the branch folds before the target parameter (point = the fold)."""
+
+    def __init__(self, point: BranchPoint, other: BranchPoint):
+        super().__init__(f"fold at parameter {point.p:.12g}")
+        self.point, self.other = point, other
+
+
+def reach(family, name: str, ell, x_start, p_start: float, p_target: float, *, span: float = 1e4,
+          terminal=None, newton_options: dict | None = None) -> np.ndarray:
+    """A solution at p_target on the branch through (x_start, p_start).
+
+    Natural continuation first; where it stalls, the amplitude tau = ell . x
+    takes over, marching in the direction that moves p towards p_target (up to
+    a factor ``span`` in tau), until p passes the target - then Newton at
+    p_target from the nearest branch point - or dp/dtau changes sign first:
+    then the fold is located and :class:`FoldReached` raised. Other stalls
+    raise ConvergenceError (the caller diagnoses them, e.g. a stress-ratio
+    terminal point). ``terminal(x)`` returning True at the state where natural
+    continuation stalled skips the amplitude march (the branch ends there).
+    """
+    from .continuation import natural_continuation
+
+    options = dict(newton_options or {})
+    try:
+        return natural_continuation(family, x_start, p_start, p_target, terminal=terminal,
+                                    newton_options=options).x
+    except ConvergenceError as stall:
+        x_end = stall.last_iterate
+        p_end = stall.parameters["parameter"]
+        if terminal is not None and terminal(x_end):
+            raise
+    ell = np.asarray(ell, dtype=float)
+    start = branch_point(family, name, ell, float(ell @ x_end), x_end, p_end, **options)
+    towards = np.sign(p_target - start.p)
+    grow = np.sign(start.dp_dtau) * towards > 0
+    tau_end = start.tau * (span if grow else 1.0 / span)
+
+    def passed_or_folded(point):
+        return (point.p - p_target) * towards >= 0 or np.sign(point.dp_dtau) != np.sign(start.dp_dtau)
+
+    points = follow_amplitude(family, name, ell, start, tau_end, stop=passed_or_folded, **options)
+    last = points[-1]
+    if (last.p - p_target) * towards >= 0:
+        previous = points[-2]
+        weight = (p_target - previous.p) / (last.p - previous.p)
+        guess = previous.x + weight * (last.x - previous.x)
+        return newton(family(p_target), guess if family(p_target).admissible(guess) else last.x, **options).x
+    if np.sign(last.dp_dtau) != np.sign(start.dp_dtau):
+        fold = locate_fold(family, name, ell, points[-2], last, **options)
+        raise FoldReached(fold, last)
+    raise ConvergenceError(f"the branch neither reached {name} = {p_target:g} nor folded within a factor "
+                           f"{span:g} of the amplitude", parameters={name: last.p, "tau": last.tau})

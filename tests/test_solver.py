@@ -1,0 +1,138 @@
+"""The complete-model solver at the acceptance scene and across beta, with its no-flow classification."""
+
+import numpy as np
+import pytest
+
+from fem_chute.errors import BelowHStop, BeyondFold, NoBoundaryLayer, StressRatioUnattainable
+from fem_chute.fem.equations import LayerEquations
+from fem_chute.fem.mesh import refine_elements
+from fem_chute.fem.space import LayerSpace
+from fem_chute.scene import Scene
+from fem_chute.solvers.layer import asymptotic_guess, initial_mesh, scalars, setup, solve, solve_on
+from fem_chute.solvers.newton import newton
+
+SCENE = Scene(model="partially-rough", e_n=0.7, e_t=1.0, phi_o=0.6, h=100, beta=1.0)
+QUANTITIES = ("T_base", "T_max", "chi_base", "flow_rate")
+
+
+@pytest.fixture(scope="module")
+def reference():
+    """P5 on the initial mesh refined twice: errors below 1e-11 (see the convergence test)."""
+    s = setup(SCENE)
+    mesh = initial_mesh(s)
+    for _ in range(2):
+        mesh = refine_elements(mesh, np.arange(mesh.t.shape[1]))
+    eq, x, *_ = solve_on(LayerSpace(mesh, 5), s)
+    return scalars(eq, x, QUANTITIES)
+
+
+def test_newton_converges_quadratically_from_the_asymptotic_guess():
+    s = setup(SCENE)
+    space = LayerSpace(initial_mesh(s), 3)
+    result = newton(LayerEquations(space, s.parameters), asymptotic_guess(space, s, s.mass))
+    rho = np.array(result.residual_norms) / result.residual_norms[0]
+    above_roundoff = rho[1:] > 1e-12
+    ratio = rho[1:][above_roundoff] / rho[:-1][above_roundoff] ** 2
+    assert result.iterations <= 6 and np.all(result.damping == np.ones_like(result.damping))
+    assert above_roundoff.sum() >= 3 and np.all(ratio < 1.0)  # rho_{k+1} <= rho_k^2
+    steps = np.array(result.step_norms)
+    assert steps[-1] < 1e-10 and steps[-1] <= 10 * steps[-2] ** 2
+
+
+@pytest.mark.parametrize("order", [2, 3])
+def test_mesh_convergence_at_the_expected_order(order, reference):
+    s = setup(SCENE)
+    mesh = initial_mesh(s)
+    values = []
+    for _ in range(4):
+        eq, x, *_ = solve_on(LayerSpace(mesh, order), s)
+        values.append(scalars(eq, x, QUANTITIES))
+        mesh = refine_elements(mesh, np.arange(mesh.t.shape[1]))
+    for q in ("T_base", "chi_base", "flow_rate"):
+        err = np.array([abs(v[q] - reference[q]) for v in values])
+        observed = np.log2(err[:-1] / err[1:])
+        assert observed[-1] == pytest.approx(order + 1, abs=0.35), (q, observed)
+    # T_max is a pointwise value at the maximum, whose error changes sign with the position of
+    # the maximum inside its element: the order shows in the fit over all levels, not per level
+    err = np.array([abs(v["T_max"] - reference["T_max"]) for v in values])
+    slope = -np.polyfit(np.arange(err.size), np.log2(err), 1)[0]
+    assert slope == pytest.approx(order + 1, abs=0.5), err
+
+
+@pytest.mark.parametrize("rtol", [1e-5, 1e-8])
+def test_error_estimate_tracks_the_true_error_within_a_factor_3(rtol, reference):
+    sol = solve(SCENE.with_changes(rtol=rtol))
+    for q in QUANTITIES:
+        true = abs(getattr(sol, q) - reference[q])
+        estimate = sol.error_estimate.values[q]
+        assert true <= rtol * abs(reference[q])
+        assert estimate / 3 <= true <= 3 * estimate, (q, true, estimate)
+    assert "p-hierarchical" in sol.error_estimate.method
+
+
+def test_returned_solution_is_verified_and_consistent():
+    sol = solve(SCENE)
+    v = sol.verification
+    assert v["passed"] and v["energy_balance"] < 1e-10 and v["momentum_residual"] < 1e-10
+    p = sol.profiles
+    assert np.all(np.diff(p.y) > 0) and np.all(p.T > 0) and np.all((p.phi > 0) & (p.phi < 0.64))
+    assert p.velocity[0] == pytest.approx(0.0, abs=1e-12)          # no slip at the base
+    assert sol.surface_height == pytest.approx(SCENE.h, rel=0.01)   # phi = phi_o/2 at about h = M/phi_o
+    # bulk: T* = 1 - y/h and strain rate* = (1 - y/h)^(1/2) away from the layers, (7.1), (7.2)
+    mid = np.argmin(abs(p.y - 50))
+    assert p.T_star[mid] == pytest.approx(1 - p.y[mid] / sol.h, abs=0.01)
+    assert p.strain_rate_star[mid] == pytest.approx(np.sqrt(1 - p.y[mid] / sol.h), abs=0.01)
+    assert sol.mean_velocity == pytest.approx(sol.flow_rate / sol.M)
+
+
+@pytest.mark.parametrize("beta", [0.0, 0.1, 0.3, 1.0, 3.0, 10.0])
+def test_dissipative_and_adiabatic_bases_converge(beta):
+    sol = solve(SCENE.with_changes(beta=beta, rtol=1e-6))
+    assert sol.verification["passed"]
+    # the corrected bottom-layer matching (4.29): T_base/T_bulk = ((1 - c)/(1 + c))^2 within O(1/chi_o)
+    from fem_chute.physics.asymptotics import bottom_layer_constant
+    from fem_chute.physics.bulk import bulk_state
+    state = bulk_state(SCENE.material, phi_o=0.6)
+    c = bottom_layer_constant(state, beta)
+    T_bulk = 6 * np.cos(state.theta) / np.pi * sol.M / state.F
+    assert sol.T_base / T_bulk == pytest.approx(((1 - c) / (1 + c)) ** 2, rel=0.25, abs=2e-3)
+
+
+def test_energising_base_branch_ends_in_a_fold():
+    """The paper could not converge at beta d = -1; at this scene the branch folds at -0.4475."""
+    sol = solve(SCENE.with_changes(beta=-0.44, rtol=1e-5))
+    assert sol.T_base > sol.T_max * 0.999 and sol.verification["passed"]
+    with pytest.raises(BeyondFold) as info:
+        solve(SCENE.with_changes(beta=-1.0))
+    assert info.value.reason == "beyond_fold"
+    assert info.value.details["beta_fold"] == pytest.approx(-0.44753, abs=2e-4)
+
+
+def test_fig10_scene_is_below_h_stop():
+    with pytest.raises(BelowHStop) as info:
+        solve(Scene(e_n=0.8, e_t=1.0, phi_o=0.6, h=40, beta=1.0))
+    assert info.value.details["h_stop"] == pytest.approx(42.38, abs=0.01)
+    assert "h_stop = 42.38" in str(info.value)
+
+
+def test_no_bottom_boundary_layer_when_R_c_is_negative():
+    with pytest.raises(NoBoundaryLayer, match="R_c = -0.295"):
+        solve(Scene(model="rough", e_n=0.8, e_t=1.0, phi_o=0.6))
+
+
+def test_stress_ratio_limit_ends_the_branch():
+    with pytest.raises(StressRatioUnattainable) as info:
+        solve(SCENE.with_changes(phi_o=0.5))
+    assert 0.7 < info.value.details["beta_end"] < 0.8
+
+
+def test_mesh_from_a_meshio_file(tmp_path):
+    import meshio
+
+    nodes = np.linspace(0, 1, 41) ** 1.5   # graded towards the free surface
+    path = tmp_path / "layer.vtu"
+    meshio.write_points_cells(path, np.column_stack([nodes, 0 * nodes, 0 * nodes]),
+                              [("line", np.column_stack([np.arange(40), np.arange(1, 41)]))])
+    sol = solve(SCENE.with_changes(mesh=str(path), rtol=1e-5))
+    assert sol.verification["passed"] and sol.refinement_history[0]["n_elements"] == 40
+    assert np.all(np.isin(np.round(nodes * sol.M, 9), np.round(sol.mesh_nodes, 9)))  # refined from the file
