@@ -1,0 +1,141 @@
+"""Export of a layer profile: VTU and XDMF (through meshio), CSV and JSON.
+
+The exported "mesh" is the polyline of the profile's sample points (the mesh
+vertices and the interior sample points of each element, sorted from the base
+upwards, free surface m = 0 excluded since its height is infinite), with
+3-component points ``(x, y, z) = (0, height above the base, 0)`` in particle
+diameters d -- y is the paper's wall-normal coordinate (figure 1) -- and
+``line`` cells joining consecutive points. Every profile field is point data,
+the overburden ``m`` included. (scikit-fem's own ``save`` writes 1D points
+with one component, which VTK readers reject.)
+
+Units of the fields (particle mass = d = g = 1) are in :data:`PROFILE_UNITS`.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+import meshio
+import numpy as np
+
+from ..errors import InvalidInputError
+from ..results import LayerSolution, Profiles
+from .jsonio import write_json
+
+PROFILE_UNITS = {
+    "m": "particle masses per d^2 (overburden, 0 at the free surface)",
+    "y": "d (height above the base)",
+    "phi": "1 (volume fraction)",
+    "chi": "1 (pair distribution function at contact)",
+    "T": "g d",
+    "strain_rate": "(g/d)^(1/2)",
+    "velocity": "(g d)^(1/2) (no slip at the base)",
+    "pressure": "particle mass g/d^2",
+    "shear_stress": "particle mass g/d^2",
+    "heat_flux": "particle mass (g d)^(3/2)/d^3 (upwards)",
+    "T_star": "1 (eq. 7.1)",
+    "strain_rate_star": "1 (eq. 7.2)",
+}
+
+FORMATS = ("vtu", "xdmf", "csv", "json")
+
+
+@dataclass(frozen=True)
+class ProfileData:
+    """One flowing state as plain data: what is exported and plotted.
+
+    Parameters
+    ----------
+    profiles : Profiles
+        The fields from the base upwards (see :class:`fem_chute.results.Profiles`).
+    summary : dict
+        The scalars, as :meth:`fem_chute.results.LayerSolution.summary` gives them
+        (h, phi_o, chi_o, theta_deg, ... in the units of :mod:`fem_chute.results`).
+    scene : dict
+        The scene, as :meth:`fem_chute.scene.Scene.to_dict` gives it.
+    """
+
+    profiles: Profiles
+    summary: dict
+    scene: dict
+
+    @classmethod
+    def from_solution(cls, solution: LayerSolution) -> "ProfileData":
+        return cls(solution.profiles, solution.summary(), solution.scene.to_dict())
+
+    def as_json(self) -> dict:
+        return {"scene": self.scene, "summary": self.summary, "units": PROFILE_UNITS,
+                "profiles": self.profiles.as_dict()}
+
+
+def to_meshio(data: ProfileData) -> meshio.Mesh:
+    """The profile as a meshio mesh: points (0, y, 0), line cells, every field as point data."""
+    y = np.asarray(data.profiles.y, dtype=float)
+    points = np.column_stack([np.zeros_like(y), y, np.zeros_like(y)])
+    segments = np.column_stack([np.arange(y.size - 1), np.arange(1, y.size)])
+    point_data = {name: np.asarray(values, dtype=float) for name, values in data.profiles.as_dict().items()}
+    return meshio.Mesh(points, [("line", segments)], point_data=point_data)
+
+
+def write_vtu(data: ProfileData, path: str | os.PathLike) -> Path:
+    """VTK unstructured grid (binary, compressed); readable by ParaView and meshio."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    meshio.write(path, to_meshio(data), file_format="vtu")
+    return path
+
+
+def write_xdmf(data: ProfileData, path: str | os.PathLike) -> Path:
+    """XDMF with the data inline as XML text: one self-contained file, 17 significant
+    digits (exact for float64). meshio's XDMF writer needs h5py installed even so."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    meshio.write(path, to_meshio(data), file_format="xdmf", data_format="XML")
+    return path
+
+
+def write_csv(data: ProfileData, path: str | os.PathLike) -> Path:
+    """One column per field (header row of field names, units in :data:`PROFILE_UNITS`),
+    one row per sample point from the base upwards, 17 significant digits."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    columns = data.profiles.as_dict()
+    np.savetxt(path, np.column_stack(list(columns.values())), delimiter=",", fmt="%.17g",
+               header=",".join(columns), comments="")
+    return path
+
+
+def write_profile_json(data: ProfileData, path: str | os.PathLike) -> Path:
+    """Scene, scalars, units and profiles in one JSON file (reloadable with :func:`read_profile_json`)."""
+    return write_json(data.as_json(), path)
+
+
+def read_profile_json(path: str | os.PathLike) -> ProfileData:
+    """Load a profile written by :func:`write_profile_json` (null entries become NaN)."""
+    path = Path(path)
+    try:
+        content = json.loads(path.read_text(encoding="utf-8"))
+        arrays = {name: np.asarray(content["profiles"][name], dtype=float)
+                  for name in Profiles.__dataclass_fields__}
+        return ProfileData(Profiles(**arrays), content["summary"], content["scene"])
+    except FileNotFoundError:
+        raise InvalidInputError(f"profile file {str(path)!r} does not exist") from None
+    except (ValueError, KeyError, TypeError) as exc:
+        raise InvalidInputError(f"{str(path)!r} is not a profile JSON written by fem-chute: "
+                                f"{type(exc).__name__}: {exc}") from None
+
+
+WRITERS = {"vtu": write_vtu, "xdmf": write_xdmf, "csv": write_csv, "json": write_profile_json}
+
+
+def export(data: ProfileData, outdir: str | os.PathLike, formats=FORMATS, stem: str = "profile") -> dict[str, Path]:
+    """Write the profile in each of ``formats`` (any of vtu, xdmf, csv, json) to
+    ``outdir/stem.<format>``; returns {format: path}."""
+    unknown = [f for f in formats if f not in WRITERS]
+    if unknown:
+        raise InvalidInputError(f"unknown export format(s) {unknown}; valid: {', '.join(FORMATS)}")
+    return {fmt: WRITERS[fmt](data, Path(outdir) / f"{stem}.{fmt}") for fmt in formats}

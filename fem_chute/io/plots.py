@@ -1,0 +1,201 @@
+"""Figures with matplotlib: layer profiles, h_stop curves, existence maps.
+
+The figures are built with matplotlib's object-oriented API on the Agg canvas
+(no pyplot, so no global backend state is touched: safe in scripts, threads
+and notebooks, where the returned :class:`~matplotlib.figure.Figure` displays
+itself). :func:`save_figure` writes PNG and PDF.
+
+Units: lengths in particle diameters d, velocity in (g d)^(1/2); T* and the
+scaled strain rate are those of (7.1) and (7.2).
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+
+from .export import ProfileData
+
+AXIS_LABELS = {
+    "phi_o": r"bulk volume fraction $\phi_o$",
+    "theta_deg": r"inclination $\theta$ (deg)",
+    "tan_theta": r"$\tan\theta$",
+    "e_n": r"normal restitution $e_n$",
+    "e_t": r"tangential restitution $e_t$",
+    "h": r"layer height $h/d$",
+    "beta": r"base dissipation $\beta d$",
+    "A_d2": r"$A d^2$ of (6.4)",
+    "h_stop": r"minimum flowing height $h_\mathrm{stop}/d$",
+    "T_max": r"maximum temperature $T_\mathrm{max}/(g d)$",
+    "flow_rate": r"flow rate $Q/(d^2 (g d)^{1/2})$",
+    "froude": r"Froude number $u_\mathrm{mean}/(g h \cos\theta)^{1/2}$",
+}
+SYMBOLS = {"phi_o": r"$\phi_o$", "theta_deg": r"$\theta$/deg", "e_n": r"$e_n$", "e_t": r"$e_t$", "h": r"$h/d$",
+           "beta": r"$\beta d$", "A_d2": r"$A d^2$"}
+# Fraction of the height below the top kept in the T*/(1 - y/h) panel: the outer
+# solution 1 - y/h vanishes at the top, so the ratio is meaningless right there.
+RATIO_CUTOFF = 0.02
+
+
+def new_figure(width: float, height: float) -> Figure:
+    fig = Figure(figsize=(width, height), layout="constrained")
+    FigureCanvasAgg(fig)
+    return fig
+
+
+def save_figure(fig: Figure, stem: str | os.PathLike) -> list[Path]:
+    """Write ``stem.png`` (150 dpi) and ``stem.pdf``; returns both paths."""
+    stem = Path(stem)
+    stem.parent.mkdir(parents=True, exist_ok=True)
+    paths = [stem.with_suffix(".png"), stem.with_suffix(".pdf")]
+    for path in paths:
+        fig.savefig(path, dpi=150)
+    return paths
+
+
+def label_for(name: str) -> str:
+    return AXIS_LABELS.get(name, name)
+
+
+def use_log_scale_if_wide(ax, which: str, values) -> None:
+    """Log scale on ``which`` ('x' or 'y') when the values are positive and span two decades or more."""
+    v = np.asarray([x for x in values if x is not None and np.isfinite(x)], dtype=float)
+    if v.size and np.all(v > 0) and v.max() / v.min() >= 100.0:
+        (ax.set_xscale if which == "x" else ax.set_yscale)("log")
+
+
+def plot_profiles(items: Sequence[ProfileData], labels: Sequence[str] | None = None,
+                  title: str | None = None) -> Figure:
+    """The layer profiles against y/h, in the layout of the paper's figures 10-16.
+
+    Panels: (a) scaled temperature T* (7.1) with the outer solution 1 - y/h;
+    (b) T*/(1 - y/h) (up to y/h = 1 - RATIO_CUTOFF); (c) phi/phi_o;
+    (d) chi/chi_o (log scale); (e) scaled strain rate (7.2) with the outer
+    solution (1 - y/h)^(1/2); (f) velocity in (g d)^(1/2). y/h exceeds 1 slightly
+    in the dilute surface layer (h = M/phi_o is the dense-equivalent height).
+
+    Parameters
+    ----------
+    items : sequence of ProfileData
+        The states to draw, one curve each.
+    labels : sequence of str, optional
+        Legend entries (default: h, beta d and theta of each state).
+    title : str, optional
+    """
+    fig = new_figure(13.0, 7.5)
+    axes = fig.subplots(2, 3, sharex=True)
+    (a, b, c), (d, e, f) = axes
+    if labels is None:
+        labels = [point_label(it.summary, ("h", "beta", "theta_deg")) for it in items]
+    for item, label in zip(items, labels):
+        p, s = item.profiles, item.summary
+        x = p.y / s["h"]
+        line, = a.plot(x, p.T_star, label=label)
+        inside = 1.0 - x > RATIO_CUTOFF
+        b.plot(x[inside], p.T_star[inside] / (1.0 - x[inside]), color=line.get_color())
+        c.plot(x, p.phi / s["phi_o"], color=line.get_color())
+        d.plot(x, p.chi / s["chi_o"], color=line.get_color())
+        e.plot(x, p.strain_rate_star, color=line.get_color())
+        f.plot(x, p.velocity, color=line.get_color())
+    outer = np.linspace(0.0, 1.0, 201)
+    a.plot(outer, 1.0 - outer, "k--", lw=0.8, label="outer solution")
+    b.axhline(1.0, color="k", ls="--", lw=0.8)
+    e.plot(outer, np.sqrt(1.0 - outer), "k--", lw=0.8)
+    d.set_yscale("log")
+    panels = [(a, r"scaled temperature $T^*$ (7.1)"), (b, r"$T^*/(1 - y/h)$"),
+              (c, r"volume fraction $\phi/\phi_o$"), (d, r"pair distribution $\chi/\chi_o$"),
+              (e, r"scaled strain rate $\dot\gamma^*$ (7.2)"), (f, r"velocity $u/(g d)^{1/2}$")]
+    for letter, (ax, ylabel) in zip("abcdef", panels):
+        ax.set_ylabel(ylabel)
+        ax.set_title(f"({letter})", loc="left")
+        ax.grid(alpha=0.3)
+    for ax in axes[1]:
+        ax.set_xlabel(r"height above the base $y/h$")
+    fig.legend(*a.get_legend_handles_labels(), loc="outside right upper", fontsize="small")
+    if title:
+        fig.suptitle(title)
+    return fig
+
+
+def point_label(record: dict, names: Sequence[str]) -> str:
+    """A legend entry for a sweep point: its values of ``names``, e.g. 'βd = 0.1, h/d = 40'."""
+    return ", ".join(f"{SYMBOLS.get(name, name)} = {record[name]:g}" for name in names)
+
+
+def plot_hstop_curves(records: Sequence[dict], x: str, group_by: Sequence[str] = (), y: str = "h_stop",
+                      title: str | None = None) -> Figure:
+    """Curves of ``y`` (default h_stop) against parameter ``x``, one per value of ``group_by``.
+
+    ``records`` are tidy sweep records (:mod:`fem_chute.sweep`); points without a
+    value (no steady flow, failures) are left out of the curves. ``x = 'tan_theta'``
+    plots against tan(theta) from the records' ``theta_deg`` (figure 20). Axes
+    spanning two decades or more are logarithmic (figures 18 and 19).
+    """
+    fig = new_figure(6.5, 4.8)
+    ax = fig.subplots()
+    groups: dict[str, list[dict]] = {}
+    for record in records:
+        if record.get(y) is not None:
+            groups.setdefault(point_label(record, group_by), []).append(record)
+
+    def abscissa(record):
+        return np.tan(np.radians(record["theta_deg"])) if x == "tan_theta" else record[x]
+
+    all_x, all_y = [], []
+    for label, members in groups.items():
+        members = sorted(members, key=abscissa)
+        xs, ys = [abscissa(r) for r in members], [r[y] for r in members]
+        ax.plot(xs, ys, "o-", ms=3, label=label or None)
+        all_x += xs
+        all_y += ys
+    use_log_scale_if_wide(ax, "x", all_x)
+    use_log_scale_if_wide(ax, "y", all_y)
+    ax.set_xlabel(label_for(x))
+    ax.set_ylabel(label_for(y))
+    ax.grid(alpha=0.3, which="both")
+    if group_by and groups:
+        ax.legend(fontsize="small")
+    if title:
+        ax.set_title(title)
+    return fig
+
+
+def outcome(record: dict) -> str:
+    """'flowing', the no-flow reason, or the failure kind of a sweep record."""
+    if record["status"] == "no_steady_flow":
+        return record.get("reason") or "no_steady_flow"
+    return record["status"]
+
+
+def plot_existence_map(records: Sequence[dict], x: str, y: str, title: str | None = None) -> Figure:
+    """Where a flowing state exists in the (x, y) plane of a sweep, and why not elsewhere.
+
+    One marker per sweep point, coloured by its outcome: flowing, each
+    no-steady-flow reason (below_h_stop, no_boundary_layer, ...) or failure
+    (not_converged, invalid_input, error).
+    """
+    fig = new_figure(6.5, 4.8)
+    ax = fig.subplots()
+    markers = {"flowing": ("o", "tab:blue")}
+    spare = iter([("s", "tab:orange"), ("^", "tab:green"), ("v", "tab:purple"), ("D", "tab:brown"),
+                  ("P", "tab:pink"), ("X", "tab:red"), ("*", "tab:gray"), ("h", "tab:olive")])
+    kinds = sorted({outcome(r) for r in records}, key=lambda k: (k != "flowing", k))
+    for kind in kinds:
+        members = [r for r in records if outcome(r) == kind]
+        marker, color = markers.get(kind) or next(spare, ("o", "k"))
+        ax.scatter([r[x] for r in members], [r[y] for r in members], marker=marker, color=color, s=30,
+                   label=kind)
+    use_log_scale_if_wide(ax, "x", [r[x] for r in records])
+    use_log_scale_if_wide(ax, "y", [r[y] for r in records])
+    ax.set_xlabel(label_for(x))
+    ax.set_ylabel(label_for(y))
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(fontsize="small", loc="best")
+    if title:
+        ax.set_title(title)
+    return fig
