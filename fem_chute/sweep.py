@@ -1,0 +1,326 @@
+"""Parameter sweeps through any :class:`concurrent.futures.Executor`.
+
+A sweep evaluates one *kind* of computation at every point of a parameter
+grid around a base :class:`~fem_chute.scene.Scene`:
+
+``"solve"``
+    the complete-model layer (:func:`fem_chute.solvers.layer.solve`);
+    parameters phi_o, theta_deg, e_n, e_t, h, beta.
+``"hstop"``
+    the complete model's minimum flowing height for the scene's material,
+    bulk state and beta (:func:`hstop_record`); parameters phi_o, theta_deg,
+    e_n, e_t, beta.
+``"hstop-simplified"``
+    h_stop of the simplified equation (6.4) (:func:`simplified_hstop_record`);
+    parameters A_d2 (A d^2) and beta (beta d).
+
+Points run through the executor passed in -- by default a local
+:class:`~concurrent.futures.ProcessPoolExecutor`; a ``dask.distributed``
+cluster runs the same sweep through ``client.get_executor()``. The result is
+a tidy table: one record (a flat dict) per point, in grid order, with the
+point's parameters, its outcome and its scalars. A point that has no steady
+flow, invalid parameters or a failure is kept, with ``status``, ``reason``,
+``error_type`` and ``error_message``; it is never dropped.
+
+Example
+-------
+>>> from concurrent.futures import ThreadPoolExecutor
+>>> from fem_chute.scene import Scene
+>>> from fem_chute.sweep import grid, sweep
+>>> result = sweep(Scene(e_n=0.8), grid(beta=[0.1, 1.0], h=[50.0, 100.0]),
+...                executor=ThreadPoolExecutor(2))            # doctest: +SKIP
+>>> result.write_csv("sweep.csv")                             # doctest: +SKIP
+"""
+
+from __future__ import annotations
+
+import csv
+import itertools
+import os
+import sys
+import time
+from collections.abc import Iterable, Mapping, Sequence
+from concurrent.futures import Executor, ProcessPoolExecutor, as_completed
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+from tqdm import tqdm
+
+from .errors import ConvergenceError, InvalidInputError, NoSteadyFlow
+from .results import LayerSolution
+from .scene import Scene
+from .physics.hstop import dense_limit_hstop, simplified_hstop
+from .solvers.layer import bulk_for, solve
+
+SCENE_PARAMETERS = ("phi_o", "theta_deg", "e_n", "e_t", "h", "beta")
+KINDS = {
+    "solve": SCENE_PARAMETERS,
+    "hstop": ("phi_o", "theta_deg", "e_n", "e_t", "beta"),
+    "hstop-simplified": ("A_d2", "beta"),
+}
+NO_FAILURE = {"reason": None, "error_type": None, "error_message": None}
+# Columns that lead every record, so that tables read naturally.
+LEADING_COLUMNS = ("index", "kind", "status", "reason", "error_type", "error_message", "seconds")
+
+
+def grid(**axes: Iterable[float]) -> list[dict]:
+    """The Cartesian product of the axes, as a list of points (dicts), last axis fastest.
+
+    >>> grid(beta=[0.1, 1.0], h=[40.0, 80.0])[1]
+    {'beta': 0.1, 'h': 80.0}
+    """
+    names = list(axes)
+    try:
+        values = [[float(v) for v in axes[name]] for name in names]
+    except (TypeError, ValueError) as exc:
+        raise InvalidInputError(f"sweep axis values must be numbers: {exc}") from None
+    return [dict(zip(names, combo)) for combo in itertools.product(*values)]
+
+
+def check_points(kind: str, points: Sequence[Mapping]) -> list[dict]:
+    """Validate the kind and the parameter names of every point (values are checked per point)."""
+    if kind not in KINDS:
+        raise InvalidInputError(f"unknown sweep kind {kind!r}; valid: {', '.join(KINDS)}")
+    points = [dict(p) for p in points]
+    if not points:
+        raise InvalidInputError("the sweep has no points")
+    allowed = KINDS[kind]
+    for point in points:
+        unknown = sorted(set(point) - set(allowed))
+        if unknown:
+            raise InvalidInputError(f"sweep kind {kind!r} cannot vary {unknown}; it sweeps {', '.join(allowed)}")
+    return points
+
+
+def outcome_of(exc: BaseException) -> dict:
+    """The record fields describing a point that did not give a flowing state."""
+    if isinstance(exc, NoSteadyFlow):
+        status, reason = "no_steady_flow", exc.reason
+    elif isinstance(exc, InvalidInputError):
+        status, reason = "invalid_input", None
+    elif isinstance(exc, ConvergenceError):
+        status, reason = "not_converged", None
+    else:
+        status, reason = "error", None
+    message = str(exc).splitlines()[0] if str(exc) else ""
+    return {"status": status, "reason": reason, "error_type": type(exc).__name__, "error_message": message}
+
+
+def flatten_solution(solution: LayerSolution) -> dict:
+    """The scalars of a solution as flat columns: error estimates become ``error_<quantity>``."""
+    summary = solution.summary()
+    estimates = summary.pop("error_estimate")
+    verification = summary.pop("verification")
+    summary.pop("error_estimate_method")
+    out = {**summary, **{f"error_{k}": v for k, v in estimates.items()}}
+    out["verification_passed"] = bool(verification.get("passed"))
+    return out
+
+
+CLOSED_FORM_METHOD = ("closed form of the linear limit T -> 0: Bessel root of J1(k)/J0(k) = b by a bracketed "
+                      "search to machine precision (rtol 8.9e-16), so error_estimate = 0")
+
+
+def hstop_record(scene: Scene) -> dict:
+    """h_stop of the complete model for the scene's material, bulk state and beta d, as a flat record.
+
+    ``h_stop`` = M_stop/phi_o in d (the height convention of every other output);
+    ``compacted_thickness`` = M_stop/phi_c is the layer's thickness as it stops;
+    ``M_stop`` in particle masses per d^2; ``boundary_layer_exists`` says whether
+    a thick layer of this material flows at all (R_c > 0). Raises
+    StressRatioUnattainable (no real stress-ratio root as chi -> infinity) or
+    InvalidInputError (beta d <= 0, or no bifurcation from the static state).
+    """
+    state = bulk_for(scene)
+    stop = dense_limit_hstop(scene.material, state, scene.beta)
+    return {"status": "ok", "model": "complete", "method": CLOSED_FORM_METHOD, "h_stop": stop.h_stop,
+            "closed_form": stop.h_stop, "error_estimate": 0.0, "M_stop": stop.M_stop,
+            "compacted_thickness": stop.compacted_thickness, "theta_deg": state.theta_deg,
+            "phi_o": state.phi_o, "beta": scene.beta, "e_n": scene.e_n, "e_t": scene.e_t,
+            "particle_model": scene.material.model.name, "pair": scene.material.pair.name,
+            "lambda": stop.lam, "k": stop.k, "Q_c": stop.Q_c, "G_c": stop.G_c,
+            "boundary_layer_exists": bool(state.boundary_layer_exists), "R_c": state.R_c}
+
+
+def simplified_hstop_record(A_d2: float, beta: float) -> dict:
+    """h_stop (in d) of the simplified equation (6.4) for A d^2 and beta d, as a flat record."""
+    value = simplified_hstop(A_d2, beta)
+    return {"status": "ok", "model": "simplified", "method": CLOSED_FORM_METHOD, "h_stop": value,
+            "closed_form": value, "error_estimate": 0.0, "A_d2": float(A_d2), "beta": float(beta)}
+
+
+def evaluate_point(kind: str, base: dict, point: dict, max_seconds: float | None,
+                   keep_solution: bool) -> tuple[dict, LayerSolution | None]:
+    """Run one point; never raises for a failure of the point itself (it is recorded).
+
+    Module-level (picklable) so that process pools and dask workers can run it.
+    """
+    start = time.perf_counter()
+    solution = None
+    try:
+        if kind == "hstop-simplified":
+            values = simplified_hstop_record(point["A_d2"], point["beta"])
+        else:
+            scene = Scene.from_dict(base).with_changes(**point)
+            if kind == "solve":
+                solution = solve(scene, max_seconds=max_seconds)
+                values = {"status": "flowing", **flatten_solution(solution)}
+            else:
+                values = hstop_record(scene)
+    except Exception as exc:  # a sweep records every failure of a point, whatever it is
+        values = outcome_of(exc)
+    record = {"kind": kind, **point, **NO_FAILURE, **values, "seconds": time.perf_counter() - start}
+    record.update(point)  # the swept values exactly as given (a computed theta_deg may differ in the last bit)
+    return record, (solution if keep_solution else None)
+
+
+@dataclass
+class SweepResult:
+    """Tidy results of a sweep, in grid order.
+
+    Attributes
+    ----------
+    records : list of dict
+        One flat record per point (``pandas.DataFrame(result.records)`` gives the
+        table): ``index``, ``kind``, the point's parameters, ``status``
+        ('flowing', 'no_steady_flow', 'invalid_input', 'not_converged', 'error'
+        for solve; 'ok' or the same failure statuses for h_stop), ``reason``,
+        ``error_type``, ``error_message``, ``seconds`` (wall time) and the
+        computed scalars (units of :mod:`fem_chute.results`).
+    solutions : list
+        The :class:`~fem_chute.results.LayerSolution` of each point when kept
+        (``keep_solutions=True``), else None entries.
+    parameters : list of str
+        The swept parameter names.
+    """
+
+    records: list[dict]
+    solutions: list = field(default_factory=list)
+    parameters: list[str] = field(default_factory=list)
+
+    @property
+    def columns(self) -> list[str]:
+        seen = dict.fromkeys(c for c in LEADING_COLUMNS[:2] if any(c in r for r in self.records))
+        seen.update(dict.fromkeys(self.parameters))
+        seen.update(dict.fromkeys(c for c in LEADING_COLUMNS[2:]))
+        for record in self.records:
+            seen.update(dict.fromkeys(record))
+        return list(seen)
+
+    def counts(self) -> dict[str, int]:
+        """Number of points per status."""
+        out: dict[str, int] = {}
+        for record in self.records:
+            out[record["status"]] = out.get(record["status"], 0) + 1
+        return out
+
+    def write_csv(self, path: str | os.PathLike) -> Path:
+        """The table as CSV, one column per variable, empty cells where a value is missing."""
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        with path.open("w", newline="", encoding="utf-8") as handle:
+            writer = csv.DictWriter(handle, fieldnames=self.columns, restval="")
+            writer.writeheader()
+            writer.writerows({k: ("" if v is None else v) for k, v in r.items()} for r in self.records)
+        return path
+
+
+def sweep(base: Scene, points: Sequence[Mapping], *, kind: str = "solve", executor: Executor | None = None,
+          max_workers: int | None = None, progress: bool = False, keep_solutions: bool = False,
+          max_seconds: float | None = None) -> SweepResult:
+    """Evaluate ``kind`` at every point around ``base``.
+
+    Parameters
+    ----------
+    base : Scene
+        The scene whose entries the points change (ignored by 'hstop-simplified').
+    points : sequence of dict
+        Parameter values per point, e.g. from :func:`grid`. Angles in degrees,
+        lengths in d, beta in 1/d.
+    kind : {'solve', 'hstop', 'hstop-simplified'}
+    executor : concurrent.futures.Executor, optional
+        Where the points run; not shut down here. Default: a local process pool
+        of ``max_workers`` processes (default: the CPU count), shut down at the end.
+        For a dask cluster pass ``distributed.Client(...).get_executor()``.
+    progress : bool
+        Show a tqdm progress bar on stderr (off by default in library calls).
+    keep_solutions : bool
+        Return each point's LayerSolution (kind 'solve'), e.g. to plot profiles.
+    max_seconds : float, optional
+        Wall-time bound of each solve.
+
+    Returns
+    -------
+    SweepResult
+    """
+    points = check_points(kind, points)
+    base_data = base.to_dict()
+    own_executor = executor is None
+    if own_executor:
+        executor = ProcessPoolExecutor(max_workers=min(len(points), max_workers or os.cpu_count() or 1))
+    records: list[dict | None] = [None] * len(points)
+    solutions: list = [None] * len(points)
+    try:
+        futures = {executor.submit(evaluate_point, kind, base_data, point, max_seconds, keep_solutions): i
+                   for i, point in enumerate(points)}
+        with tqdm(total=len(points), desc=f"sweep ({kind})", unit="point", disable=not progress,
+                  file=sys.stderr) as bar:
+            for future in as_completed(futures):
+                i = futures[future]
+                try:
+                    record, solution = future.result()
+                except Exception as exc:  # the worker itself died or could not run the point
+                    record, solution = {"kind": kind, **points[i], **outcome_of(exc)}, None
+                records[i] = {"index": i, **record}
+                solutions[i] = solution
+                bar.update(1)
+    finally:
+        if own_executor:
+            executor.shutdown()
+    parameters = list(dict.fromkeys(name for point in points for name in point))
+    return SweepResult(records, solutions, parameters)
+
+
+def parse_axis(text: str) -> tuple[str, list[float]]:
+    """Parse a command-line axis: ``NAME=V1,V2,...``, ``NAME=START:STOP:N`` (evenly
+    spaced, ends included) or ``NAME=START:STOP:N:log`` (geometrically spaced)."""
+    name, sep, spec = text.partition("=")
+    name = name.strip()
+    if not sep or not name or not spec.strip():
+        raise InvalidInputError(f"a sweep axis is NAME=V1,V2,... or NAME=START:STOP:N[:log], got {text!r}")
+    try:
+        if ":" in spec:
+            parts = spec.split(":")
+            if len(parts) not in (3, 4) or (len(parts) == 4 and parts[3] != "log"):
+                raise ValueError("expected START:STOP:N or START:STOP:N:log")
+            start, stop, n = float(parts[0]), float(parts[1]), int(parts[2])
+            if n < 1:
+                raise ValueError("N must be at least 1")
+            values = (np.geomspace if len(parts) == 4 else np.linspace)(start, stop, n)
+        else:
+            values = [float(v) for v in spec.split(",")]
+    except ValueError as exc:
+        raise InvalidInputError(f"cannot read sweep axis {text!r}: {exc}") from None
+    return name, [float(v) for v in values]
+
+
+def points_from_table(table: Mapping) -> tuple[str, list[dict]]:
+    """(kind, points) from a scene file's ``[sweep]`` table.
+
+    The table holds ``kind`` (default 'solve'), axes (``name = [values]``,
+    combined as a Cartesian product) and/or ``points`` (an array of tables, for
+    combinations that are not a grid, such as (e_n, e_t) pairs). With both,
+    every point is combined with every grid point (axes first in each point).
+    """
+    table = dict(table)
+    kind = table.pop("kind", "solve")
+    explicit = table.pop("points", [{}])
+    if not table and explicit == [{}]:
+        raise InvalidInputError("the [sweep] table has neither axes nor points")
+    if not isinstance(explicit, list) or not all(isinstance(p, dict) for p in explicit):
+        raise InvalidInputError("[sweep] points must be an array of tables ([[sweep.points]])")
+    for name, values in table.items():
+        if not isinstance(values, list):
+            raise InvalidInputError(f"[sweep] axis {name!r} must be a list of numbers, got {values!r}")
+    return kind, check_points(kind, [{**axes, **point} for point in explicit for axes in grid(**table)])

@@ -1,0 +1,112 @@
+"""Sweeps: grids, tidy records that keep failed points, any Executor, a dask LocalCluster."""
+
+import csv
+from concurrent.futures import Future, ThreadPoolExecutor
+
+import pytest
+
+from fem_chute.errors import InvalidInputError
+from fem_chute.scene import Scene
+from fem_chute.sweep import grid, parse_axis, points_from_table, sweep
+
+BASE = Scene(e_n=0.8)
+# one flowing point, one below h_stop, one invalid (e_n outside (0, 1))
+POINTS = [{"h": 100.0, "e_n": 0.8}, {"h": 40.0, "e_n": 0.8}, {"h": 100.0, "e_n": 1.5}]
+
+
+def check_mixed_outcomes(result):
+    by_status = [(r["index"], r["status"], r["reason"], r["error_type"]) for r in result.records]
+    assert by_status == [(0, "flowing", None, None), (1, "no_steady_flow", "below_h_stop", "BelowHStop"),
+                         (2, "invalid_input", None, "InvalidInputError")]
+    flowing, stopped, invalid = result.records
+    assert flowing["T_max"] > 0 and flowing["error_T_max"] >= 0 and flowing["h"] == 100.0
+    assert "h_stop = 42.38" in stopped["error_message"]
+    assert "e_n = 1.5 is outside the valid range" in invalid["error_message"]
+    assert result.counts() == {"flowing": 1, "no_steady_flow": 1, "invalid_input": 1}
+
+
+def test_grid_is_a_cartesian_product_in_order():
+    assert grid(beta=[0.1, 1], h=[40, 80]) == [{"beta": 0.1, "h": 40.0}, {"beta": 0.1, "h": 80.0},
+                                              {"beta": 1.0, "h": 40.0}, {"beta": 1.0, "h": 80.0}]
+
+
+def test_failed_points_are_recorded_not_dropped(tmp_path):
+    with ThreadPoolExecutor(2) as pool:
+        result = sweep(BASE, POINTS, executor=pool, keep_solutions=True)
+    check_mixed_outcomes(result)
+    assert result.solutions[0].T_max == result.records[0]["T_max"] and result.solutions[1:] == [None, None]
+    rows = list(csv.DictReader(result.write_csv(tmp_path / "sweep.csv").open()))
+    assert [r["status"] for r in rows] == ["flowing", "no_steady_flow", "invalid_input"]
+    assert rows[0]["reason"] == "" and rows[1]["T_max"] == "" and list(rows[0])[:4] == ["index", "kind", "h", "e_n"]
+
+
+def test_default_process_pool():
+    check_mixed_outcomes(sweep(BASE, POINTS, max_workers=2))
+
+
+def test_dask_local_cluster_runs_the_same_sweep():
+    distributed = pytest.importorskip("distributed")
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=2, processes=False,
+                                  dashboard_address=None) as cluster, distributed.Client(cluster) as client:
+        check_mixed_outcomes(sweep(BASE, POINTS, executor=client.get_executor()))
+
+
+class BrokenExecutor(ThreadPoolExecutor):
+    """An executor whose futures fail as a dead worker's would."""
+
+    def submit(self, fn, *args, **kwargs):
+        future = Future()
+        future.set_exception(RuntimeError("worker died"))
+        return future
+
+
+def test_a_point_whose_worker_fails_is_recorded():
+    with BrokenExecutor() as pool:
+        record, = sweep(BASE, [{"h": 50.0}], executor=pool).records
+    assert (record["status"], record["error_type"], record["error_message"], record["h"]) == \
+        ("error", "RuntimeError", "worker died", 50.0)
+
+
+def test_hstop_kinds():
+    with ThreadPoolExecutor(1) as pool:
+        simplified = sweep(BASE, grid(A_d2=[1.0], beta=[1e6, 0.0]), kind="hstop-simplified", executor=pool)
+        complete = sweep(BASE, [{"beta": 1.0}, {"theta_deg": 10.0}], kind="hstop", executor=pool)
+    big_beta, zero_beta = simplified.records
+    assert big_beta["h_stop"] == pytest.approx(2.404825557695773, rel=1e-6)   # (7.3): j_01 A^(-1/2)
+    assert zero_beta["status"] == "invalid_input" and "dissipative base" in zero_beta["error_message"]
+    ok, no_bulk = complete.records
+    assert ok["h_stop"] == pytest.approx(42.3807, abs=1e-4) and ok["error_estimate"] == 0.0
+    assert (no_bulk["status"], no_bulk["reason"]) == ("no_steady_flow", "no_bulk_state")
+
+
+@pytest.mark.parametrize("kind, point, message", [
+    ("solve", {"A_d2": 1.0}, "cannot vary ['A_d2']"),
+    ("hstop", {"h": 10.0}, "cannot vary ['h']"),
+    ("fold", {"h": 10.0}, "unknown sweep kind 'fold'"),
+])
+def test_parameters_a_kind_cannot_vary_are_rejected(kind, point, message):
+    with pytest.raises(InvalidInputError, match=message.replace("[", r"\[").replace("]", r"\]")):
+        sweep(BASE, [point], kind=kind)
+
+
+@pytest.mark.parametrize("text, expected", [
+    ("beta=0.1,1,10", ("beta", [0.1, 1.0, 10.0])),
+    ("h=10:30:3", ("h", [10.0, 20.0, 30.0])),
+    ("A_d2=0.01:1:3:log", ("A_d2", pytest.approx([0.01, 0.1, 1.0]))),
+])
+def test_parse_axis(text, expected):
+    assert parse_axis(text) == expected
+
+
+@pytest.mark.parametrize("text", ["beta", "beta=", "beta=a,b", "h=1:2", "h=1:2:3:lin", "h=1:2:0"])
+def test_parse_axis_rejects_malformed_axes(text):
+    with pytest.raises(InvalidInputError, match="sweep axis"):
+        parse_axis(text)
+
+
+def test_sweep_table_combines_points_with_axes():
+    kind, points = points_from_table({"kind": "hstop", "beta": [0.1, 10.0],
+                                      "points": [{"e_n": 0.8, "e_t": 1.0}, {"e_n": 0.7, "e_t": 1.0}]})
+    assert kind == "hstop" and len(points) == 4 and list(points[0]) == ["beta", "e_n", "e_t"]
+    with pytest.raises(InvalidInputError, match="neither axes nor points"):
+        points_from_table({"kind": "solve"})
