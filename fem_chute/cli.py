@@ -1,54 +1,243 @@
 """The ``fem-chute`` command line.
 
-Exit codes: 0 success; 2 invalid input; 3 no steady flow (a result, JSON still
-printed); 4 non-convergence; 1 anything unexpected.
+Subcommands: ``solve`` (one layer), ``hstop`` (minimum flowing height),
+``bulk`` (bulk state), ``sweep`` (a parameter grid), ``validate`` (the
+repository's validation suite), ``export`` (VTU, XDMF, CSV, JSON of a profile).
+Each takes ``--json`` (one JSON object on stdout) and prints a human summary
+otherwise; diagnostics and progress bars go to stderr.
+
+Exit codes: 0 success; 2 invalid input (bad flag, value or file); 3 no steady
+flow (a result: the JSON is still printed); 4 non-convergence; 5 validation
+checks failed; 1 anything unexpected.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
+import importlib
+import os
 import sys
+from pathlib import Path
 
-import numpy as np
+from tqdm import tqdm
 
 from .errors import ConvergenceError, InvalidInputError, NoSteadyFlow
-from .io.jsonio import dumps
-from .physics.bulk import bulk_state
-from .physics.material import Material
+from .io.export import FORMATS, ProfileData, export, read_profile_json, write_vtu
+from .io.jsonio import dumps, write_json
+from .io.plots import plot_existence_map, plot_hstop_curves, plot_profiles, point_label, save_figure
+from .io.scenefile import read_scene_file, write_scene_file
 from .physics.models import PARTICLE_MODELS
 from .physics.pair import PAIR_FUNCTIONS
+from .scene import Scene
+from .solvers.layer import bulk_for, solve
+from .sweep import KINDS, grid, hstop_record, outcome_of, parse_axis, points_from_table, simplified_hstop_record, sweep
 
-EXIT_OK, EXIT_UNEXPECTED, EXIT_INVALID, EXIT_NO_FLOW, EXIT_NOT_CONVERGED = 0, 1, 2, 3, 4
+EXIT_OK, EXIT_UNEXPECTED, EXIT_INVALID, EXIT_NO_FLOW, EXIT_NOT_CONVERGED, EXIT_VALIDATION_FAILED = 0, 1, 2, 3, 4, 5
 
+DEFAULT = Scene()
+# More profile curves than this in one figure cannot be told apart.
+MAX_PROFILE_CURVES = 12
+# Scene entries that can be given as flags; a flag that is given overrides the scene file.
+SCENE_FLAGS = ("model", "e_n", "e_t", "pair", "phi_o", "theta_deg", "h", "beta", "rtol", "order", "mesh")
+
+
+# --- arguments ---------------------------------------------------------------------------------------------
 
 def add_material_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--model", choices=sorted(PARTICLE_MODELS), default="partially-rough",
-                        help="particle model of Table 1 (default: partially-rough)")
-    parser.add_argument("--e-n", type=float, default=0.7, help="normal restitution e_n in (0, 1) (default 0.7)")
-    parser.add_argument("--e-t", type=float, default=1.0, help="tangential restitution e_t in [-1, 1] (default 1)")
-    parser.add_argument("--pair", choices=sorted(PAIR_FUNCTIONS), default="torquato",
-                        help="pair distribution function (default: torquato, eq. 2.7)")
+    group = parser.add_argument_group("material")
+    group.add_argument("--model", choices=sorted(PARTICLE_MODELS),
+                       help=f"particle model of Table 1 (default: {DEFAULT.model})")
+    group.add_argument("--e-n", type=float, help=f"normal restitution e_n in (0, 1) (default {DEFAULT.e_n:g})")
+    group.add_argument("--e-t", type=float, help=f"tangential restitution e_t in [-1, 1] (default {DEFAULT.e_t:g})")
+    group.add_argument("--pair", choices=sorted(PAIR_FUNCTIONS),
+                       help=f"pair distribution function (default: {DEFAULT.pair}, eq. 2.7)")
+    state = group.add_mutually_exclusive_group()
+    state.add_argument("--phi-o", type=float, help=f"bulk volume fraction phi_o (default {DEFAULT.phi_o:g})")
+    state.add_argument("--theta-deg", type=float, help="inclination theta in degrees (instead of --phi-o)")
 
 
-def add_state_arguments(parser: argparse.ArgumentParser) -> None:
-    group = parser.add_mutually_exclusive_group()
-    group.add_argument("--phi-o", type=float, help="bulk volume fraction phi_o (default 0.6)")
-    group.add_argument("--theta-deg", type=float, help="inclination theta in degrees (instead of --phi-o)")
+def add_beta_argument(parser) -> None:
+    parser.add_argument("--beta", type=float,
+                        help=f"beta d of the base condition dT/dy = beta T: > 0 dissipative, < 0 energising "
+                             f"(default {DEFAULT.beta:g})")
 
 
-def material_from_args(args) -> Material:
-    return Material(args.model, args.e_n, args.e_t, args.pair)
+def add_layer_arguments(parser: argparse.ArgumentParser) -> None:
+    group = parser.add_argument_group("layer and numerics")
+    group.add_argument("--h", type=float, help=f"layer height h = M/phi_o in d (default {DEFAULT.h:g})")
+    add_beta_argument(group)
+    group.add_argument("--rtol", type=float,
+                       help=f"relative tolerance on the reported quantities (default {DEFAULT.rtol:g})")
+    group.add_argument("--order", type=int, help=f"finite element degree, 1 to 10 (default {DEFAULT.order})")
+    group.add_argument("--mesh", help="initial mesh file (any meshio format, e.g. meshes/uniform_32.vtu)")
+    group.add_argument("--max-seconds", type=float, help="wall-time bound of one solve, in s")
 
 
-def state_kwargs(args) -> dict:
-    if args.theta_deg is not None:
-        return {"theta": float(np.radians(args.theta_deg))}
-    return {"phi_o": 0.6 if args.phi_o is None else args.phi_o}
+def add_scene_argument(parser, what: str = "a scene file (TOML); flags override its entries") -> None:
+    parser.add_argument("scene", nargs="?", metavar="SCENE", help=what)
+
+
+def add_output_arguments(parser, output_help: str, progress: bool = True) -> None:
+    parser.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+    if output_help:
+        parser.add_argument("--output", "-o", metavar="DIR", help=output_help)
+    if progress:
+        parser.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
+
+
+def scene_from_args(args, base: Scene | None = None) -> Scene:
+    """The scene file's scene (or ``base``, or the default), with the flags that were given applied."""
+    if base is None:
+        base = read_scene_file(args.scene).scene if getattr(args, "scene", None) else DEFAULT
+    changes = {name: getattr(args, name) for name in SCENE_FLAGS if getattr(args, name, None) is not None}
+    return base.with_changes(**changes)
+
+
+def show_progress(args) -> bool:
+    return not getattr(args, "no_progress", True) and sys.stderr.isatty()
+
+
+@contextlib.contextmanager
+def refinement_progress(enabled: bool, rtol: float):
+    """A tqdm bar advanced once per adaptive cycle, showing elements and the worst relative estimate."""
+    with tqdm(desc=f"adaptive refinement to rtol {rtol:g}", unit="cycle", disable=not enabled, file=sys.stderr) as bar:
+        def report(cycle: int, n_elements: int, worst: float) -> None:
+            bar.set_postfix(elements=n_elements, estimate=f"{worst:.2e}", refresh=False)
+            bar.update(1)
+
+        yield report
+
+
+def emit(args, report: dict, lines: list[str]) -> None:
+    """``report`` as JSON with --json, else the human lines."""
+    print(dumps(report) if args.json else "\n".join(lines))
+
+
+def no_flow_report(exc: NoSteadyFlow, **context) -> dict:
+    return {"status": "no_steady_flow", "reason": exc.reason, "message": str(exc), "details": exc.details,
+            **context}
+
+
+def report_no_flow(args, exc: NoSteadyFlow, **context) -> int:
+    if getattr(args, "json", False):
+        print(dumps(no_flow_report(exc, **context)))
+    print(f"fem-chute: no steady flow ({exc.reason}): {exc}", file=sys.stderr)
+    return EXIT_NO_FLOW
+
+
+def files_line(paths) -> str:
+    return "wrote: " + ", ".join(str(p) for p in paths)
+
+
+# --- solve and export --------------------------------------------------------------------------------------
+
+def solve_scene(args, scene: Scene):
+    with refinement_progress(show_progress(args), scene.rtol) as progress:
+        return solve(scene, max_seconds=args.max_seconds, progress=progress)
+
+
+def solution_lines(s: dict) -> list[str]:
+    worst = max((v / abs(s[k]) for k, v in s["error_estimate"].items() if s.get(k)), default=0.0)
+    return [
+        f"flowing state: theta = {s['theta_deg']:.4f} deg, phi_o = {s['phi_o']:.6g}, chi_o = {s['chi_o']:.6g}",
+        f"  layer: h = M/phi_o = {s['h']:.6g} d (hold-up M = {s['M']:.6g}), beta d = {s['beta']:g}",
+        f"  base: T = {s['T_base']:.6g} g d, phi = {s['phi_base']:.6g}, chi = {s['chi_base']:.6g}",
+        f"  T_max = {s['T_max']:.6g} g d at y = {s['y_T_max']:.4g} d; surface T = {s['T_top']:.6g} g d",
+        f"  flow rate Q = {s['flow_rate']:.6g} d^2 (g d)^(1/2), mean velocity {s['mean_velocity']:.6g} (g d)^(1/2), "
+        f"Froude {s['froude']:.4g}",
+        f"  {s['n_elements']} elements of degree {s['order']}, {s['newton_iterations']} Newton iterations, "
+        f"largest relative error estimate {worst:.2g} ({s['error_estimate_method']})",
+    ]
+
+
+def command_solve(args) -> int:
+    scene = scene_from_args(args)
+    outdir = Path(args.output) if args.output else None
+    try:
+        solution = solve_scene(args, scene)
+    except NoSteadyFlow as exc:
+        context = {"h": scene.h, "beta": scene.beta, "scene": scene.to_dict()}
+        if outdir is not None:
+            path = write_json(no_flow_report(exc, **context), outdir / "summary.json")
+            print(f"fem-chute: {files_line([path])}", file=sys.stderr)
+        return report_no_flow(args, exc, **context)
+    report = {**solution.summary(), "scene": scene.to_dict()}
+    lines = solution_lines(report)
+    if outdir is not None:
+        data = ProfileData.from_solution(solution)
+        files = {"summary": outdir / "summary.json", "scene": outdir / "scene.toml"}
+        figures = save_figure(plot_profiles([data], title=scene_title(report)), outdir / "profiles")
+        files.update(png=figures[0], pdf=figures[1], vtu=write_vtu(data, outdir / "profile.vtu"))
+        write_scene_file(files["scene"], scene, header="the scene solved by fem-chute solve")
+        report["output_files"] = {k: str(v) for k, v in files.items()}
+        write_json(report, files["summary"])
+        lines.append(f"outputs in {outdir}/: " + ", ".join(Path(p).name for p in files.values()))
+    emit(args, report, lines)
+    return EXIT_OK
+
+
+def scene_title(summary: dict) -> str:
+    scene = summary["scene"]
+    return (f"{scene['model']}, e_n = {scene['e_n']:g}, e_t = {scene['e_t']:g}, {scene['pair']}: "
+            f"phi_o = {summary['phi_o']:.4g}, theta = {summary['theta_deg']:.3f} deg, h = {summary['h']:.4g} d, "
+            f"beta d = {summary['beta']:g}")
+
+
+def command_export(args) -> int:
+    formats = [f.strip() for f in args.formats.split(",") if f.strip()]
+    given = [name for name in SCENE_FLAGS if getattr(args, name, None) is not None]
+    if args.scene and args.scene.endswith(".json"):
+        if given:
+            raise InvalidInputError(f"scene flags {given} apply only when solving, not to a loaded profile")
+        data = read_profile_json(args.scene)
+    else:
+        scene = scene_from_args(args)
+        try:
+            data = ProfileData.from_solution(solve_scene(args, scene))
+        except NoSteadyFlow as exc:
+            return report_no_flow(args, exc, h=scene.h, beta=scene.beta, scene=scene.to_dict())
+    files = export(data, args.output, formats)
+    report = {"status": "flowing", "output_files": {k: str(v) for k, v in files.items()},
+              "n_points": int(data.profiles.y.size), "summary": data.summary}
+    emit(args, report, [f"exported the profile ({data.profiles.y.size} points, h = {data.summary['h']:.6g} d)",
+                        files_line(files.values())])
+    return EXIT_OK
+
+
+# --- h_stop and bulk ---------------------------------------------------------------------------------------
+
+def command_hstop(args) -> int:
+    if args.simplified:
+        if args.A_d2 is None or args.beta is None:
+            raise InvalidInputError("--simplified needs --A-d2 X and --beta B")
+        given = [name for name in SCENE_FLAGS if getattr(args, name, None) is not None and name != "beta"]
+        if args.scene or given:
+            raise InvalidInputError(f"the simplified model (6.4) takes only --A-d2 and --beta, not a scene {given}")
+        record = simplified_hstop_record(args.A_d2, args.beta)
+        what = f"simplified equation (6.4), A d^2 = {args.A_d2:g}, beta d = {args.beta:g}"
+    else:
+        if args.A_d2 is not None:
+            raise InvalidInputError("--A-d2 belongs to the simplified model: add --simplified")
+        scene = scene_from_args(args)
+        record = hstop_record(scene)
+        what = (f"complete model, {scene.model}, e_n = {scene.e_n:g}, e_t = {scene.e_t:g}, {scene.pair}, "
+                f"theta = {record['theta_deg']:.4f} deg (phi_o = {record['phi_o']:.6g}), beta d = {scene.beta:g}")
+    lines = [f"h_stop = {record['h_stop']:.10g} d  ({what})", f"  method: {record['method']}"]
+    if record["model"] == "complete":
+        lines.append(f"  h_stop = M_stop/phi_o; hold-up M_stop = {record['M_stop']:.6g}, compacted thickness "
+                     f"M_stop/phi_c = {record['compacted_thickness']:.6g} d")
+        if not record["boundary_layer_exists"]:
+            lines.append(f"  note: R_c = {record['R_c']:.4g} <= 0: no bottom boundary layer, so a layer of this "
+                         "material does not flow steadily at any height")
+    emit(args, record, lines)
+    return EXIT_OK
 
 
 def command_bulk(args) -> int:
-    state = bulk_state(material_from_args(args), **state_kwargs(args))
-    summary = {"material": material_from_args(args).describe(), **state.summary()}
+    scene = scene_from_args(args)
+    state = bulk_for(scene)
+    summary = {"material": scene.material.describe(), **state.summary()}
     if args.json:
         print(dumps(summary))
     else:
@@ -64,33 +253,221 @@ def command_bulk(args) -> int:
     return EXIT_OK
 
 
+# --- sweep -------------------------------------------------------------------------------------------------
+
+def sweep_points(args, table: dict | None) -> tuple[str, list[dict]]:
+    """(kind, points) from --grid axes if given, else from the scene file's [sweep] table."""
+    if args.grid:
+        axes = dict(parse_axis(text) for text in args.grid)
+        kind = args.kind or "solve"
+        return kind, grid(**axes)
+    if table is None:
+        raise InvalidInputError("nothing to sweep: give --grid NAME=VALUES (repeatable) or a scene file with a "
+                                "[sweep] table")
+    kind, points = points_from_table(table)
+    return (args.kind or kind), points
+
+
+@contextlib.contextmanager
+def sweep_executor(args):
+    """None (the sweep's own process pool) or a dask.distributed executor for --scheduler."""
+    if not args.scheduler:
+        yield None
+        return
+    try:
+        from distributed import Client
+    except ImportError:
+        raise InvalidInputError("--scheduler needs dask.distributed: pip install 'dask[distributed]'") from None
+    with Client(args.scheduler) as client:
+        yield client.get_executor()
+
+
+def sweep_figures(result, kind: str, outdir: Path) -> list[Path]:
+    """h_stop curves (h_stop kinds); for solve, an existence map (2 or more parameters) and the
+    profiles of the flowing points (when there are at most MAX_PROFILE_CURVES)."""
+    names = result.parameters
+    if kind != "solve":
+        title = "simplified equation (6.4)" if kind == "hstop-simplified" else "complete model"
+        return save_figure(plot_hstop_curves(result.records, names[0], names[1:], title=title), outdir / "hstop")
+    paths = []
+    if len(names) >= 2:
+        paths += save_figure(plot_existence_map(result.records, names[0], names[1]), outdir / "existence")
+    flowing = [(r, s) for r, s in zip(result.records, result.solutions) if s is not None]
+    if 0 < len(flowing) <= MAX_PROFILE_CURVES:
+        labels = [point_label(r, names) for r, _ in flowing]
+        paths += save_figure(plot_profiles([ProfileData.from_solution(s) for _, s in flowing], labels),
+                             outdir / "profiles")
+    return paths
+
+
+def command_sweep(args) -> int:
+    file = read_scene_file(args.scene) if args.scene else None
+    scene = scene_from_args(args, base=file.scene if file else DEFAULT)
+    kind, points = sweep_points(args, file.sweep if file else None)
+    outdir = Path(args.output) if args.output else None
+    with sweep_executor(args) as executor:
+        result = sweep(scene, points, kind=kind, executor=executor, max_workers=args.workers,
+                       progress=show_progress(args), keep_solutions=outdir is not None and kind == "solve",
+                       max_seconds=args.max_seconds)
+    report = {"kind": kind, "n_points": len(result.records), "counts": result.counts(),
+              "parameters": result.parameters, "scene": scene.to_dict(), "records": result.records}
+    lines = [f"sweep ({kind}) of {len(points)} points over {', '.join(result.parameters)}: "
+             + ", ".join(f"{n} {status}" for status, n in result.counts().items())]
+    value = "T_max" if kind == "solve" else "h_stop"
+    for r in result.records:
+        where = ", ".join(f"{n} = {r[n]:g}" for n in result.parameters)
+        shown = f"{value} = {r[value]:.6g}" if r.get(value) is not None else (r["reason"] or r["error_type"] or "")
+        lines.append(f"  [{r['index']}] {where}: {r['status']} {shown}")
+    if outdir is not None:
+        files = [result.write_csv(outdir / "sweep.csv"), write_json(report, outdir / "sweep.json")]
+        files += sweep_figures(result, kind, outdir)
+        report["output_files"] = [str(p) for p in files]
+        lines.append(files_line(files))
+    emit(args, report, lines)
+    return EXIT_OK
+
+
+# --- validate ----------------------------------------------------------------------------------------------
+
+def load_validation(directory: Path):
+    """Import ``<directory>/run.py`` as the module ``<directory name>.run``.
+
+    The directory's parent goes on sys.path so that the suite can import its
+    own sibling modules as a package; a cached package of the same name from
+    another folder is dropped first.
+    """
+    directory = directory.resolve()
+    if not (directory / "run.py").is_file():
+        raise InvalidInputError(
+            f"no validation suite: {directory / 'run.py'} does not exist (it provides run_all(quick, outdir)). "
+            "Run from the repository root or pass --validation-dir DIR.")
+    package = directory.name
+    cached = sys.modules.get(package)
+    if cached is not None and str(directory) not in [str(Path(p).resolve()) for p in getattr(cached, "__path__", [])]:
+        for name in [n for n in sys.modules if n == package or n.startswith(package + ".")]:
+            del sys.modules[name]
+    sys.path.insert(0, str(directory.parent))
+    try:
+        module = importlib.import_module(f"{package}.run")
+    finally:
+        sys.path.remove(str(directory.parent))
+    if not callable(getattr(module, "run_all", None)):
+        raise InvalidInputError(f"{directory / 'run.py'} has no function run_all(quick, outdir)")
+    return module
+
+
+def command_validate(args) -> int:
+    directory = Path(args.validation_dir) if args.validation_dir else Path.cwd() / "validation"
+    module = load_validation(directory)
+    outdir = Path(args.output) if args.output else directory / "output"
+    outdir.mkdir(parents=True, exist_ok=True)
+    # keep stdout for the one JSON object: whatever the suite prints goes to stderr
+    with contextlib.redirect_stdout(sys.stderr if args.json else sys.stdout):
+        summary = module.run_all(quick=args.quick, outdir=outdir)
+    path = write_json(summary, outdir / "validation_summary.json")
+    figures = sorted(str(p) for p in outdir.rglob("*") if p.suffix in (".png", ".pdf"))
+    report = {"summary": summary, "summary_file": str(path), "figures": figures, "quick": args.quick}
+    emit(args, report, [f"validation ({'quick' if args.quick else 'full'}) finished: summary in {path}",
+                        f"  {len(figures)} figure files in {outdir}/"])
+    passed = summary.get("passed") if isinstance(summary, dict) else None
+    return EXIT_VALIDATION_FAILED if passed is False else EXIT_OK
+
+
+# --- parser ------------------------------------------------------------------------------------------------
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="fem-chute", description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(prog="fem-chute",
+                                     description="Steady dense granular flow down an incline from kinetic theory "
+                                                 "(Kumaran, J. Fluid Mech. 2008), by finite elements. Units: "
+                                                 "particle mass, diameter d and gravity g are 1.",
+                                     epilog="exit codes: 0 ok, 2 invalid input, 3 no steady flow, "
+                                            "4 not converged, 5 validation failed, 1 unexpected")
     sub = parser.add_subparsers(dest="command", required=True)
 
-    bulk = sub.add_parser("bulk", help="bulk state and boundary-layer parameters (sections 3-4)")
-    add_material_arguments(bulk)
-    add_state_arguments(bulk)
-    bulk.add_argument("--json", action="store_true", help="print one JSON object on stdout")
-    bulk.set_defaults(run=command_bulk)
+    p = sub.add_parser("solve", help="solve one layer of the complete model",
+                       description="Solve the complete model for one scene (a TOML file and/or flags) to its "
+                                   "tolerance. A state with no steady flow exits with code 3 and still prints "
+                                   "its JSON (status, reason, details).")
+    add_scene_argument(p)
+    add_material_arguments(p)
+    add_layer_arguments(p)
+    add_output_arguments(p, "write profiles.png/.pdf, summary.json, profile.vtu and scene.toml to DIR")
+    p.set_defaults(run=command_solve)
+
+    p = sub.add_parser("hstop", help="minimum flowing height h_stop",
+                       description="h_stop of the complete model (material flags or a scene file, and --beta) "
+                                   "or, with --simplified, of the simplified equation (6.4) (--A-d2, --beta).")
+    add_scene_argument(p)
+    add_material_arguments(p)
+    add_beta_argument(p)
+    p.add_argument("--simplified", action="store_true", help="the simplified equation (6.4) instead")
+    p.add_argument("--A-d2", dest="A_d2", type=float, help="A d^2 of (6.4) (with --simplified)")
+    add_output_arguments(p, "", progress=False)
+    p.set_defaults(run=command_hstop)
+
+    p = sub.add_parser("bulk", help="bulk state and boundary-layer parameters (sections 3-4)")
+    add_scene_argument(p)
+    add_material_arguments(p)
+    add_output_arguments(p, "", progress=False)
+    p.set_defaults(run=command_bulk)
+
+    p = sub.add_parser("sweep", help="a parameter grid, locally or on a dask cluster",
+                       description="Evaluate a kind of computation over a grid around a scene. Failed points are "
+                                   "kept in the table with their exception type and message.")
+    add_scene_argument(p, "a scene file (TOML), optionally with a [sweep] table; flags override its scene")
+    add_material_arguments(p)
+    add_layer_arguments(p)
+    p.add_argument("--kind", choices=sorted(KINDS), help="what to compute at each point (default: solve)")
+    p.add_argument("--grid", action="append", metavar="NAME=VALUES",
+                   help="an axis: NAME=V1,V2,... or NAME=START:STOP:N or NAME=START:STOP:N:log (repeatable; "
+                        "names: phi_o, theta_deg, e_n, e_t, h, beta; A_d2 and beta for hstop-simplified)")
+    p.add_argument("--workers", type=int, help="processes of the local pool (default: the CPU count)")
+    p.add_argument("--scheduler", metavar="ADDRESS", help="run on this dask.distributed scheduler instead")
+    add_output_arguments(p, "write sweep.csv, sweep.json and figures (profiles, existence map or h_stop curves)")
+    p.set_defaults(run=command_sweep)
+
+    p = sub.add_parser("validate", help="run the repository's validation suite",
+                       description="Import validation/run.py (from the current directory, or --validation-dir) "
+                                   "and call run_all(quick, outdir): figures and a JSON summary in DIR.")
+    p.add_argument("--quick", action="store_true", help="the quick subset")
+    p.add_argument("--validation-dir", metavar="DIR", help="the folder holding run.py (default: ./validation)")
+    add_output_arguments(p, "where figures and validation_summary.json go (default: <validation dir>/output)",
+                         progress=False)
+    p.set_defaults(run=command_validate)
+
+    p = sub.add_parser("export", help="write a profile as VTU, XDMF, CSV and JSON",
+                       description="Solve a scene (TOML file and/or flags) or load a profile JSON written by "
+                                   "fem-chute, and write it to DIR/profile.<format>.")
+    add_scene_argument(p, "a scene file (TOML) to solve, or a profile JSON (profile.json) to convert")
+    add_material_arguments(p)
+    add_layer_arguments(p)
+    p.add_argument("--formats", default=",".join(FORMATS), help=f"comma-separated (default {','.join(FORMATS)})")
+    add_output_arguments(p, "output folder (required)")
+    p.set_defaults(run=command_export)
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    if args.command == "export" and not args.output:
+        parser.error("export needs --output DIR")
     try:
         return args.run(args)
     except InvalidInputError as exc:
         print(f"fem-chute: invalid input: {exc}", file=sys.stderr)
         return EXIT_INVALID
     except NoSteadyFlow as exc:
-        if getattr(args, "json", False):
-            print(dumps({"status": "no_steady_flow", "reason": exc.reason, "message": str(exc),
-                         "details": exc.details}))
-        print(f"fem-chute: no steady flow ({exc.reason}): {exc}", file=sys.stderr)
-        return EXIT_NO_FLOW
+        return report_no_flow(args, exc)
+    except BrokenPipeError:
+        # the reader closed stdout early (`fem-chute ... | head`): silence the interpreter's
+        # flush of the dead pipe at exit, as the Python docs recommend
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return EXIT_UNEXPECTED
     except ConvergenceError as exc:
+        if getattr(args, "json", False):
+            print(dumps({**outcome_of(exc), "message": str(exc),
+                         "residual_history": exc.residual_history, "parameters": exc.parameters}))
         print(f"fem-chute: not converged: {exc}", file=sys.stderr)
         return EXIT_NOT_CONVERGED
 

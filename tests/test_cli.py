@@ -1,0 +1,209 @@
+"""`fem-chute` subcommands: --help, --json output, human summaries, output files and exit codes."""
+
+import json
+from pathlib import Path
+
+import meshio
+import pytest
+
+from fem_chute import cli
+from fem_chute.cli import EXIT_INVALID, EXIT_NO_FLOW, EXIT_NOT_CONVERGED, EXIT_OK, EXIT_VALIDATION_FAILED, main
+from fem_chute.errors import ConvergenceError
+from fem_chute.io.scenefile import read_scene_file
+
+SOLVE_KEYS = {"status", "h", "M", "theta_deg", "beta", "T_base", "T_max", "phi_base", "chi_base", "flow_rate",
+              "error_estimate", "n_elements", "newton_iterations"}
+HSTOP_KEYS = {"h_stop", "model", "method", "error_estimate", "closed_form"}
+
+
+def run(capsys, *argv):
+    code = main([str(a) for a in argv])
+    out = capsys.readouterr()
+    return code, out.out, out.err
+
+
+@pytest.mark.parametrize("command", ["solve", "hstop", "bulk", "sweep", "validate", "export"])
+def test_every_subcommand_has_help_and_json(capsys, command):
+    with pytest.raises(SystemExit) as exit_:
+        main([command, "--help"])
+    assert exit_.value.code == 0 and "--json" in capsys.readouterr().out
+
+
+def test_solve_json(capsys):
+    code, out, _ = run(capsys, "solve", "--json")
+    data = json.loads(out)
+    assert code == EXIT_OK and SOLVE_KEYS <= set(data) and data["status"] == "flowing"
+    assert data["h"] == 100.0 and data["M"] == pytest.approx(60.0) and data["newton_iterations"] > 0
+    assert set(data["error_estimate"]) == {"T_base", "T_max", "chi_base", "flow_rate"}
+
+
+def test_solve_human_summary(capsys):
+    code, out, _ = run(capsys, "solve", "--e-n", "0.7", "--h", "80", "--order", "2", "--rtol", "1e-4")
+    assert code == EXIT_OK and out.startswith("flowing state: theta = 21.7990 deg")
+    assert "h = M/phi_o = 80 d" in out and "elements of degree 2" in out
+
+
+def test_solve_scene_file_with_a_flag_overriding_it(capsys, tmp_path):
+    scene = tmp_path / "scene.toml"
+    scene.write_text('e_n = 0.8\nh = 40.0\nbeta = 1.0\n')
+    code, out, _ = run(capsys, "solve", scene, "--json")
+    assert code == EXIT_NO_FLOW and json.loads(out)["status"] == "no_steady_flow"
+    code, out, _ = run(capsys, "solve", scene, "--h", "100", "--json")
+    assert code == EXIT_OK and json.loads(out)["h"] == 100.0 and json.loads(out)["scene"]["e_n"] == 0.8
+
+
+def test_solve_no_steady_flow_exits_3_and_still_prints_json(capsys):
+    code, out, err = run(capsys, "solve", "--e-n", "0.8", "--h", "40", "--beta", "1", "--json")
+    data = json.loads(out)
+    assert code == EXIT_NO_FLOW and data["status"] == "no_steady_flow" and data["reason"] == "below_h_stop"
+    assert data["details"]["h_stop"] == pytest.approx(42.3807, abs=1e-4) and data["h"] == 40.0
+    assert "no steady flow (below_h_stop)" in err
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--h", "-5"], "h = -5.0 is outside the valid range"),
+    (["--phi-o", "0.7"], "phi_o = 0.7 is outside the valid range"),
+    (["--order", "0"], "order must be an integer in [1, 10]"),
+])
+def test_solve_invalid_input_exits_2(capsys, argv, message):
+    code, out, err = run(capsys, "solve", *argv)
+    assert code == EXIT_INVALID and out == "" and message in err
+
+
+def test_invalid_scene_files_exit_2_naming_the_problem(capsys, tmp_path):
+    (tmp_path / "bad.toml").write_text("h = [\n")
+    (tmp_path / "typo.toml").write_text("betta = 1\n")
+    code, _, err = run(capsys, "solve", tmp_path / "bad.toml")
+    assert code == EXIT_INVALID and "is not valid TOML" in err
+    code, _, err = run(capsys, "solve", tmp_path / "typo.toml")
+    assert code == EXIT_INVALID and "unknown scene key(s) ['betta']" in err
+
+
+def test_not_converged_exits_4_with_the_residual_history(capsys, monkeypatch):
+    def fail(scene, **kwargs):
+        raise ConvergenceError("Newton stalled", residual_history=[1.0, 0.5], parameters={"h": scene.h})
+
+    monkeypatch.setattr(cli, "solve", fail)
+    code, out, err = run(capsys, "solve", "--json")
+    data = json.loads(out)
+    assert code == EXIT_NOT_CONVERGED and data["status"] == "not_converged"
+    assert data["residual_history"] == [1.0, 0.5] and "not converged: Newton stalled" in err
+
+
+def test_solve_output_folder(capsys, tmp_path):
+    outdir = tmp_path / "fem_chute_output"
+    code, out, _ = run(capsys, "solve", "--output", outdir)
+    names = {"profiles.png", "profiles.pdf", "summary.json", "profile.vtu", "scene.toml"}
+    assert code == EXIT_OK and {p.name for p in outdir.iterdir()} == names
+    assert f"outputs in {outdir}/" in out
+    summary = json.loads((outdir / "summary.json").read_text())
+    assert summary["status"] == "flowing" and Path(summary["output_files"]["vtu"]).exists()
+    assert "T" in meshio.read(outdir / "profile.vtu").point_data
+    assert read_scene_file(outdir / "scene.toml").scene.to_dict() == summary["scene"]
+
+
+def test_hstop_complete_and_simplified(capsys):
+    code, out, _ = run(capsys, "hstop", "--e-n", "0.8", "--phi-o", "0.6", "--beta", "1", "--json")
+    data = json.loads(out)
+    assert code == EXIT_OK and HSTOP_KEYS <= set(data) and data["model"] == "complete"
+    assert data["h_stop"] == data["closed_form"] == pytest.approx(42.3807, abs=1e-4) and data["error_estimate"] == 0
+    code, out, _ = run(capsys, "hstop", "--simplified", "--A-d2", "1", "--beta", "1e8", "--json")
+    data = json.loads(out)
+    assert code == EXIT_OK and data["model"] == "simplified" and data["h_stop"] == pytest.approx(2.404826, rel=1e-6)
+    code, out, _ = run(capsys, "hstop", "--simplified", "--A-d2", "1", "--beta", "1")
+    assert code == EXIT_OK and out.startswith("h_stop = 0.89609") and "machine precision" in out
+
+
+@pytest.mark.parametrize("argv, code, message", [
+    (["--simplified", "--beta", "1"], EXIT_INVALID, "--simplified needs --A-d2 X and --beta B"),
+    (["--A-d2", "1", "--beta", "1"], EXIT_INVALID, "--A-d2 belongs to the simplified model"),
+    (["--simplified", "--A-d2", "1", "--beta", "1", "--e-n", "0.8"], EXIT_INVALID, "takes only --A-d2 and --beta"),
+    (["--beta", "0"], EXIT_INVALID, "h_stop exists only for a dissipative base"),
+    (["--theta-deg", "40", "--beta", "1"], EXIT_NO_FLOW, "no steady flow (no_bulk_state)"),
+])
+def test_hstop_errors(capsys, argv, code, message):
+    got, _, err = run(capsys, "hstop", *argv)
+    assert got == code and message in err
+
+
+def test_sweep_grid_json(capsys):
+    code, out, _ = run(capsys, "sweep", "--e-n", "0.8", "--grid", "h=40,100", "--workers", "1", "--json")
+    data = json.loads(out)
+    assert code == EXIT_OK and data["counts"] == {"no_steady_flow": 1, "flowing": 1}
+    assert [r["status"] for r in data["records"]] == ["no_steady_flow", "flowing"]
+
+
+def test_sweep_scene_file_output(capsys, tmp_path):
+    scene = tmp_path / "s.toml"
+    scene.write_text('e_n = 0.8\n[sweep]\nbeta = [0.1, 1.0]\nh = [40.0, 100.0]\n')
+    code, out, _ = run(capsys, "sweep", scene, "--workers", "2", "--output", tmp_path / "out")
+    written = {p.name for p in (tmp_path / "out").iterdir()}
+    assert code == EXIT_OK and out.startswith("sweep (solve) of 4 points over beta, h")
+    assert {"sweep.csv", "sweep.json", "existence.png", "existence.pdf", "profiles.png", "profiles.pdf"} == written
+
+
+def test_sweep_hstop_curves(capsys, tmp_path):
+    code, out, _ = run(capsys, "sweep", "--kind", "hstop-simplified", "--grid", "A_d2=0.01:10:4:log",
+                       "--grid", "beta=0.1,10", "--workers", "1", "--output", tmp_path)
+    assert code == EXIT_OK and "8 ok" in out and (tmp_path / "hstop.png").exists()
+
+
+@pytest.mark.parametrize("argv, message", [
+    ([], "nothing to sweep"),
+    (["--grid", "h=1:2"], "cannot read sweep axis"),
+    (["--grid", "A_d2=1,2"], "cannot vary ['A_d2']"),
+])
+def test_sweep_invalid_input(capsys, argv, message):
+    code, _, err = run(capsys, "sweep", *argv)
+    assert code == EXIT_INVALID and message in err
+
+
+def test_validate_without_a_suite_says_so(capsys, tmp_path):
+    code, out, err = run(capsys, "validate", "--quick", "--validation-dir", tmp_path / "validation")
+    assert code == EXIT_INVALID and out == ""
+    assert "no validation suite" in err and "run_all(quick, outdir)" in err and "--validation-dir" in err
+
+
+def make_suite(root: Path, passed: bool) -> Path:
+    suite = root / "validation"
+    suite.mkdir(parents=True)
+    (suite / "__init__.py").write_text("")
+    (suite / "checks.py").write_text("def check(quick):\n    return {'quick': quick}\n")
+    (suite / "run.py").write_text(
+        "from validation.checks import check\n"
+        "def run_all(quick, outdir):\n"
+        "    print('running the suite')\n"
+        "    (outdir / 'fig.png').write_bytes(b'png')\n"
+        f"    return {{'passed': {passed}, **check(quick)}}\n")
+    return suite
+
+
+@pytest.mark.parametrize("passed, code", [(True, EXIT_OK), (False, EXIT_VALIDATION_FAILED)])
+def test_validate_runs_the_suite(capsys, tmp_path, passed, code):
+    suite = make_suite(tmp_path / str(passed), passed)
+    got, out, err = run(capsys, "validate", "--quick", "--validation-dir", suite, "--json")
+    data = json.loads(out)                       # the suite's own print went to stderr
+    assert got == code and "running the suite" in err
+    assert data["summary"] == {"passed": passed, "quick": True} and data["figures"][0].endswith("fig.png")
+    assert json.loads(Path(data["summary_file"]).read_text())["passed"] is passed
+
+
+def test_export_solves_and_converts(capsys, tmp_path):
+    code, out, _ = run(capsys, "export", "--output", tmp_path / "a", "--json")
+    files = json.loads(out)["output_files"]
+    assert code == EXIT_OK and set(files) == {"vtu", "xdmf", "csv", "json"}
+    assert all(Path(p).stat().st_size > 0 for p in files.values())
+    code, out, _ = run(capsys, "export", files["json"], "--output", tmp_path / "b", "--formats", "vtu,csv")
+    assert code == EXIT_OK and "exported the profile" in out
+    assert sorted(p.name for p in (tmp_path / "b").iterdir()) == ["profile.csv", "profile.vtu"]
+
+
+def test_export_errors(capsys, tmp_path):
+    with pytest.raises(SystemExit) as exit_:
+        main(["export"])
+    assert exit_.value.code == EXIT_INVALID and "export needs --output DIR" in capsys.readouterr().err
+    (tmp_path / "p.json").write_text("{}")
+    code, _, err = run(capsys, "export", tmp_path / "p.json", "--h", "50", "--output", tmp_path)
+    assert code == EXIT_INVALID and "apply only when solving" in err
+    code, out, _ = run(capsys, "export", "--e-n", "0.8", "--h", "40", "--output", tmp_path, "--json")
+    assert code == EXIT_NO_FLOW and json.loads(out)["reason"] == "below_h_stop"
