@@ -172,7 +172,7 @@ def command_solve(args) -> int:
         write_scene_file(files["scene"], scene, header="the scene solved by fem-chute solve")
         report["output_files"] = {k: str(v) for k, v in files.items()}
         write_json(report, files["summary"])
-        lines.append(f"outputs in {outdir}/: " + ", ".join(Path(p).name for p in files.values()))
+        lines.append(f"outputs in {outdir.resolve()}/: " + ", ".join(Path(p).name for p in files.values()))
     emit(args, report, lines)
     return EXIT_OK
 

@@ -95,7 +95,7 @@ def test_solve_output_folder(capsys, tmp_path):
     code, out, _ = run(capsys, "solve", "--output", outdir)
     names = {"profiles.png", "profiles.pdf", "summary.json", "profile.vtu", "scene.toml"}
     assert code == EXIT_OK and {p.name for p in outdir.iterdir()} == names
-    assert f"outputs in {outdir}/" in out
+    assert f"outputs in {outdir.resolve()}/" in out
     summary = json.loads((outdir / "summary.json").read_text())
     assert summary["status"] == "flowing" and Path(summary["output_files"]["vtu"]).exists()
     assert "T" in meshio.read(outdir / "profile.vtu").point_data
