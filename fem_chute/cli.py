@@ -237,19 +237,17 @@ def command_hstop(args) -> int:
 def command_bulk(args) -> int:
     scene = scene_from_args(args)
     state = bulk_for(scene)
-    summary = {"material": scene.material.describe(), **state.summary()}
-    if args.json:
-        print(dumps(summary))
+    lines = [f"bulk state: theta = {state.theta_deg:.4f} deg, phi_o = {state.phi_o:.6g}, "
+             f"chi_o = {state.chi_o:.6g}, G = {state.G:.6g}",
+             f"series (7.5): tan(theta_c) = {state.series.tan_theta_c:.6g}, "
+             f"C1 = {state.series.C1:.6g}, C2 = {state.series.C2:.6g}"]
+    if state.boundary_layer_exists:
+        lines.append(f"bottom boundary layer: R_c = {state.R_c:.6g}, H = {state.H:.6g}, alpha = {state.alpha:.6g}, "
+                     f"thickness delta/(sqrt2 alpha) = {state.bottom_layer_thickness:.4g} d "
+                     f"(delta = {state.delta:.4g} d)")
     else:
-        print(f"bulk state: theta = {state.theta_deg:.4f} deg, phi_o = {state.phi_o:.6g}, "
-              f"chi_o = {state.chi_o:.6g}, G = {state.G:.6g}")
-        print(f"series (7.5): tan(theta_c) = {state.series.tan_theta_c:.6g}, "
-              f"C1 = {state.series.C1:.6g}, C2 = {state.series.C2:.6g}")
-        if state.boundary_layer_exists:
-            print(f"bottom boundary layer: R_c = {state.R_c:.6g}, H = {state.H:.6g}, alpha = {state.alpha:.6g}, "
-                  f"thickness delta/(sqrt2 alpha) = {state.bottom_layer_thickness:.4g} d (delta = {state.delta:.4g} d)")
-        else:
-            print(f"no bottom boundary layer: R_c = {state.R_c:.6g} <= 0 (no steady flow of a thick layer)")
+        lines.append(f"no bottom boundary layer: R_c = {state.R_c:.6g} <= 0 (no steady flow of a thick layer)")
+    emit(args, {"material": scene.material.describe(), **state.summary()}, lines)
     return EXIT_OK
 
 

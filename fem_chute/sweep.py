@@ -48,9 +48,9 @@ import numpy as np
 from tqdm import tqdm
 
 from .errors import ConvergenceError, InvalidInputError, NoSteadyFlow
+from .physics.hstop import dense_limit_hstop, simplified_hstop
 from .results import LayerSolution
 from .scene import Scene
-from .physics.hstop import dense_limit_hstop, simplified_hstop
 from .solvers.layer import bulk_for, solve
 
 SCENE_PARAMETERS = ("phi_o", "theta_deg", "e_n", "e_t", "h", "beta")
@@ -59,6 +59,7 @@ KINDS = {
     "hstop": ("phi_o", "theta_deg", "e_n", "e_t", "beta"),
     "hstop-simplified": ("A_d2", "beta"),
 }
+REQUIRED = {"hstop-simplified": ("A_d2",)}   # the other parameters default to the base scene's
 NO_FAILURE = {"reason": None, "error_type": None, "error_message": None}
 # Columns that lead every record, so that tables read naturally.
 LEADING_COLUMNS = ("index", "kind", "status", "reason", "error_type", "error_message", "seconds")
@@ -85,11 +86,14 @@ def check_points(kind: str, points: Sequence[Mapping]) -> list[dict]:
     points = [dict(p) for p in points]
     if not points:
         raise InvalidInputError("the sweep has no points")
-    allowed = KINDS[kind]
+    allowed, required = KINDS[kind], REQUIRED.get(kind, ())
     for point in points:
         unknown = sorted(set(point) - set(allowed))
         if unknown:
             raise InvalidInputError(f"sweep kind {kind!r} cannot vary {unknown}; it sweeps {', '.join(allowed)}")
+        missing = [name for name in required if name not in point]
+        if missing:
+            raise InvalidInputError(f"sweep kind {kind!r} needs {missing} at every point")
     return points
 
 
@@ -160,7 +164,7 @@ def evaluate_point(kind: str, base: dict, point: dict, max_seconds: float | None
     solution = None
     try:
         if kind == "hstop-simplified":
-            values = simplified_hstop_record(point["A_d2"], point["beta"])
+            values = simplified_hstop_record(point["A_d2"], point.get("beta", base["beta"]))
         else:
             scene = Scene.from_dict(base).with_changes(**point)
             if kind == "solve":
@@ -201,12 +205,11 @@ class SweepResult:
 
     @property
     def columns(self) -> list[str]:
-        seen = dict.fromkeys(c for c in LEADING_COLUMNS[:2] if any(c in r for r in self.records))
-        seen.update(dict.fromkeys(self.parameters))
-        seen.update(dict.fromkeys(c for c in LEADING_COLUMNS[2:]))
+        """Column order: index, kind, the swept parameters, the outcome, then the scalars as first met."""
+        order = dict.fromkeys(["index", "kind", *self.parameters, *LEADING_COLUMNS[2:]])
         for record in self.records:
-            seen.update(dict.fromkeys(record))
-        return list(seen)
+            order.update(dict.fromkeys(record))
+        return list(order)
 
     def counts(self) -> dict[str, int]:
         """Number of points per status."""

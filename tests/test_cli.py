@@ -207,3 +207,12 @@ def test_export_errors(capsys, tmp_path):
     assert code == EXIT_INVALID and "apply only when solving" in err
     code, out, _ = run(capsys, "export", "--e-n", "0.8", "--h", "40", "--output", tmp_path, "--json")
     assert code == EXIT_NO_FLOW and json.loads(out)["reason"] == "below_h_stop"
+
+
+def test_sweep_on_a_dask_scheduler(capsys):
+    distributed = pytest.importorskip("distributed")
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=False,
+                                  dashboard_address=None) as cluster:
+        code, out, _ = run(capsys, "sweep", "--e-n", "0.8", "--grid", "h=40,100",
+                           "--scheduler", cluster.scheduler_address, "--json")
+    assert code == EXIT_OK and json.loads(out)["counts"] == {"no_steady_flow": 1, "flowing": 1}

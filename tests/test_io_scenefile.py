@@ -4,9 +4,10 @@ from pathlib import Path
 
 import pytest
 
-from fem_chute.errors import InvalidInputError
+from fem_chute.errors import BelowHStop, InvalidInputError
 from fem_chute.io.scenefile import read_scene_file, write_scene_file
 from fem_chute.scene import Scene
+from fem_chute.solvers.layer import solve
 from fem_chute.sweep import points_from_table
 
 SCENES = Path(__file__).resolve().parent.parent / "scenes"
@@ -68,3 +69,9 @@ def test_example_scenes_read_and_their_sweeps_are_valid(path):
 
 def test_every_paper_figure_of_section_7_has_a_scene():
     assert {f"fig{n}" for n in (10, 12, 13, 14, 15, 16, 17, 18, 19, 20)} <= {p.stem for p in SCENES.glob("*.toml")}
+
+
+def test_fig10_has_no_flowing_state_as_its_comment_says():
+    assert "NO FLOWING STATE" in (SCENES / "fig10.toml").read_text()
+    with pytest.raises(BelowHStop, match="below h_stop = 42.38"):
+        solve(read_scene_file(SCENES / "fig10.toml").scene)

@@ -69,9 +69,11 @@ def test_a_point_whose_worker_fails_is_recorded():
 
 def test_hstop_kinds():
     with ThreadPoolExecutor(1) as pool:
-        simplified = sweep(BASE, grid(A_d2=[1.0], beta=[1e6, 0.0]), kind="hstop-simplified", executor=pool)
+        simplified = sweep(BASE, grid(A_d2=[1.0], beta=[1e6, 0.0]) + [{"A_d2": 1.0}], kind="hstop-simplified",
+                           executor=pool)
         complete = sweep(BASE, [{"beta": 1.0}, {"theta_deg": 10.0}], kind="hstop", executor=pool)
-    big_beta, zero_beta = simplified.records
+    big_beta, zero_beta, base_beta = simplified.records
+    assert base_beta["beta"] == BASE.beta and base_beta["h_stop"] == pytest.approx(0.8960912687634909)
     assert big_beta["h_stop"] == pytest.approx(2.404825557695773, rel=1e-6)   # (7.3): j_01 A^(-1/2)
     assert zero_beta["status"] == "invalid_input" and "dissipative base" in zero_beta["error_message"]
     ok, no_bulk = complete.records
@@ -83,6 +85,7 @@ def test_hstop_kinds():
     ("solve", {"A_d2": 1.0}, "cannot vary ['A_d2']"),
     ("hstop", {"h": 10.0}, "cannot vary ['h']"),
     ("fold", {"h": 10.0}, "unknown sweep kind 'fold'"),
+    ("hstop-simplified", {"beta": 1.0}, "needs ['A_d2'] at every point"),
 ])
 def test_parameters_a_kind_cannot_vary_are_rejected(kind, point, message):
     with pytest.raises(InvalidInputError, match=message.replace("[", r"\[").replace("]", r"\]")):
