@@ -119,6 +119,11 @@ def no_flow_report(exc: NoSteadyFlow, **context) -> dict:
             **context}
 
 
+def scene_context(scene: Scene) -> dict:
+    """What a no-flow report says about the scene it was asked for."""
+    return {"h": scene.h, "beta": scene.beta, "scene": scene.to_dict()}
+
+
 def report_no_flow(args, exc: NoSteadyFlow, **context) -> int:
     if getattr(args, "json", False):
         print(dumps(no_flow_report(exc, **context)))
@@ -157,7 +162,7 @@ def command_solve(args) -> int:
     try:
         solution = solve_scene(args, scene)
     except NoSteadyFlow as exc:
-        context = {"h": scene.h, "beta": scene.beta, "scene": scene.to_dict()}
+        context = scene_context(scene)
         if outdir is not None:
             path = write_json(no_flow_report(exc, **context), outdir / "summary.json")
             print(f"fem-chute: {files_line([path])}", file=sys.stderr)
@@ -196,7 +201,7 @@ def command_export(args) -> int:
         try:
             data = ProfileData.from_solution(solve_scene(args, scene))
         except NoSteadyFlow as exc:
-            return report_no_flow(args, exc, h=scene.h, beta=scene.beta, scene=scene.to_dict())
+            return report_no_flow(args, exc, **scene_context(scene))
     files = export(data, args.output, formats)
     report = {"status": "flowing", "output_files": {k: str(v) for k, v in files.items()},
               "n_points": int(data.profiles.y.size), "summary": data.summary}
