@@ -18,6 +18,7 @@ import contextlib
 import importlib
 import os
 import sys
+import time
 from pathlib import Path
 
 from tqdm import tqdm
@@ -364,11 +365,14 @@ def command_validate(args) -> int:
     module = load_validation(directory)
     outdir = Path(args.output) if args.output else directory / "output"
     outdir.mkdir(parents=True, exist_ok=True)
+    start = time.time()
     # keep stdout for the one JSON object: whatever the suite prints goes to stderr
     with contextlib.redirect_stdout(sys.stderr if args.json else sys.stdout):
         summary = module.run_all(quick=args.quick, outdir=outdir)
     path = write_json(summary, outdir / "validation_summary.json")
-    figures = sorted(str(p) for p in outdir.rglob("*") if p.suffix in (".png", ".pdf"))
+    # the figures of this run, not older files left in the folder
+    figures = sorted(str(p) for p in outdir.rglob("*")
+                     if p.suffix in (".png", ".pdf") and p.stat().st_mtime >= start)
     report = {"summary": summary, "summary_file": str(path), "figures": figures, "quick": args.quick}
     emit(args, report, [f"validation ({'quick' if args.quick else 'full'}) finished: summary in {path}",
                         f"  {len(figures)} figure files in {outdir}/"])
