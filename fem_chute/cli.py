@@ -374,9 +374,10 @@ def command_validate(args) -> int:
     figures = sorted(str(p) for p in outdir.rglob("*")
                      if p.suffix in (".png", ".pdf") and p.stat().st_mtime >= start)
     report = {"summary": summary, "summary_file": str(path), "figures": figures, "quick": args.quick}
-    emit(args, report, [f"validation ({'quick' if args.quick else 'full'}) finished: summary in {path}",
-                        f"  {len(figures)} figure files in {outdir}/"])
     passed = summary.get("passed") if isinstance(summary, dict) else None
+    verdict = {True: "all checks passed", False: "SOME CHECKS FAILED", None: "finished"}[passed]
+    emit(args, report, [f"validation ({'quick' if args.quick else 'full'}): {verdict}; summary in {path}",
+                        f"  {len(figures)} figure files in {outdir}/"])
     return EXIT_VALIDATION_FAILED if passed is False else EXIT_OK
 
 
