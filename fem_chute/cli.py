@@ -375,7 +375,7 @@ def command_validate(args) -> int:
                      if p.suffix in (".png", ".pdf") and p.stat().st_mtime >= start)
     report = {"summary": summary, "summary_file": str(path), "figures": figures, "quick": args.quick}
     passed = summary.get("passed") if isinstance(summary, dict) else None
-    verdict = {True: "all checks passed", False: "SOME CHECKS FAILED", None: "finished"}[passed]
+    verdict = {True: "all checks passed", False: "SOME CHECKS FAILED"}.get(passed, "finished")
     emit(args, report, [f"validation ({'quick' if args.quick else 'full'}): {verdict}; summary in {path}",
                         f"  {len(figures)} figure files in {outdir}/"])
     return EXIT_VALIDATION_FAILED if passed is False else EXIT_OK
