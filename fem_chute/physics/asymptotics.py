@@ -317,8 +317,9 @@ class InnerEquation:
         raise cls(f"the bottom-layer equation (4.5) has no base value for beta d = {beta:g}: the Robin flux "
                   "exceeds what a layer decaying to the bulk can carry", beta=beta)
 
-    def profile(self, beta: float, y) -> np.ndarray:
-        """chi(y) of the inner solution at heights y >= 0 (in d), from the base value upwards."""
+    def profile(self, beta: float, y, rtol: float = 1e-12) -> np.ndarray:
+        """chi(y) of the inner solution at heights y >= 0 (in d), from the base value upwards
+        (DOP853 with relative tolerance ``rtol``)."""
         y = np.asarray(y, dtype=float)
         if np.any(y < 0) or not np.all(np.isfinite(y)):
             raise InvalidInputError("heights y must be finite and >= 0")
@@ -328,7 +329,7 @@ class InnerEquation:
         t = y.ravel() / self.delta
         order = np.argsort(t)
         sol = solve_ivp(lambda _, c: self.slope(c), (0.0, float(t[order[-1]])), [chi_b], method="DOP853",
-                        t_eval=t[order], rtol=1e-12, atol=1e-13 * self.chi_o)
+                        t_eval=t[order], rtol=rtol, atol=0.1 * rtol * self.chi_o)
         if sol.status != 0:
             raise NoSteadyFlow(f"integration of the bottom-layer equation (4.5) failed: {sol.message}")
         out = np.empty(t.size)
@@ -336,7 +337,11 @@ class InnerEquation:
         return out.reshape(y.shape)
 
     def linearised_profile(self, beta: float, y) -> np.ndarray:
-        """(4.13) in chi: chi_o + A exp(-kappa y/delta), A from the linearised Robin condition."""
+        """(4.13) in chi: chi_o + A exp(-kappa y/delta), A from the linearised Robin condition.
+
+        A small-amplitude formula (|chi - chi_o| << chi_o): for a strongly energising base it
+        can fall below zero near the base, where it has no meaning.
+        """
         g = self.terms(np.array([self.chi_o]))[2][0]
         A = beta * self.delta * g / self.kappa
         return self.chi_o + A * np.exp(-self.kappa * np.asarray(y, dtype=float) / self.delta)
