@@ -52,6 +52,18 @@ def test_corrected_429_satisfies_the_robin_condition(state, beta):
     assert -1 < asy.bottom_layer_constant(st, beta) < 1
 
 
+def test_429_root_in_minus_one_one_is_the_plus_sign_for_both_signs_of_beta(state):
+    """Erratum: (4.29) prescribes the - sign for beta < 0, but that root of (4.28) has |c| > 1
+    (psi would vanish inside the layer); the + root lies in (-1, 1) for either sign."""
+    _, st = state
+    a = np.sqrt(2.0) * st.alpha                     # corrected (4.28): beta delta c^2 + 4 a c - beta delta = 0
+    for beta in (1.0, -0.3):
+        bd = beta * st.delta
+        plus, minus = ((-2 * a + sgn * np.sqrt(4 * a * a + bd * bd)) / bd for sgn in (1, -1))
+        assert abs(plus) < 1 < abs(minus)
+        assert plus == pytest.approx(asy.bottom_layer_constant(st, beta), rel=1e-12)
+
+
 def test_dense_inner_quadrature_reproduces_corrected_424_429(state):
     """The first-integral solution of (4.22) (no closed form used) is the corrected tanh."""
     _, st = state

@@ -65,7 +65,8 @@ def tiers(scene: Scene) -> dict:
     else:
         P = complete.profiles
         Y = P.m / M
-        out["complete"] = {"T_star": P.T_star, "phi": P.phi, "T_star_base": float(P.T_star[0]),
+        out["complete"] = {"T_star": P.T_star, "phi": P.phi, "strain_rate_star": P.strain_rate_star,
+                           "T_star_base": float(P.T_star[0]),
                            "T_star_top": complete.T_top * state.F / (6 * np.cos(state.theta) / np.pi * M),
                            "T_star_max": complete.T_max * state.F / (6 * np.cos(state.theta) / np.pi * M),
                            "h_stop": None}
@@ -73,7 +74,8 @@ def tiers(scene: Scene) -> dict:
     out["Y_star"] = Y
     try:
         simple = simplified.solve(scene)
-        out["simplified"] = {"T_star": simple.v_at(Y) ** 2, "phi": scene.material.pair.phi(
+        out["simplified"] = {"T_star": simple.v_at(Y) ** 2, "strain_rate_star": simple.v_at(Y),
+                             "phi": scene.material.pair.phi(
             np.maximum(state.chi_o * Y / simple.v_at(Y) ** 2, scene.material.pair.chi_0)),
             "T_star_base": simple.v_base**2, "T_star_top": simple.v_top**2, "T_star_max": simple.v_max**2}
     except (NoSteadyFlow, ConvergenceError) as exc:
@@ -197,6 +199,25 @@ def make_figures(results: dict, outdir) -> list:
     ax.set(xlabel="k = alpha h/delta", ylabel="max |T* - T*|", title="tiers against each other")
     ax.legend(fontsize=6)
     paths += save_figure(fig, f"{outdir}/uniform_orders")
+    # Fig. 12 (the upper layer) has no flowing state at its scene: the same panels at e_n = 0.7, h = 100 d
+    t = figs["separated"]["profiles"].get("h=100")
+    if t is not None:
+        fig = new_figure(9.0, 3.2)
+        axes = fig.subplots(1, 3)
+        depth = (1.0 - t["y_over_h"]) * 100.0
+        top = depth < 25.0
+        axes[0].plot(depth[top], t["complete"]["phi"][top], "-", label="complete")
+        axes[0].plot(depth[top], t["simplified"]["phi"][top], "--", label="(6.4)")
+        for name, style in (("complete", "-"), ("simplified", "--")):
+            axes[1].plot(depth[top], t[name]["T_star"][top], style, label=name)
+            axes[2].plot(depth[top], t[name]["strain_rate_star"][top], style, label=name)
+        axes[1].plot(depth[top], t["composite"]["T_star"][top], ":", label="(5.13)")
+        axes[2].plot(depth[top], np.sqrt(np.maximum(t["composite"]["T_star"][top], 0.0)), ":", label="(5.13)")
+        for ax, name in zip(axes, ("phi", "T*", "gamma_dot*")):
+            ax.set(xlabel="(h - y)/d", ylabel=name)
+            ax.legend(fontsize=6)
+        axes[0].set_title("Fig. 12 panels at e_n = 0.7, h = 100 d")
+        paths += save_figure(fig, f"{outdir}/fig12_upper_layer_substitute")
     by_figure = {}
     for key, v in figs["paper"].items():
         by_figure.setdefault(v["entry"]["figure"], []).append(v)

@@ -40,7 +40,8 @@ psi^2 (4.25), so dT/dy = beta T gives 4 sqrt(2) alpha c/(delta (1 - c^2)) = beta
 
     c = beta delta / (2 sqrt(2) alpha + sqrt(8 alpha^2 + beta^2 delta^2))      (4.29 corrected)
 
-(c > 0 for a dissipative base, c < 0 for an energising one). The composite
+(c > 0 for a dissipative base, c < 0 for an energising one: the + root of (4.28) for both
+signs of beta; the - root that the text prescribes for beta < 0 has |c| > 1). The composite
 with the bulk (4.26) is T = (c_g/F_o)(M (psi^2 - 1) + m) in the overburden:
 the printed (4.26) has p_c where (4.25) has p_c - B_c G_c^2.
 
@@ -117,10 +118,15 @@ def bottom_layer_psi(state: BulkState, beta: float, y):
 
 
 def paper_bottom_layer_psi(state: BulkState, beta: float, y):
-    """The printed (4.24) with the printed root (4.29) (alpha for sqrt(2) alpha); for comparison only."""
+    """The printed (4.24) with the root of the printed (4.28) in (-1, 1) (alpha for sqrt(2) alpha).
+
+    That root is the + sign of (4.29) for either sign of beta, c = beta delta/(2 alpha +
+    (4 alpha^2 + beta^2 delta^2)^(1/2)); the - sign that the text prescribes for beta < 0 has
+    |c| > 1, which puts a zero of psi inside the layer. For comparison only.
+    """
     _require_layer(state)
     a, bd = state.alpha, beta * state.delta
-    c = 0.0 if bd == 0 else (-2.0 * a + np.sign(bd) * np.sqrt(4.0 * a * a + bd * bd)) / bd
+    c = bd / (2.0 * a + np.sqrt(4.0 * a * a + bd * bd))
     e = c * np.exp(-a * np.asarray(y, dtype=float) / state.delta)
     return (1.0 - e) / (1.0 + e)
 
