@@ -62,9 +62,24 @@ class LayerEquations:
         return x[self.chi_slice], x[self.T_slice]
 
     def scale(self, x) -> np.ndarray:
-        """Magnitude of each unknown for Newton's scaled norm: |value| at vertex (and
-        Lagrange) DOFs; for hierarchical bubble DOFs, the element's vertex magnitude."""
+        """Size of each unknown for Newton's scaled norm and the continuation predictor:
+        its distance from the admissibility bound, T - 0 and chi - chi(0).
+
+        chi is measured from chi(0) because near the free surface chi - chi(0) ~ phi is
+        what carries the physics (it falls to 1e-9 and below as the flow stops, while
+        chi itself stays about 1.3). At the free-surface vertex, where that distance is
+        zero, the next vertex's is used; hierarchical bubble DOFs take their element's
+        vertex size.
+        """
         s = np.abs(x).copy()
+        chi_0 = self.parameters.material.pair.chi_0
+        chi_part = s[self.chi_slice]
+        # floor: chi is stored to about 2e-16 chi_0, so distances below 1e-4 chi_0 are
+        # resolved to 1e-12 relative at best and are measured against that floor
+        chi_part[:] = np.maximum(np.abs(x[self.chi_slice] - chi_0), 1e-4 * chi_0)
+        vertices = self.space.vertex_dofs
+        neighbour = vertices[np.argsort(self.space.mesh.p[0])[1]]
+        chi_part[self.space.top_dof] = chi_part[neighbour]
         if self.space.order > 2:
             dofs = self.space.basis.element_dofs
             for part in (self.chi_slice, self.T_slice):

@@ -111,8 +111,11 @@ class Evaluator:
         return brentq(f, sample_xi[i - 1], sample_xi[i], xtol=1e-15)
 
     def height_above_base(self, xi: float) -> float:
-        """y at a single level xi."""
-        pts = np.array([xi, 1.0])
+        """y at a single level xi, integrated element by element (the bottom layer needs it)."""
+        if xi >= 1.0:
+            return 0.0
+        nodes = self.space.nodes
+        pts = np.concatenate([[xi], nodes[nodes > xi]])
         return float(self.p.mass * self.cumulative_from_base(pts, lambda chi, T, phi, G: 1.0 / phi)[0])
 
     def fields(self, per_element: int | None = None) -> LayerFields:
@@ -133,5 +136,5 @@ class Evaluator:
                            heat_flux=K * np.sqrt(T) * phi * dT)
 
     def surface_velocity(self) -> float:
-        xi = np.concatenate([[0.0], self.space.nodes[1:]])
-        return float(self.p.mass * self.cumulative_from_base(xi, lambda c, t, ph, g: g * np.sqrt(t) / ph)[0])
+        return float(self.p.mass * self.cumulative_from_base(self.space.nodes,
+                                                             lambda c, t, ph, g: g * np.sqrt(t) / ph)[0])

@@ -94,14 +94,35 @@ def branch_point(family, name: str, ell, tau: float, x_guess, p_guess: float, **
     return BranchPoint(float(tau), x, p, dx, dp)
 
 
+def power_law_predictor(family, point: BranchPoint, tau: float) -> np.ndarray:
+    """Predict x at amplitude tau from the tangent at ``point``, in log-log form.
+
+    Near the stop T scales like tau and chi like 1/tau, while chi - chi(0) near the
+    free surface also scales: a linear predictor is poor for large relative steps
+    (it predicts chi(tau/2) = 1.5 chi instead of 2 chi). With d = scale(x), each
+    unknown's distance from its admissibility bound, d is extrapolated as
+    d (tau/tau_0)^e with the local exponent e = d ln d / d ln tau from the tangent
+    (clipped to [-3, 3]); for components whose d is a proxy (bubbles) this is the
+    linear predictor to first order.
+    """
+    x, dx = point.x, point.dx_dtau
+    if not (point.tau > 0 and tau > 0):
+        return x + dx * (tau - point.tau)
+    d = family(point.p).scale(x)
+    exponent = np.clip(np.divide(point.tau * dx, d, out=np.zeros_like(x), where=d > 0), -3.0, 3.0)
+    return x + d * ((tau / point.tau) ** exponent - 1.0)
+
+
 def follow_amplitude(family, name: str, ell, start: BranchPoint, tau_end: float, *, steps: int = 40,
                      stop=None, **newton_options) -> list[BranchPoint]:
     """March the amplitude from start.tau to tau_end (geometric steps if both are positive).
 
-    The tangent predicts each step; a failed correction halves the step (up to
-    20 times, then ConvergenceError). ``stop(point)`` returning True ends the
+    ``power_law_predictor`` predicts each step; a correction that needs many
+    iterations or heavy damping counts as failed and halves the step (up to 20
+    times, then ConvergenceError). ``stop(point)`` returning True ends the
     march early (e.g. once p has passed a target).
     """
+    newton_options = {"max_iterations": 12, "lambda_min": 1e-3, **newton_options}
     geometric = start.tau > 0 and tau_end > 0
     ratio = (tau_end / start.tau) ** (1.0 / steps) if geometric else None
     points = [start]
@@ -112,7 +133,7 @@ def follow_amplitude(family, name: str, ell, start: BranchPoint, tau_end: float,
             tau = current.tau + step
             if (tau - tau_end) * (start.tau - tau_end) <= 0:
                 tau = tau_end
-            guess_x = current.x + current.dx_dtau * (tau - current.tau)
+            guess_x = power_law_predictor(family, current, tau)
             guess_p = current.p + current.dp_dtau * (tau - current.tau)
             if not family(guess_p).admissible(guess_x):
                 guess_x, guess_p = current.x, current.p
