@@ -81,6 +81,7 @@ class LayerSolution:
     error_estimate: ErrorEstimate
     n_elements: int
     order: int
+    formulation: str
     newton_iterations: list[int]
     residual_history: list[list[float]]
     refinement_history: list[dict]
@@ -96,7 +97,7 @@ class LayerSolution:
         """The scalars as plain numbers (for JSON)."""
         keys = ("theta_deg", "phi_o", "chi_o", "h", "M", "beta", "T_base", "T_top", "T_max", "y_T_max",
                 "phi_base", "chi_base", "flow_rate", "mean_velocity", "surface_velocity", "surface_height",
-                "froude", "n_elements", "order", "tier")
+                "froude", "n_elements", "order", "formulation", "tier")
         out = {"status": self.status, **{k: getattr(self, k) for k in keys}}
         out["error_estimate"] = dict(self.error_estimate.values)
         out["error_estimate_method"] = self.error_estimate.method

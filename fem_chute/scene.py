@@ -15,6 +15,7 @@ from .errors import InvalidInputError, check_range
 from .physics.material import Material
 
 QUANTITIES = ("T_base", "T_max", "chi_base", "flow_rate")
+FORMULATIONS = ("mixed", "condensed")
 
 
 @dataclass(frozen=True)
@@ -44,6 +45,11 @@ class Scene:
         scaled onto the layer.
     quantities : tuple of str
         The scalars the tolerance applies to: any of T_base, T_max, chi_base, flow_rate.
+    formulation : {'mixed', 'condensed'}
+        'mixed' (default): chi and T are both finite element fields and the momentum
+        balance is L2-projected. 'condensed': T is the only field and chi follows
+        from the momentum balance exactly at each quadrature point (nodal values then
+        superconverge at order 2p; see ``fem.condensed``).
     """
 
     model: str = "partially-rough"
@@ -58,6 +64,7 @@ class Scene:
     order: int = 3
     mesh: str | None = None
     quantities: tuple[str, ...] = QUANTITIES
+    formulation: str = "mixed"
 
     def __post_init__(self):
         if self.phi_o is not None and self.theta_deg is not None:
@@ -80,6 +87,8 @@ class Scene:
         if unknown or not quantities:
             raise InvalidInputError(f"unknown quantities {unknown}; valid: {', '.join(QUANTITIES)}")
         object.__setattr__(self, "quantities", quantities)
+        if self.formulation not in FORMULATIONS:
+            raise InvalidInputError(f"formulation must be one of {', '.join(FORMULATIONS)}, got {self.formulation!r}")
         if self.mesh is not None and not isinstance(self.mesh, str):
             raise InvalidInputError(f"mesh must be a file path, got {self.mesh!r}")
 

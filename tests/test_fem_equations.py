@@ -53,3 +53,41 @@ def test_amplitude_functionals():
     assert eq.amplitude_functional("base_temperature") @ x == pytest.approx(T[eq.space.base_dof])
     # int_0^1 (0.05 + 0.6 x (1.2 - x)) dx, exact for the P2 interpolant of a quadratic
     assert eq.amplitude_functional("mean_temperature") @ x == pytest.approx(0.05 + 0.6 * (0.6 - 1 / 3), rel=1e-12)
+
+
+def condensed_state(order):
+    from fem_chute.fem.condensed import CondensedLayerEquations
+
+    eq, x = state_on(order)
+    condensed = CondensedLayerEquations(eq.space, eq.parameters)
+    return condensed, eq.split(x)[1]
+
+
+@pytest.mark.parametrize("order", [1, 2, 3])
+def test_condensed_jacobian_is_the_exact_derivative(order):
+    eq, x = condensed_state(order)
+    r, J = eq.linearize(x)
+    d = np.random.default_rng(2).uniform(-1, 1, x.size) * eq.scale(x) * 0.1
+    rem = taylor_remainders(eq.residual, J @ d, x, d)
+    assert np.all(np.diff(np.log10(rem)) < -1.9), rem
+
+
+@pytest.mark.parametrize("name", ["mass", "beta"])
+def test_condensed_parameter_derivatives_are_exact(name):
+    eq, x = condensed_state(3)
+    p0 = getattr(eq.parameters, name)
+    e = 1e-6 * max(abs(p0), 1.0)
+    fd = (eq.with_parameters(**{name: p0 + e}).residual(x) - eq.with_parameters(**{name: p0 - e}).residual(x)) / (2 * e)
+    analytic = eq.parameter_derivative(x, name)
+    assert np.linalg.norm(fd - analytic) <= 1e-7 * np.linalg.norm(analytic)
+
+
+def test_condensed_momentum_balance_holds_at_every_quadrature_point():
+    from fem_chute.physics.constitutive import rheology
+
+    eq, x = condensed_state(3)
+    chi_q, T_q = eq.quadrature_fields(x)
+    p = eq.parameters
+    F = rheology(p.material, p.tan_theta, chi=chi_q).F.val
+    load = p.c * p.mass * eq.xi_q
+    assert np.max(np.abs(F * T_q / load - 1)) < 1e-13

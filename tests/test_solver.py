@@ -28,8 +28,8 @@ def reference():
 
 def test_newton_converges_quadratically_from_the_asymptotic_guess():
     s = setup(SCENE)
-    space = LayerSpace(initial_mesh(s), 3)
-    result = newton(LayerEquations(space, s.parameters), asymptotic_guess(space, s, s.mass))
+    equations = LayerEquations(LayerSpace(initial_mesh(s), 3), s.parameters)
+    result = newton(equations, asymptotic_guess(equations, s, s.mass))
     rho = np.array(result.residual_norms) / result.residual_norms[0]
     above_roundoff = rho[1:] > 1e-12
     ratio = rho[1:][above_roundoff] / rho[:-1][above_roundoff] ** 2
@@ -136,3 +136,27 @@ def test_mesh_from_a_meshio_file(tmp_path):
     sol = solve(SCENE.with_changes(mesh=str(path), rtol=1e-5))
     assert sol.verification["passed"] and sol.refinement_history[0]["n_elements"] == 40
     assert np.all(np.isin(np.round(nodes * sol.M, 9), np.round(sol.mesh_nodes, 9)))  # refined from the file
+
+
+@pytest.mark.parametrize("order", [2, 3])
+def test_condensed_nodal_values_superconverge_at_order_2p(order, reference):
+    """With the momentum balance exact at the quadrature points, T and chi at the base converge
+    at 2p (the mixed form's L2-projected chi limits them to p + 1)."""
+    s = setup(SCENE.with_changes(formulation="condensed"))
+    mesh = initial_mesh(s)
+    errors = []
+    for _ in range(5 - order):    # stay well above the reference's own error (~1e-13)
+        eq, x, *_ = solve_on(LayerSpace(mesh, order), s)
+        errors.append(abs(eq.base_values(x)[1] - reference["T_base"]))
+        mesh = refine_elements(mesh, np.arange(mesh.t.shape[1]))
+    observed = np.log2(errors[-2] / errors[-1])
+    assert observed == pytest.approx(2 * order, abs=0.4), errors
+
+
+def test_both_formulations_agree_within_their_estimates():
+    mixed = solve(SCENE.with_changes(rtol=1e-7))
+    condensed = solve(SCENE.with_changes(rtol=1e-7, formulation="condensed"))
+    assert condensed.verification["passed"] and condensed.formulation == "condensed"
+    for q in QUANTITIES:
+        tolerance = 3 * (mixed.error_estimate.values[q] + condensed.error_estimate.values[q])
+        assert abs(getattr(mixed, q) - getattr(condensed, q)) <= tolerance, q

@@ -61,6 +61,40 @@ class LayerEquations:
     def split(self, x):
         return x[self.chi_slice], x[self.T_slice]
 
+    # -- the solution as fields (shared interface with CondensedLayerEquations) -------------
+    def with_space(self, space: LayerSpace) -> "LayerEquations":
+        return LayerEquations(space, self.parameters, self.sources)
+
+    def transfer_to(self, x, space: LayerSpace) -> np.ndarray:
+        """The solution x carried to an equations object of this kind on ``space``."""
+        return transfer_solution(space, self.space, x)
+
+    def temperature_dofs(self, x) -> np.ndarray:
+        return x[self.T_slice]
+
+    def from_fields(self, chi, T) -> np.ndarray:
+        """Unknowns interpolating the callables chi(xi), T(xi)."""
+        return np.concatenate([self.space.interpolate_function(chi), self.space.interpolate_function(T)])
+
+    def fields_at(self, points, x):
+        """(chi, T) at arbitrary levels xi."""
+        E = self.space.evaluation_matrix(points)
+        chi, T = self.split(x)
+        return E @ chi, E @ T
+
+    def quadrature_fields(self, x):
+        """(chi, T) at the quadrature points, arrays of shape (elements, points)."""
+        chi, T = self.split(x)
+        return np.asarray(self.space.interpolate(chi)), np.asarray(self.space.interpolate(T))
+
+    def base_values(self, x):
+        chi, T = self.split(x)
+        return float(chi[self.space.base_dof]), float(T[self.space.base_dof])
+
+    def top_values(self, x):
+        chi, T = self.split(x)
+        return float(chi[self.space.top_dof]), float(T[self.space.top_dof])
+
     def scale(self, x) -> np.ndarray:
         """Size of each unknown for Newton's scaled norm and the continuation predictor:
         its distance from the admissibility bound, T - 0 and chi - chi(0).

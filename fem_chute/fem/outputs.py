@@ -21,7 +21,6 @@ import numpy as np
 from scipy.optimize import brentq, minimize_scalar
 
 from ..physics.constitutive import rheology
-from .equations import LayerEquations
 
 _GAUSS_X, _GAUSS_W = np.polynomial.legendre.leggauss(12)
 
@@ -44,18 +43,18 @@ class LayerFields:
 
 
 class Evaluator:
-    """Evaluation of a solution x of ``equations`` at arbitrary points and by quadrature."""
+    """Evaluation of a solution x of ``equations`` (mixed or condensed) at points and by quadrature."""
 
-    def __init__(self, equations: LayerEquations, x):
+    def __init__(self, equations, x):
         self.eq = equations
+        self.x = x
         self.p = equations.parameters
-        self.chi_dofs, self.T_dofs = equations.split(x)
+        self.T_dofs = equations.temperature_dofs(x)
         self.space = equations.space
 
     def at(self, xi):
-        """(chi, T) at points xi (probes)."""
-        E = self.space.evaluation_matrix(xi)
-        return E @ self.chi_dofs, E @ self.T_dofs
+        """(chi, T) at points xi."""
+        return self.eq.fields_at(np.atleast_1d(np.asarray(xi, dtype=float)), self.x)
 
     def _integrand_points(self, a, b):
         """Gauss points and weights on the intervals [a_i, b_i] (vectorised)."""
@@ -79,8 +78,7 @@ class Evaluator:
     def flow_rate(self) -> float:
         """Q = M^2 int_0^1 xi G T^(1/2)/phi dxi on the equations' own quadrature."""
         basis = self.space.basis
-        chi = np.asarray(basis.interpolate(self.chi_dofs))
-        T = np.asarray(basis.interpolate(self.T_dofs))
+        chi, T = self.eq.quadrature_fields(self.x)
         phi, G, _ = self._local(chi, T)
         xi = basis.mapping.F(basis.X)[0]
         return float(self.p.mass**2 * np.sum(xi * G * np.sqrt(T) / phi * basis.dx))
@@ -122,8 +120,7 @@ class Evaluator:
         """All profiles at the vertices and interior sample points, free surface excluded."""
         sampler = self.space.sampler(per_element)
         xi = sampler.points[1:]       # y is infinite at xi = 0 (the free surface)
-        chi = sampler.values(self.chi_dofs)[1:]
-        T = sampler.values(self.T_dofs)[1:]
+        chi, T = self.at(xi)
         dT = sampler.gradients(self.T_dofs)[1:] / self.p.mass
         r = rheology(self.p.material, self.p.tan_theta, chi=chi)
         phi, G, K = r.phi.val, r.G.val, r.K.val

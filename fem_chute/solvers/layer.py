@@ -29,7 +29,8 @@ import numpy as np
 
 from ..errors import (BelowHStop, BeyondFold, ConvergenceError, InvalidInputError, NoBoundaryLayer,
                       StressRatioUnattainable)
-from ..fem.equations import LayerEquations, LayerParameters, transfer_solution
+from ..fem.condensed import CondensedLayerEquations
+from ..fem.equations import LayerEquations, LayerParameters
 from ..fem.mesh import LayerScales, graded_nodes, layer_mesh, read_mesh, refine_elements, subdivide
 from ..fem.outputs import Evaluator
 from ..fem.space import LayerSpace
@@ -106,8 +107,15 @@ def initial_mesh(s: LayerSetup):
     return layer_mesh(graded_nodes(s.scales) / s.mass)
 
 
-def asymptotic_guess(space: LayerSpace, s: LayerSetup, mass: float) -> np.ndarray:
-    """(chi, T) from the corrected composite (5.13), with chi from the momentum balance F(chi) T = c m."""
+def equations_for(space: LayerSpace, s: LayerSetup):
+    """The discrete equations of the scene's formulation on ``space``."""
+    if s.scene.formulation == "condensed":
+        return CondensedLayerEquations(space, s.parameters)
+    return LayerEquations(space, s.parameters)
+
+
+def asymptotic_guess(equations, s: LayerSetup, mass: float) -> np.ndarray:
+    """Unknowns from the corrected composite (5.13), chi from the momentum balance F(chi) T = c m."""
     p = s.parameters
 
     def T(xi):
@@ -116,7 +124,7 @@ def asymptotic_guess(space: LayerSpace, s: LayerSetup, mass: float) -> np.ndarra
     def chi(xi):
         return chi_for_normal_stress(s.scene.material, s.state.tan_theta, p.c * mass * xi / T(xi))
 
-    return np.concatenate([space.interpolate_function(chi), space.interpolate_function(T)])
+    return equations.from_fields(chi, T)
 
 
 def solve_on(space: LayerSpace, s: LayerSetup, guess=None, deadline=None):
@@ -129,7 +137,7 @@ def solve_on(space: LayerSpace, s: LayerSetup, guess=None, deadline=None):
     it ends because the stress ratio loses its root, :class:`StressRatioUnattainable`.
     Returns (equations, x, newton iteration counts, residual histories).
     """
-    equations = LayerEquations(space, s.parameters)
+    equations = equations_for(space, s)
     context = {"h": s.scene.h, "beta": s.scene.beta, "phi_o": s.state.phi_o, "theta_deg": s.state.theta_deg,
                "n_elements": space.n_elements, "order": space.order}
     options = {"parameters": context, "deadline": deadline}
@@ -137,7 +145,7 @@ def solve_on(space: LayerSpace, s: LayerSetup, guess=None, deadline=None):
         result = newton(equations, guess, **options)
         return equations, result.x, [result.iterations], [result.residual_norms]
     try:
-        result = newton(equations, asymptotic_guess(space, s, s.mass), **options)
+        result = newton(equations, asymptotic_guess(equations, s, s.mass), **options)
         return equations, result.x, [result.iterations], [result.residual_norms]
     except ConvergenceError as exc:
         failures = [f"Newton from the composite asymptotics: {exc.args[0].splitlines()[0]}"]
@@ -159,7 +167,7 @@ def _from_thick_layer(equations: LayerEquations, space: LayerSpace, s: LayerSetu
     """continuation in h from a thick layer"""
     thick = max(4.0 * s.mass, s.mass + 40.0 * (s.scales.top_layer + s.scales.bottom_layer))
     family = lambda M: equations.with_parameters(mass=M)
-    start = newton(family(thick), asymptotic_guess(space, s, thick), **options).x
+    start = newton(family(thick), asymptotic_guess(family(thick), s, thick), **options).x
     try:
         return reach(family, "mass", equations.amplitude_functional("mean_temperature"), start, thick, s.mass,
                      newton_options=options)
@@ -175,7 +183,7 @@ def _from_adiabatic_base(equations: LayerEquations, space: LayerSpace, s: LayerS
     """continuation in beta from an adiabatic base"""
     family = lambda b: equations.with_parameters(beta=b)
     adiabatic = replace(s, scene=s.scene.with_changes(beta=0.0))
-    start = newton(family(0.0), asymptotic_guess(space, adiabatic, s.mass), **options).x
+    start = newton(family(0.0), asymptotic_guess(family(0.0), adiabatic, s.mass), **options).x
     ell = equations.amplitude_functional("base_temperature")
     ends_at_stress_limit = lambda x: equations.stress_ratio_margin(x) < STRESS_RATIO_MARGIN
     try:
@@ -204,28 +212,26 @@ def _from_adiabatic_base(equations: LayerEquations, space: LayerSpace, s: LayerS
 
 def scalars(equations: LayerEquations, x, names) -> dict[str, float]:
     """The requested scalar outputs of a solution."""
-    chi, T = equations.split(x)
+    chi_b, T_b = equations.base_values(x)
     space = equations.space
-    out = {"T_base": float(T[space.base_dof]), "chi_base": float(chi[space.base_dof])}
+    out = {"T_base": T_b, "chi_base": chi_b}
     evaluator = Evaluator(equations, x)
     if "T_max" in names:
         sampler = space.sampler(max(space.order, 2))
-        out["T_max"] = evaluator.maximum_temperature(sampler.points, sampler.values(T))[0]
+        out["T_max"] = evaluator.maximum_temperature(sampler.points, sampler.values(equations.temperature_dofs(x)))[0]
     if "flow_rate" in names:
         out["flow_rate"] = evaluator.flow_rate()
     return {k: out[k] for k in names}
 
 
-def element_indicator(coarse: LayerSpace, x_coarse, fine: LayerSpace, x_fine) -> np.ndarray:
-    """max over each element of ``coarse`` of |T_f - T_c|/T_f + |chi_f - chi_c|/chi_f at Gauss
-    points, where f is the better solution (higher degree, or a refined mesh)."""
-    gauss = (np.polynomial.legendre.leggauss(coarse.order + 2)[0] + 1.0) / 2.0
-    nodes = coarse.nodes
+def element_indicator(coarse, x_coarse, fine, x_fine) -> np.ndarray:
+    """max over each element of the ``coarse`` equations' mesh of |T_f - T_c|/T_f +
+    |chi_f - chi_c|/chi_f at Gauss points, where f is the better solution (higher degree)."""
+    gauss = (np.polynomial.legendre.leggauss(coarse.space.order + 2)[0] + 1.0) / 2.0
+    nodes = coarse.space.nodes
     pts = (nodes[:-1, None] + np.diff(nodes)[:, None] * gauss[None, :]).ravel()
-    Ec, Ef = coarse.evaluation_matrix(pts), fine.evaluation_matrix(pts)
-    N_c, N_f = coarse.N, fine.N
-    chi_c, T_c = Ec @ x_coarse[:N_c], Ec @ x_coarse[N_c:]
-    chi_f, T_f = Ef @ x_fine[:N_f], Ef @ x_fine[N_f:]
+    chi_c, T_c = coarse.fields_at(pts, x_coarse)
+    chi_f, T_f = fine.fields_at(pts, x_fine)
     local = np.abs(T_f - T_c) / np.abs(T_f) + np.abs(chi_f - chi_c) / np.abs(chi_f)
     return local.reshape(-1, gauss.size).max(axis=1)
 
@@ -259,7 +265,7 @@ def solve(scene: Scene, *, max_seconds: float | None = None, progress=None) -> L
     refinement_history = []
     for cycle in range(MAX_CYCLES):
         richer = LayerSpace(space.mesh, order + 1)
-        eq_r, x_r, its_r, hist_r = solve_on(richer, s, guess=transfer_solution(richer, space, x), deadline=deadline)
+        eq_r, x_r, its_r, hist_r = solve_on(richer, s, guess=eq.transfer_to(x, richer), deadline=deadline)
         its += its_r
         history += hist_r
         q, q_r = scalars(eq, x, names), scalars(eq_r, x_r, names)
@@ -271,9 +277,9 @@ def solve(scene: Scene, *, max_seconds: float | None = None, progress=None) -> L
             progress(cycle, space.n_elements, worst)
         if worst <= scene.rtol:
             return package(s, eq, x, estimate, its, history, refinement_history)
-        eta = element_indicator(space, x, richer, x_r)
+        eta = element_indicator(eq, x, eq_r, x_r)
         refined = LayerSpace(subdivide(space.mesh, refinement_pieces(eta, worst / scene.rtol, order)), order)
-        eq, x, its_c, hist_c = solve_on(refined, s, guess=transfer_solution(refined, richer, x_r), deadline=deadline)
+        eq, x, its_c, hist_c = solve_on(refined, s, guess=eq_r.transfer_to(x_r, refined), deadline=deadline)
         its += its_c
         history += hist_c
         space = refined
@@ -284,13 +290,12 @@ def solve(scene: Scene, *, max_seconds: float | None = None, progress=None) -> L
         residual_history=history[-1], parameters={"h": scene.h, "beta": scene.beta, "phi_o": s.state.phi_o})
 
 
-def package(s: LayerSetup, equations: LayerEquations, x, estimate, iterations, history,
-            refinement_history) -> LayerSolution:
+def package(s: LayerSetup, equations, x, estimate, iterations, history, refinement_history) -> LayerSolution:
     """Derived fields and scalars of the final solution, verified."""
     state, scene, p = s.state, s.scene, equations.parameters
     evaluator = Evaluator(equations, x)
     f = evaluator.fields()
-    chi, T = equations.split(x)
+    chi_b, T_b = equations.base_values(x)
     space = equations.space
     T_scale = p.c * s.mass / state.F                        # (7.1): T = T* c M / F_o
     strain_scale = state.G * np.sqrt(T_scale)               # (7.2) corrected: gamma = gamma* G_o (c M/F_o)^(1/2)
@@ -299,7 +304,7 @@ def package(s: LayerSetup, equations: LayerEquations, x, estimate, iterations, h
                         shear_stress=f.shear_stress[::-1], heat_flux=f.heat_flux[::-1],
                         T_star=f.T[::-1] / T_scale, strain_rate_star=f.strain_rate[::-1] / strain_scale)
     sampler = space.sampler(max(space.order, 2))
-    T_max, xi_max = evaluator.maximum_temperature(sampler.points, sampler.values(T))
+    T_max, xi_max = evaluator.maximum_temperature(sampler.points, sampler.values(equations.temperature_dofs(x)))
     flow = evaluator.flow_rate()
     surface = evaluator.level_of_density(0.5 * state.phi_o, f.xi, f.phi)
     h = s.mass / state.phi_o
@@ -307,14 +312,15 @@ def package(s: LayerSetup, equations: LayerEquations, x, estimate, iterations, h
     verification = verify(equations, x)
     return LayerSolution(
         scene=scene, theta_deg=state.theta_deg, phi_o=state.phi_o, chi_o=state.chi_o, h=h, M=s.mass,
-        beta=scene.beta, T_base=float(T[space.base_dof]), T_top=float(T[space.top_dof]), T_max=T_max,
+        beta=scene.beta, T_base=T_b, T_top=equations.top_values(x)[1], T_max=T_max,
         y_T_max=evaluator.height_above_base(xi_max) if xi_max > 0 else float("inf"),
-        phi_base=float(scene.material.pair.phi(chi[space.base_dof])), chi_base=float(chi[space.base_dof]),
+        phi_base=float(scene.material.pair.phi(chi_b)), chi_base=chi_b,
         flow_rate=flow, mean_velocity=mean_velocity, surface_velocity=evaluator.surface_velocity(),
         surface_height=None if surface is None else evaluator.height_above_base(surface),
         froude=mean_velocity / np.sqrt(h * np.cos(state.theta)), profiles=profiles,
         error_estimate=ErrorEstimate(estimate, f"p-hierarchical: |q_p - q_(p+1)| from a re-solve with degree "
                                                f"{space.order + 1} on the same mesh (p = {space.order})"),
-        n_elements=space.n_elements, order=space.order, newton_iterations=list(iterations),
+        n_elements=space.n_elements, order=space.order, formulation=scene.formulation,
+        newton_iterations=list(iterations),
         residual_history=[list(h_) for h_ in history], refinement_history=refinement_history,
         verification=verification, mesh_nodes=space.nodes * s.mass)

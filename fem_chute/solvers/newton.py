@@ -7,7 +7,8 @@ factorisation in the scaled unknowns x / s (s = scale(x), floored), then damps:
 a trial x + lam dx is accepted when it is admissible (e.g. T > 0) and the
 simplified Newton correction from the same factorisation shrinks,
 ||J^-1 r(x + lam dx)|| <= (1 - lam/4) ||dx|| (the natural monotonicity test of
-Deuflhard's NLEQ). Convergence is declared when the scaled full step is below
+Deuflhard's NLEQ), or, once the scaled step is below 1e-6 and the test only
+compares rounding errors, when the full step lowers the residual norm. Convergence is declared when the scaled full step is below
 ``xtol``; the step is applied, so with quadratic convergence the error left is
 about xtol^2.
 
@@ -26,6 +27,10 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from ..errors import ConvergenceError, SolveTimeout
+
+
+#: below this scaled step the monotonicity test compares rounding errors
+ROUNDING_REGIME = 1e-6
 
 
 @dataclass
@@ -92,11 +97,16 @@ def newton(problem, x0, *, xtol: float = 1e-10, max_iterations: int = 40, lambda
             if problem.admissible(trial):
                 if step <= xtol:
                     break
+                trial_residual = problem.residual(trial)
                 try:
-                    y_bar = correction(problem.residual(trial))
+                    y_bar = correction(trial_residual)
                 except np.linalg.LinAlgError:
                     y_bar = None
                 if y_bar is not None and float(np.max(np.abs(y_bar))) <= (1.0 - lam / 4.0) * step:
+                    break
+                # in the quadratic regime the simplified correction is rounding noise: a full
+                # step that lowers the residual is accepted
+                if lam == 1.0 and step < ROUNDING_REGIME and np.linalg.norm(trial_residual) < result.residual_norms[-1]:
                     break
             lam *= 0.5
             if lam < lambda_min:

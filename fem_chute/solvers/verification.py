@@ -19,8 +19,8 @@ import numpy as np
 from skfem import LinearForm
 
 from ..errors import ConvergenceError
-from ..fem.equations import LayerEquations
 from ..fem.forms import point_coefficients
+from ..physics.constitutive import rheology
 
 TOLERANCE = 1e-8
 
@@ -35,27 +35,36 @@ def _energy_size(v, w):
     return np.abs(w.a * w.T.grad[0] * v.grad[0]) / w.M**2 + np.abs(w.b * v)
 
 
-def verify(equations: LayerEquations, x) -> dict:
+def verify(equations, x) -> dict:
+    """Check a solution of LayerEquations or CondensedLayerEquations; raise if it fails."""
     p, space = equations.parameters, equations.space
     basis = space.basis
-    chi, T = equations.split(x)
-    chi_f, T_f = space.interpolate(chi), space.interpolate(T)
-    phi_q = p.material.pair.phi(np.asarray(chi_f))
-    pc = point_coefficients(p.material, p.tan_theta, np.asarray(chi_f), np.asarray(T_f))
+    T_dofs = equations.temperature_dofs(x)
+    T_f = space.interpolate(T_dofs)
+    chi_q, T_q = equations.quadrature_fields(x)
+    phi_q = p.material.pair.phi(chi_q)
+    pc = point_coefficients(p.material, p.tan_theta, chi_q, T_q)
     r = equations.residual(x)
     N = space.N
-    mom_size = _momentum_size.assemble(basis, F=pc.F, T=T_f, c=p.c, M=p.mass)
-    en_size = _energy_size.assemble(basis, a=pc.a, b=pc.b, T=T_f, M=p.mass)
+    load = p.c * p.mass * basis.mapping.F(basis.X)[0]
+    if r.size == 2 * N:       # mixed: the momentum balance is a projected equation
+        momentum = float(np.linalg.norm(r[:N]) / np.linalg.norm(_momentum_size.assemble(basis, F=pc.F, T=T_f, c=p.c,
+                                                                                       M=p.mass)))
+    else:                     # condensed: it holds pointwise at the quadrature points
+        momentum = float(np.max(np.abs(pc.F * T_q - load) / np.maximum(load, 1e-300)))
+    energy = float(np.linalg.norm(r[-N:]) / np.linalg.norm(_energy_size.assemble(basis, a=pc.a, b=pc.b, T=T_f,
+                                                                                 M=p.mass)))
     production = float(p.mass * np.sum(pc.b * basis.dx))
-    K_b = equations._base(chi, T)[0]
-    base_loss = p.beta * K_b * T[space.base_dof] ** 1.5
+    chi_b, T_b = equations.base_values(x)
+    K_b = float(rheology(p.material, p.tan_theta, chi=np.array([chi_b])).K.val[0])
+    base_loss = p.beta * K_b * T_b**1.5
     energy_scale = float(p.mass * np.sum(np.abs(pc.b) * basis.dx)) + abs(base_loss)
     checks = {
-        "momentum_residual": float(np.linalg.norm(r[:N]) / np.linalg.norm(mom_size)),
-        "energy_residual": float(np.linalg.norm(r[N:]) / np.linalg.norm(en_size)),
+        "momentum_residual": momentum,
+        "energy_residual": energy,
         "energy_balance": abs(production - base_loss) / energy_scale,
-        "base_pressure": abs(pc.F[-1, -1] * np.asarray(T_f)[-1, -1] - p.c * p.mass) / (p.c * p.mass),
-        "T_min": float(min(np.asarray(T_f).min(), T[space.vertex_dofs].min())),
+        "base_pressure": abs(pc.F[-1, -1] * T_q[-1, -1] - load[-1, -1]) / load[-1, -1],
+        "T_min": float(min(T_q.min(), T_dofs[space.vertex_dofs].min())),
         "phi_min": float(phi_q.min()),
         "phi_max": float(phi_q.max()),
         "production_minus_dissipation": production,
