@@ -32,7 +32,7 @@ from .physics.models import PARTICLE_MODELS
 from .physics.pair import PAIR_FUNCTIONS
 from .scene import Scene
 from .solvers.layer import bulk_for, solve
-from .sweep import KINDS, grid, hstop_record, outcome_of, parse_axis, points_from_table, simplified_hstop_record, sweep
+from .sweep import HSTOP_METHODS, KINDS, grid, hstop_record, outcome_of, parse_axis, points_from_table, simplified_hstop_record, sweep
 
 EXIT_OK, EXIT_UNEXPECTED, EXIT_INVALID, EXIT_NO_FLOW, EXIT_NOT_CONVERGED, EXIT_VALIDATION_FAILED = 0, 1, 2, 3, 4, 5
 
@@ -220,16 +220,20 @@ def command_hstop(args) -> int:
         given = [name for name in SCENE_FLAGS if getattr(args, name, None) is not None and name != "beta"]
         if args.scene or given:
             raise InvalidInputError(f"the simplified model (6.4) takes only --A-d2 and --beta, not a scene {given}")
-        record = simplified_hstop_record(args.A_d2, args.beta)
+        record = simplified_hstop_record(args.A_d2, args.beta, args.method)
         what = f"simplified equation (6.4), A d^2 = {args.A_d2:g}, beta d = {args.beta:g}"
     else:
         if args.A_d2 is not None:
             raise InvalidInputError("--A-d2 belongs to the simplified model: add --simplified")
         scene = scene_from_args(args)
-        record = hstop_record(scene)
+        record = hstop_record(scene, args.method)
         what = (f"complete model, {scene.model}, e_n = {scene.e_n:g}, e_t = {scene.e_t:g}, {scene.pair}, "
                 f"theta = {record['theta_deg']:.4f} deg (phi_o = {record['phi_o']:.6g}), beta d = {scene.beta:g}")
     lines = [f"h_stop = {record['h_stop']:.10g} d  ({what})", f"  method: {record['method']}"]
+    if args.method == "continuation" and record["closed_form"] == record["closed_form"]:   # not nan
+        lines.append(f"  error estimate {record['error_estimate']:.2g} d; closed form of the linear limit "
+                     f"{record['closed_form']:.10g} d (relative difference {record['relative_difference']:.2g}); "
+                     f"finite element eigenproblem {record['eigenproblem']:.10g} d")
     if record["model"] == "complete":
         lines.append(f"  h_stop = M_stop/phi_o; hold-up M_stop = {record['M_stop']:.6g}, compacted thickness "
                      f"M_stop/phi_c = {record['compacted_thickness']:.6g} d")
@@ -410,6 +414,9 @@ def build_parser() -> argparse.ArgumentParser:
     add_beta_argument(p)
     p.add_argument("--simplified", action="store_true", help="the simplified equation (6.4) instead")
     p.add_argument("--A-d2", dest="A_d2", type=float, help="A d^2 of (6.4) (with --simplified)")
+    p.add_argument("--method", choices=HSTOP_METHODS, default="continuation",
+                   help="continuation to the stop, with the closed form beside it (default), or the "
+                        "closed form of the linear limit only")
     add_output_arguments(p, "", progress=False)
     p.set_defaults(run=command_hstop)
 

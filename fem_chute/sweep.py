@@ -49,6 +49,7 @@ from tqdm import tqdm
 
 from .errors import ConvergenceError, InvalidInputError, NoSteadyFlow
 from .physics.hstop import dense_limit_hstop, simplified_hstop
+from .solvers.hstop import complete_hstop, simplified_hstop_continuation
 from .results import LayerSolution
 from .scene import Scene
 from .solvers.layer import bulk_for, solve
@@ -126,29 +127,45 @@ CLOSED_FORM_METHOD = ("closed form of the linear limit T -> 0: Bessel root of J1
                       "search to machine precision (rtol 8.9e-16), so error_estimate = 0")
 
 
-def hstop_record(scene: Scene) -> dict:
+HSTOP_METHODS = ("continuation", "closed-form")
+
+
+def hstop_record(scene: Scene, method: str = "continuation") -> dict:
     """h_stop of the complete model for the scene's material, bulk state and beta d, as a flat record.
 
-    ``h_stop`` = M_stop/phi_o in d (the height convention of every other output);
-    ``compacted_thickness`` = M_stop/phi_c is the layer's thickness as it stops;
-    ``M_stop`` in particle masses per d^2; ``boundary_layer_exists`` says whether
-    a thick layer of this material flows at all (R_c > 0). Raises
-    StressRatioUnattainable (no real stress-ratio root as chi -> infinity) or
-    InvalidInputError (beta d <= 0, or no bifurcation from the static state).
+    ``method='continuation'`` follows the flowing branch to the stop
+    (:func:`fem_chute.solvers.hstop.complete_hstop`, about 1.5 s) and reports the
+    closed form beside it; ``'closed-form'`` evaluates only the linear limit (a
+    Bessel root, microseconds), which is what the continuation converges to where
+    the flow stops continuously. ``h_stop`` = M_stop/phi_o in d (the height
+    convention of every other output); ``compacted_thickness`` = M_stop/phi_c is
+    the layer's thickness as it stops; ``boundary_layer_exists`` says whether a
+    thick layer of this material flows at all (R_c > 0).
     """
+    if method not in HSTOP_METHODS:
+        raise InvalidInputError(f"h_stop method must be one of {', '.join(HSTOP_METHODS)}, got {method!r}")
     state = bulk_for(scene)
+    common = {"theta_deg": state.theta_deg, "phi_o": state.phi_o, "beta": scene.beta, "e_n": scene.e_n,
+              "e_t": scene.e_t, "particle_model": scene.material.model.name, "pair": scene.material.pair.name,
+              "boundary_layer_exists": bool(state.boundary_layer_exists), "R_c": state.R_c}
+    if method == "continuation":
+        result = complete_hstop(scene.material, phi_o=state.phi_o, beta=scene.beta)
+        summary = result.summary()
+        summary.pop("material", None)
+        return {"status": "ok", **summary, **common}
     stop = dense_limit_hstop(scene.material, state, scene.beta)
     return {"status": "ok", "model": "complete", "method": CLOSED_FORM_METHOD, "h_stop": stop.h_stop,
             "closed_form": stop.h_stop, "error_estimate": 0.0, "M_stop": stop.M_stop,
-            "compacted_thickness": stop.compacted_thickness, "theta_deg": state.theta_deg,
-            "phi_o": state.phi_o, "beta": scene.beta, "e_n": scene.e_n, "e_t": scene.e_t,
-            "particle_model": scene.material.model.name, "pair": scene.material.pair.name,
-            "lambda": stop.lam, "k": stop.k, "Q_c": stop.Q_c, "G_c": stop.G_c,
-            "boundary_layer_exists": bool(state.boundary_layer_exists), "R_c": state.R_c}
+            "compacted_thickness": stop.compacted_thickness, "lambda": stop.lam, "k": stop.k, "Q_c": stop.Q_c,
+            "G_c": stop.G_c, **common}
 
 
-def simplified_hstop_record(A_d2: float, beta: float) -> dict:
+def simplified_hstop_record(A_d2: float, beta: float, method: str = "continuation") -> dict:
     """h_stop (in d) of the simplified equation (6.4) for A d^2 and beta d, as a flat record."""
+    if method not in HSTOP_METHODS:
+        raise InvalidInputError(f"h_stop method must be one of {', '.join(HSTOP_METHODS)}, got {method!r}")
+    if method == "continuation":
+        return {"status": "ok", **simplified_hstop_continuation(A_d2, beta).summary()}
     value = simplified_hstop(A_d2, beta)
     return {"status": "ok", "model": "simplified", "method": CLOSED_FORM_METHOD, "h_stop": value,
             "closed_form": value, "error_estimate": 0.0, "A_d2": float(A_d2), "beta": float(beta)}

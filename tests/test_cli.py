@@ -106,12 +106,16 @@ def test_hstop_complete_and_simplified(capsys):
     code, out, _ = run(capsys, "hstop", "--e-n", "0.8", "--phi-o", "0.6", "--beta", "1", "--json")
     data = json.loads(out)
     assert code == EXIT_OK and HSTOP_KEYS <= set(data) and data["model"] == "complete"
-    assert data["h_stop"] == data["closed_form"] == pytest.approx(42.3807, abs=1e-4) and data["error_estimate"] == 0
+    assert data["h_stop"] == pytest.approx(data["closed_form"], rel=1e-8)
+    assert data["closed_form"] == pytest.approx(42.3807, abs=1e-4) and 0 < data["error_estimate"] < 1e-6
+    assert "continuation" in data["method"]
     code, out, _ = run(capsys, "hstop", "--simplified", "--A-d2", "1", "--beta", "1e8", "--json")
     data = json.loads(out)
     assert code == EXIT_OK and data["model"] == "simplified" and data["h_stop"] == pytest.approx(2.404826, rel=1e-6)
-    code, out, _ = run(capsys, "hstop", "--simplified", "--A-d2", "1", "--beta", "1")
+    code, out, _ = run(capsys, "hstop", "--simplified", "--A-d2", "1", "--beta", "1", "--method", "closed-form")
     assert code == EXIT_OK and out.startswith("h_stop = 0.89609") and "machine precision" in out
+    code, out, _ = run(capsys, "hstop", "--simplified", "--A-d2", "1", "--beta", "1")
+    assert code == EXIT_OK and out.startswith("h_stop = 0.89609") and "closed form of the linear limit" in out
 
 
 @pytest.mark.parametrize("argv, code, message", [

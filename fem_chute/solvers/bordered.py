@@ -26,7 +26,7 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 from scipy.optimize import brentq
 
-from ..errors import ConvergenceError
+from ..errors import ConvergenceError, InvalidInputError
 from .newton import newton
 
 
@@ -44,7 +44,10 @@ class AmplitudeProblem:
 
     def admissible(self, z) -> bool:
         x, p = self.split(z)
-        return bool(np.isfinite(p)) and self.family(p).admissible(x)
+        try:
+            return bool(np.isfinite(p)) and self.family(p).admissible(x)
+        except InvalidInputError:      # the parameter itself left its range (e.g. h < 0)
+            return False
 
     def scale(self, z) -> np.ndarray:
         x, p = self.split(z)
@@ -135,7 +138,11 @@ def follow_amplitude(family, name: str, ell, start: BranchPoint, tau_end: float,
                 tau = tau_end
             guess_x = power_law_predictor(family, current, tau)
             guess_p = current.p + current.dp_dtau * (tau - current.tau)
-            if not family(guess_p).admissible(guess_x):
+            try:
+                predicted_ok = family(guess_p).admissible(guess_x)
+            except InvalidInputError:     # the predicted parameter left its range
+                predicted_ok = False
+            if not predicted_ok:
                 guess_x, guess_p = current.x, current.p
             try:
                 point = branch_point(family, name, ell, tau, guess_x, guess_p, **newton_options)
