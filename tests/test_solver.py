@@ -160,3 +160,19 @@ def test_both_formulations_agree_within_their_estimates():
     for q in QUANTITIES:
         tolerance = 3 * (mixed.error_estimate.values[q] + condensed.error_estimate.values[q])
         assert abs(getattr(mixed, q) - getattr(condensed, q)) <= tolerance, q
+
+
+def test_results_do_not_depend_on_how_the_free_surface_is_resolved():
+    """The formulation has no computational top to cut off (the free surface m = 0 is part of the
+    domain, its zero-flux condition natural). What could matter instead is how finely the mesh
+    resolves the density drop there: adding ten geometric levels below the first element
+    (down to 1e-10 of it) changes no reported scalar beyond the tolerance."""
+    from fem_chute.fem.mesh import layer_mesh, nodes_of
+
+    s = setup(SCENE.with_changes(formulation="condensed"))
+    nodes = nodes_of(initial_mesh(s))
+    plain = solve_on(LayerSpace(layer_mesh(nodes), 4), s)
+    deep = solve_on(LayerSpace(layer_mesh(np.concatenate([nodes, nodes[1] * 0.1 ** np.arange(1, 11)])), 4), s)
+    q_plain, q_deep = scalars(*plain[:2], QUANTITIES), scalars(*deep[:2], QUANTITIES)
+    for q in QUANTITIES:
+        assert q_deep[q] == pytest.approx(q_plain[q], rel=1e-7), q
