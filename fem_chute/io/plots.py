@@ -116,7 +116,9 @@ def plot_profiles(items: Sequence[ProfileData], labels: Sequence[str] | None = N
         ax.grid(alpha=0.3)
     for ax in axes[1]:
         ax.set_xlabel(r"height above the base $y/h$")
-    fig.legend(*a.get_legend_handles_labels(), loc="outside right upper", fontsize="small")
+    handles, names = a.get_legend_handles_labels()
+    # below the panels: beside them it would cover the end of the title
+    fig.legend(handles, names, loc="outside lower center", ncols=min(len(names), 4), fontsize="small")
     if title:
         fig.suptitle(title)
     return fig
