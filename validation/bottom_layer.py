@@ -29,6 +29,7 @@ for sqrt(2) alpha) and the linearisation against the complete model at several b
 
 from __future__ import annotations
 
+import matplotlib.ticker
 import numpy as np
 
 from fem_chute.io.plots import new_figure, save_figure
@@ -180,7 +181,7 @@ def make_figures(results: dict, outdir) -> list:
         ax.plot(t, p["psi_inner"] ** -2, ":", color=line.get_color(), label="inner (4.5)")
         ax.plot(t, p["psi_dense"] ** -2, "--", color=line.get_color(), label="dense (4.24) corrected")
         ax.plot(t, p["psi_printed"] ** -2, "-.", color=line.get_color(), lw=0.8, label="(4.24) as printed")
-    ax.set(xlabel="y/delta", ylabel="chi/chi_o", yscale="log",
+    ax.set(xlabel=r"height above the base $y/\delta$", ylabel=r"$\chi/\chi_o$", yscale="log",
            title="bottom layer, partially rough e_n = 0.7, phi_o = 0.6, h = 400 d")
     ax.legend(fontsize=5, ncol=2)
     paths += save_figure(fig, f"{outdir}/bottom_layer_profiles")
@@ -191,14 +192,18 @@ def make_figures(results: dict, outdir) -> list:
     for key in ("complete_vs_inner", "complete_vs_dense", "inner_vs_dense"):
         ax1.loglog(x, [r[key] for r in rows], "o-", label=key.replace("_", " "))
     ax1.loglog(x, rows[-1]["complete_vs_inner"] * np.array(x) / x[-1], "k:", label="slope 1")
-    ax1.set(xlabel="delta/h", ylabel="max |psi - psi_approx|", title="beta d = 1, chi_o = 21.3")
+    ax1.set(xlabel=r"$\delta/h$", ylabel=r"max $|\psi - \psi_{approx}|$", title=r"$\beta d$ = 1, $\chi_o$ = 21.3")
     ax1.legend(fontsize=6)
     rows = figs["by_chi"]["rows"]
     x = [1.0 / r["chi_o"] for r in rows]
     ax2.loglog(x, [r["inner_vs_dense"] for r in rows], "o-", label="inner vs dense")
     ax2.loglog(x, rows[-1]["inner_vs_dense"] * np.array(x) / x[-1], "k:", label="slope 1")
-    ax2.set(xlabel="1/chi_o", title=f"fixed shape c = {SHAPE_C}")
+    ax2.set(xlabel=r"$1/\chi_o$", title=f"fixed shape c = {SHAPE_C}")
     ax2.legend(fontsize=6)
+    for ax, ticks in ((ax1, [r["delta_over_h"] for r in figs["by_h"]["rows"]]), (ax2, x)):
+        # a decade or less per axis: label the sampled values, not crowded minor ticks
+        ax.xaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())
+        ax.set_xticks(ticks, [f"{t:.2g}" for t in ticks])
     paths += save_figure(fig, f"{outdir}/bottom_layer_orders")
     return paths
 

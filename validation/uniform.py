@@ -177,6 +177,17 @@ def _plot_tiers(ax_phi, ax_T, t, label, color):
               label=None if "T_star" in t["complete"] else f"(5.13), {label} (no complete flow)")
 
 
+def _style_key(ax, with_composite: bool = True):
+    """A legend of the three tiers' line styles (colours tell the cases apart)."""
+    from matplotlib.lines import Line2D
+
+    styles = [("-", "complete model (3.1), (3.3)"), ("--", "simplified (6.4)")]
+    if with_composite:
+        styles.append((":", "composite (5.13), corrected"))
+    ax.add_artist(ax.legend([Line2D([], [], color="0.3", ls=ls) for ls, _ in styles], [name for _, name in styles],
+                            fontsize=6, loc="lower left"))
+
+
 def make_figures(results: dict, outdir) -> list:
     figs = results["figures"]
     paths = []
@@ -184,9 +195,11 @@ def make_figures(results: dict, outdir) -> list:
     ax1, ax2 = fig.subplots(1, 2)
     for i, (key, t) in enumerate(figs["separated"]["profiles"].items()):
         _plot_tiers(ax1, ax2, t, key, f"C{i}")
-    ax1.set(xlabel="y/h", ylabel="phi", ylim=(0.55, 0.65), title="e_n = 0.7: complete -, (6.4) --")
-    ax2.set(xlabel="y/h", ylabel="T*", title="T*: complete -, (6.4) --, (5.13) :")
-    ax2.legend(fontsize=6)
+    ax1.set(xlabel="height above the base y/h", ylabel=r"volume fraction $\phi$", ylim=(0.55, 0.65),
+            title="separated scales, e_n = 0.7")
+    ax2.set(xlabel="height above the base y/h", ylabel=r"scaled temperature $T^*$ (7.1)", title="three tiers")
+    ax2.legend(fontsize=6, loc="upper right")
+    _style_key(ax2)
     paths += save_figure(fig, f"{outdir}/uniform_separated_scales")
     fig = new_figure(5.0, 3.5)
     ax = fig.add_subplot()
@@ -213,8 +226,9 @@ def make_figures(results: dict, outdir) -> list:
             axes[2].plot(depth[top], t[name]["strain_rate_star"][top], style, label=name)
         axes[1].plot(depth[top], t["composite"]["T_star"][top], ":", label="(5.13)")
         axes[2].plot(depth[top], np.sqrt(np.maximum(t["composite"]["T_star"][top], 0.0)), ":", label="(5.13)")
-        for ax, name in zip(axes, ("phi", "T*", "gamma_dot*")):
-            ax.set(xlabel="(h - y)/d", ylabel=name)
+        for ax, name in zip(axes, (r"volume fraction $\phi$", r"scaled temperature $T^*$ (7.1)",
+                                   r"scaled strain rate $\dot\gamma^*$ (7.2)")):
+            ax.set(xlabel="depth below h, (h - y)/d", ylabel=name)
             ax.legend(fontsize=6)
         axes[0].set_title("Fig. 12 panels at e_n = 0.7, h = 100 d")
         paths += save_figure(fig, f"{outdir}/fig12_upper_layer_substitute")
@@ -227,9 +241,11 @@ def make_figures(results: dict, outdir) -> list:
         for i, v in enumerate(items):
             _plot_tiers(ax1, ax2, v["profiles"], v["entry"]["case"], f"C{i}")
         flowing = [v["entry"]["case"] for v in items if "T_star_base" in v["entry"]["complete"]]
-        ax1.set(xlabel="y/h", ylabel="phi", title=f"{figure} (flowing: {len(flowing)}/{len(items)})")
-        ax2.set(xlabel="y/h", ylabel="T*", title="complete -, (6.4) --, (5.13) :")
-        ax2.legend(fontsize=5)
+        ax1.set(xlabel="height above the base y/h", ylabel=r"volume fraction $\phi$",
+                title=f"{figure}: complete model flows in {len(flowing)} of {len(items)} cases")
+        ax2.set(xlabel="height above the base y/h", ylabel=r"scaled temperature $T^*$ (7.1)", title="three tiers")
+        ax2.legend(fontsize=5, loc="upper right")
+        _style_key(ax2)
         paths += save_figure(fig, f"{outdir}/{figure.replace('. ', '').lower()}_tiers")
     return paths
 
