@@ -13,19 +13,24 @@ surface density drop, whose thickness vanishes as the flow stops: chi is
 exact at each point, and T is smooth there. This is the formulation used to
 follow the branch down to the stop (``solvers.hstop``); the two-field mixed
 form (``equations``) is the default elsewhere.
+
+The inversion is the costly part of an evaluation. It is done once per state for the
+quadrature points and the base together, memoised on the space, and started from the
+last state's chi carried to the new T and load by its derivatives (first-order
+predictor), so that a Newton step of the outer solver needs only a few inner steps.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field, fields, replace
 
 import numpy as np
-import scipy.sparse as sp
 
 from ..errors import StressRatioUnattainable
 from ..physics.normal_stress import density_for_normal_stress
 from .equations import LayerParameters
-from .forms import energy_jacobian_T, energy_mass_derivative, energy_residual
+from .forms import (CondensedCoefficients, condensed_point_coefficients, energy_coefficient_change,
+                    energy_jacobian_T, energy_mass_derivative, energy_residual)
 from .space import LayerSpace
 
 
@@ -35,11 +40,11 @@ class CondensedLayerEquations:
 
     space: LayerSpace
     parameters: LayerParameters
-    _cache: dict = field(default_factory=dict, repr=False)
+    _residual_memo: tuple = field(default=(None, None), init=False, repr=False, compare=False)
 
     def __post_init__(self):
         self.n_unknowns = self.space.N
-        self.xi_q = self.space.basis.mapping.F(self.space.basis.X)[0]
+        self.xi_q = self.space.tables.x
 
     def with_parameters(self, **changes) -> "CondensedLayerEquations":
         return CondensedLayerEquations(self.space, replace(self.parameters, **changes))
@@ -59,8 +64,8 @@ class CondensedLayerEquations:
 
     def quadrature_fields(self, x):
         """(chi, T) at the quadrature points."""
-        c = self._coefficients(x)
-        return self._cache["chi_q"], np.asarray(c["T"])
+        s = self._state(x)
+        return s.coefficients.chi, s.T
 
     # -- the density at given temperatures ---------------------------------------------------
     def density(self, xi, T, guess=None):
@@ -83,19 +88,21 @@ class CondensedLayerEquations:
 
     def base_values(self, x):
         """(chi, T) at the base."""
-        T_b = x[self.space.base_dof]
-        return float(self.density(np.array([1.0]), np.array([T_b]))[0].chi[0]), float(T_b)
+        s = self._state(x)
+        return float(s.base.chi), float(s.T_base)
 
     def top_values(self, x):
         return float(self.parameters.material.pair.chi_0), float(x[self.space.top_dof])
 
     # -- Newton interface ------------------------------------------------------------------------
     def admissible(self, x) -> bool:
-        T_q = np.asarray(self.space.interpolate(x))
-        if not (np.all(np.isfinite(x)) and np.all(T_q > 0) and np.all(x[self.space.vertex_dofs] > 0)):
+        """T finite and positive at vertices and quadrature points, and a density carrying the
+        load at each quadrature point and the base (kept for the residual and Jacobian)."""
+        if not (np.all(np.isfinite(x)) and np.all(x[self.space.vertex_dofs] > 0)
+                and np.all(self.space.tables.values(x)[0] > 0)):
             return False
         try:
-            self._coefficients(x)
+            self._state(x)
         except StressRatioUnattainable:
             return False
         return True
@@ -108,62 +115,58 @@ class CondensedLayerEquations:
             s[dofs[2:]] = 0.5 * (s[dofs[0]] + s[dofs[1]])[None, :]
         return s
 
-    def _coefficients(self, x):
-        key = x.tobytes()
-        if self._cache.get("key") == key:
-            return self._cache["value"]
-        T_f = self.space.interpolate(x)
-        T_q = np.asarray(T_f)
-        d, dv_dT = self.density(self.xi_q, T_q, self._cache.get("chi_q"))
-        r = d.rheology
-        sqrt_T = np.sqrt(T_q)
-        K_phi, S_per_phi = r.K * r.phi, r.S / r.phi
-        coeffs = {
-            "T": T_f,
-            "a": K_phi.val * sqrt_T,
-            "a_T": 0.5 * K_phi.val / sqrt_T + K_phi.der * dv_dT * sqrt_T,
-            "b": S_per_phi.val * T_q * sqrt_T,
-            "b_T": 1.5 * S_per_phi.val * sqrt_T + S_per_phi.der * dv_dT * T_q * sqrt_T,
-            "a_M": K_phi.der * (-dv_dT * T_q / self.parameters.mass) * sqrt_T,
-            "b_M": S_per_phi.der * (-dv_dT * T_q / self.parameters.mass) * T_q * sqrt_T,
-        }
-        T_b = x[self.space.base_dof]
-        d_b, dv_dT_b = self.density(np.array([1.0]), np.array([T_b]))
-        K_b, dK_b = float(d_b.rheology.K.val[0]), float(d_b.rheology.K.der[0])
-        coeffs["base"] = (K_b, dK_b * float(dv_dT_b[0]), T_b)
-        self._cache.update(key=key, value=coeffs, chi_q=d.chi)
-        return coeffs
+    def _state(self, x) -> "CondensedState":
+        p = self.parameters
+        return self.space.memo(("condensed", p.material, p.tan_theta, p.c * p.mass, x.tobytes()),
+                               lambda: self._evaluate(x))
+
+    def _evaluate(self, x) -> "CondensedState":
+        p, tables, i = self.parameters, self.space.tables, self.space.base_dof
+        T_q, dT_q = tables.values(x)
+        T = np.append(T_q.ravel(), x[i])
+        P = p.c * p.mass * np.append(tables.x.ravel(), 1.0)
+        latest = self.space.latest.get(("condensed", p.material, p.tan_theta))
+        guess = None
+        if latest is not None and latest.T.size == T.size:
+            guess = latest.chi + latest.chi_T * (T - latest.T) + latest.chi_P * (P - latest.P)
+        both = condensed_point_coefficients(p.material, p.tan_theta, P, T, guess)
+        self.space.latest[("condensed", p.material, p.tan_theta)] = _Latest(T, P, both.chi, both.chi_T, both.chi_P)
+        shape = T_q.shape
+        quadrature = CondensedCoefficients(**{f.name: getattr(both, f.name)[:-1].reshape(shape)
+                                              for f in fields(CondensedCoefficients)})
+        base = CondensedCoefficients(**{f.name: float(getattr(both, f.name)[-1]) for f in fields(CondensedCoefficients)})
+        return CondensedState(T_q, dT_q, quadrature, base, float(x[i]))
 
     def residual(self, x) -> np.ndarray:
-        c, p = self._coefficients(x), self.parameters
-        r = energy_residual.assemble(self.space.basis, a=c["a"], b=c["b"], T=c["T"], M=p.mass, s_en=0.0)
-        K_b, _, T_b = c["base"]
-        r[self.space.base_dof] += p.beta / p.mass * K_b * T_b**1.5
-        return r
+        key = x.tobytes()
+        if self._residual_memo[0] != key:
+            s, p = self._state(x), self.parameters
+            r = self.space.tables.vector(*energy_residual(s.coefficients.a, s.coefficients.b, s.dT, p.mass, 0.0))
+            r[self.space.base_dof] += p.beta / p.mass * s.base.K * s.T_base**1.5
+            self._residual_memo = (key, r)
+        return self._residual_memo[1].copy()
 
     def linearize(self, x):
-        c, p, i = self._coefficients(x), self.parameters, self.space.base_dof
-        r = self.residual(x)
-        J = energy_jacobian_T.assemble(self.space.basis, a=c["a"], a_T=c["a_T"], b_T=c["b_T"], T=c["T"], M=p.mass)
-        K_b, dK_b_dT, T_b = c["base"]
-        robin = p.beta / p.mass * (dK_b_dT * T_b**1.5 + 1.5 * K_b * T_b**0.5)
-        J = J + sp.csr_matrix(([robin], ([i], [i])), shape=J.shape)
-        return r, J.tocsc()
+        s, p, i = self._state(x), self.parameters, self.space.base_dof
+        c = s.coefficients
+        local = self.space.tables.element_matrices(**energy_jacobian_T(c.a, c.a_T, c.b_T, s.dT, p.mass))
+        robin = p.beta / p.mass * (s.base.K_T * s.T_base**1.5 + 1.5 * s.base.K * s.T_base**0.5)
+        return self.residual(x), self.space.pattern(1).matrix({(0, 0): local}, [(i, i, robin)])
 
     def parameter_derivative(self, x, name: str) -> np.ndarray:
-        c, p, i = self._coefficients(x), self.parameters, self.space.base_dof
-        K_b, dK_b_dT, T_b = c["base"]
+        s, p, i = self._state(x), self.parameters, self.space.base_dof
+        tables, c = self.space.tables, s.coefficients
         if name == "mass":
-            basis = self.space.basis
-            d = energy_mass_derivative.assemble(basis, a=c["a"], T=c["T"], M=p.mass)
+            d = tables.vector(*energy_mass_derivative(c.a, s.dT, p.mass))
             # the coefficients depend on M through chi: F = c M xi / T
-            d += energy_jacobian_coefficients(basis, c["a_M"], c["b_M"], c["T"], p.mass)
-            dK_b_dM = dK_b_dT * (-T_b / p.mass)
-            d[i] += p.beta / p.mass * (dK_b_dM - K_b / p.mass) * T_b**1.5
+            load_rate = p.c * tables.x
+            through = energy_coefficient_change(c.a_P * load_rate, c.b_P * load_rate, s.dT, p.mass)
+            d += tables.vector(through["uv"], through["u_dv"])
+            d[i] += p.beta / p.mass * (s.base.K_P * p.c - s.base.K / p.mass) * s.T_base**1.5
             return d
         if name == "beta":
             d = np.zeros(self.space.N)
-            d[i] = K_b * T_b**1.5 / p.mass
+            d[i] = s.base.K * s.T_base**1.5 / p.mass
             return d
         raise ValueError(f"no parameter derivative for {name!r}; use 'mass' or 'beta'")
 
@@ -178,12 +181,23 @@ class CondensedLayerEquations:
         return ell
 
 
-def energy_jacobian_coefficients(basis, a_M, b_M, T, M):
-    """int a_M T' v'/M^2 - b_M v: the residual's change through its coefficients."""
-    from skfem import LinearForm
+@dataclass(frozen=True)
+class CondensedState:
+    """T, dT/dxi and the coefficients at the quadrature points; the coefficients and T at the base."""
 
-    @LinearForm
-    def through_coefficients(v, w):
-        return w.a_M * w.T.grad[0] * v.grad[0] / w.M**2 - w.b_M * v
+    T: np.ndarray
+    dT: np.ndarray
+    coefficients: CondensedCoefficients
+    base: CondensedCoefficients
+    T_base: float
 
-    return through_coefficients.assemble(basis, a_M=a_M, b_M=b_M, T=T, M=M)
+
+@dataclass(frozen=True)
+class _Latest:
+    """The last evaluated state on a space: the start of the next density inversion."""
+
+    T: np.ndarray
+    P: np.ndarray
+    chi: np.ndarray
+    chi_T: np.ndarray
+    chi_P: np.ndarray

@@ -6,17 +6,15 @@ The unknown vector is x = [chi_dofs, T_dofs] on a :class:`LayerSpace` of [0, 1]
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field, fields, replace
 
 import numpy as np
-import scipy.sparse as sp
 
 from ..errors import StressRatioUnattainable
-from ..physics.constitutive import rheology
 from ..physics.material import Material
-from .forms import (energy_jacobian_T, energy_jacobian_chi, energy_mass_derivative, energy_residual,
-                    momentum_jacobian_T, momentum_jacobian_chi, momentum_mass_derivative,
-                    momentum_residual, point_coefficients)
+from .forms import (PointCoefficients, energy_coefficient_change, energy_jacobian_T, energy_mass_derivative,
+                    energy_residual, momentum_jacobian_T, momentum_jacobian_chi, momentum_residual,
+                    point_coefficients)
 from .space import LayerSpace
 
 
@@ -46,12 +44,13 @@ class LayerEquations:
     space: LayerSpace
     parameters: LayerParameters
     sources: dict = field(default_factory=dict)
+    _residual_memo: tuple = field(default=(None, None), init=False, repr=False, compare=False)
 
     def __post_init__(self):
         N = self.space.N
         self.n_unknowns = 2 * N
         self.chi_slice, self.T_slice = slice(0, N), slice(N, 2 * N)
-        quad_x = self.space.basis.mapping.F(self.space.basis.X)[0]
+        quad_x = self.space.tables.x
         self._sources = {name: np.asarray(self.sources[name](quad_x)) if name in self.sources else 0.0 * quad_x
                          for name in ("momentum", "energy")}
 
@@ -85,7 +84,7 @@ class LayerEquations:
     def quadrature_fields(self, x):
         """(chi, T) at the quadrature points, arrays of shape (elements, points)."""
         chi, T = self.split(x)
-        return np.asarray(self.space.interpolate(chi)), np.asarray(self.space.interpolate(T))
+        return self.space.tables.values(chi)[0], self.space.tables.values(T)[0]
 
     def base_values(self, x):
         chi, T = self.split(x)
@@ -111,9 +110,7 @@ class LayerEquations:
         # floor: chi is stored to about 2e-16 chi_0, so distances below 1e-4 chi_0 are
         # resolved to 1e-12 relative at best and are measured against that floor
         chi_part[:] = np.maximum(np.abs(x[self.chi_slice] - chi_0), 1e-4 * chi_0)
-        vertices = self.space.vertex_dofs
-        neighbour = vertices[np.argsort(self.space.mesh.p[0])[1]]
-        chi_part[self.space.top_dof] = chi_part[neighbour]
+        chi_part[self.space.top_dof] = chi_part[self.space.vertex_below_top]
         if self.space.order > 2:
             dofs = self.space.basis.element_dofs
             for part in (self.chi_slice, self.T_slice):
@@ -129,20 +126,20 @@ class LayerEquations:
         real root of the stress ratio at quadrature points and at the vertices below the
         free surface. (At the free surface itself phi = 0, chi = chi(0) exactly; the
         discrete chi may sit a rounding error either side, and no coefficient is
-        evaluated there.)"""
+        evaluated there.) The coefficients computed here are kept for the residual and
+        Jacobian at the same x."""
+        if not np.all(np.isfinite(x)):
+            return False
         chi, T = self.split(x)
-        chi_q, T_q = np.asarray(self.space.interpolate(chi)), np.asarray(self.space.interpolate(T))
         vertices = self.space.vertex_dofs
-        T_v = T[vertices]
-        chi_v = chi[vertices[vertices != self.space.top_dof]]
         chi_0 = self.parameters.material.pair.chi_0
-        if not (np.all(np.isfinite(x)) and np.all(T_q > 0) and np.all(chi_q > chi_0) and np.all(T_v > 0)
-                and np.all(chi_v > chi_0)):
+        if not (np.all(T[vertices] > 0) and np.all(chi[self.space.vertices_below_top] > chi_0)):
+            return False
+        tables = self.space.tables
+        if not (np.all(tables.values(T)[0] > 0) and np.all(tables.values(chi)[0] > chi_0)):
             return False
         try:
-            point_coefficients(self.parameters.material, self.parameters.tan_theta, chi_q, T_q)
-            point_coefficients(self.parameters.material, self.parameters.tan_theta,
-                               np.array([chi[self.space.base_dof]]), np.array([T[self.space.base_dof]]))
+            self._state(x)
         except StressRatioUnattainable:
             return False
         return True
@@ -169,62 +166,78 @@ class LayerEquations:
         return float(np.min(stress_ratio_discriminant(self.parameters.material, self.parameters.tan_theta, chi_q)))
 
     # -- assembly ---------------------------------------------------------------------
-    def _fields(self, x):
-        chi, T = self.split(x)
-        chi_f, T_f = self.space.interpolate(chi), self.space.interpolate(T)
-        pc = point_coefficients(self.parameters.material, self.parameters.tan_theta, np.asarray(chi_f), np.asarray(T_f))
-        return chi, T, T_f, pc
+    def _state(self, x) -> "QuadratureState":
+        """Fields and coefficients at the quadrature points and the base vertex (memoised on
+        the space: they depend on x, the material and the inclination only)."""
+        p = self.parameters
+        return self.space.memo(("mixed", p.material, p.tan_theta, x.tobytes()), lambda: self._evaluate(x))
 
-    def _base(self, chi, T):
-        """K_phi and its chi-derivative at the base vertex (for the Robin term)."""
-        i = self.space.base_dof
-        r = rheology(self.parameters.material, self.parameters.tan_theta, chi=np.array([chi[i]]))
-        return float(r.K.val[0]), float(r.K.der[0]), float(T[i])
+    def _evaluate(self, x) -> "QuadratureState":
+        chi, T = self.split(x)
+        tables, i = self.space.tables, self.space.base_dof
+        chi_q = tables.values(chi)[0]
+        T_q, dT_q = tables.values(T)
+        # one evaluation of the rheology for the quadrature points and the base vertex
+        both = point_coefficients(self.parameters.material, self.parameters.tan_theta,
+                                  np.append(chi_q.ravel(), chi[i]), np.append(T_q.ravel(), T[i]))
+        quadrature = PointCoefficients(**{f.name: getattr(both, f.name)[:-1].reshape(T_q.shape)
+                                          for f in fields(PointCoefficients)})
+        return QuadratureState(T_q, dT_q, quadrature, float(both.K[-1]), float(both.K_chi[-1]), float(T[i]))
 
     def residual(self, x) -> np.ndarray:
-        chi, T, T_f, pc = self._fields(x)
-        return self._residual(chi, T, T_f, pc)
+        key = x.tobytes()
+        if self._residual_memo[0] != key:
+            self._residual_memo = (key, self._assemble_residual(self._state(x)))
+        return self._residual_memo[1].copy()
 
-    def _residual(self, chi, T, T_f, pc):
-        p, basis = self.parameters, self.space.basis
-        r_mom = momentum_residual.assemble(basis, F=pc.F, T=T_f, c=p.c, M=p.mass, s_mom=self._sources["momentum"])
-        r_en = energy_residual.assemble(basis, a=pc.a, b=pc.b, T=T_f, M=p.mass, s_en=self._sources["energy"])
-        K_b, _, T_b = self._base(chi, T)
-        r_en[self.space.base_dof] += p.beta / p.mass * K_b * T_b**1.5
+    def _assemble_residual(self, s: "QuadratureState") -> np.ndarray:
+        p, tables, pc = self.parameters, self.space.tables, s.coefficients
+        r_mom = tables.vector(momentum_residual(pc.F, s.T, p.c * p.mass * tables.x, self._sources["momentum"]))
+        r_en = tables.vector(*energy_residual(pc.a, pc.b, s.dT, p.mass, self._sources["energy"]))
+        r_en[self.space.base_dof] += p.beta / p.mass * s.K_base * s.T_base**1.5
         return np.concatenate([r_mom, r_en])
 
     def linearize(self, x):
         """Residual and exact Jacobian (CSC) at x."""
-        chi, T, T_f, pc = self._fields(x)
-        r = self._residual(chi, T, T_f, pc)
-        p, basis, i = self.parameters, self.space.basis, self.space.base_dof
-        J_mc = momentum_jacobian_chi.assemble(basis, F_chi=pc.F_chi, T=T_f)
-        J_mT = momentum_jacobian_T.assemble(basis, F=pc.F)
-        J_ec = energy_jacobian_chi.assemble(basis, a_chi=pc.a_chi, b_chi=pc.b_chi, T=T_f, M=p.mass)
-        J_eT = energy_jacobian_T.assemble(basis, a=pc.a, a_T=pc.a_T, b_T=pc.b_T, T=T_f, M=p.mass)
-        K_b, dK_b, T_b = self._base(chi, T)
-        N = self.space.N
-        robin = sp.coo_matrix(([p.beta / p.mass * dK_b * T_b**1.5, p.beta / p.mass * K_b * 1.5 * T_b**0.5],
-                               ([i, i], [i, i + N])), shape=(N, 2 * N))
-        J = sp.bmat([[J_mc, J_mT], [J_ec, J_eT]], format="csr") + sp.bmat([[sp.csr_matrix((N, 2 * N))], [robin]])
-        return r, J.tocsc()
+        s = self._state(x)
+        p, tables, pc = self.parameters, self.space.tables, s.coefficients
+        blocks = {(0, 0): tables.element_matrices(**momentum_jacobian_chi(pc.F_chi, s.T)),
+                  (0, 1): tables.element_matrices(**momentum_jacobian_T(pc.F)),
+                  (1, 0): tables.element_matrices(**energy_coefficient_change(pc.a_chi, pc.b_chi, s.dT, p.mass)),
+                  (1, 1): tables.element_matrices(**energy_jacobian_T(pc.a, pc.a_T, pc.b_T, s.dT, p.mass))}
+        N, i = self.space.N, self.space.base_dof
+        robin = [(N + i, i, p.beta / p.mass * s.K_chi_base * s.T_base**1.5),
+                 (N + i, N + i, p.beta / p.mass * s.K_base * 1.5 * s.T_base**0.5)]
+        return self.residual(x), self.space.pattern(2).matrix(blocks, robin)
 
     def parameter_derivative(self, x, name: str) -> np.ndarray:
         """d residual / d parameter at fixed x, for name in {'mass', 'beta'}."""
-        chi, T, T_f, pc = self._fields(x)
-        p, basis, i = self.parameters, self.space.basis, self.space.base_dof
-        K_b, _, T_b = self._base(chi, T)
+        s = self._state(x)
+        p, tables, i = self.parameters, self.space.tables, self.space.base_dof
+        base_loss = s.K_base * s.T_base**1.5
         if name == "mass":
-            d_mom = momentum_mass_derivative.assemble(basis, c=p.c)
-            d_en = energy_mass_derivative.assemble(basis, a=pc.a, T=T_f, M=p.mass)
-            d_en[i] -= p.beta / p.mass**2 * K_b * T_b**1.5
+            d_mom = tables.vector(-p.c * tables.x)
+            d_en = tables.vector(*energy_mass_derivative(s.coefficients.a, s.dT, p.mass))
+            d_en[i] -= p.beta / p.mass**2 * base_loss
         elif name == "beta":
             d_mom = np.zeros(self.space.N)
             d_en = np.zeros(self.space.N)
-            d_en[i] = K_b * T_b**1.5 / p.mass
+            d_en[i] = base_loss / p.mass
         else:
             raise ValueError(f"no parameter derivative for {name!r}; use 'mass' or 'beta'")
         return np.concatenate([d_mom, d_en])
+
+
+@dataclass(frozen=True)
+class QuadratureState:
+    """T, dT/dxi and the coefficients at the quadrature points; K_phi, dK_phi/dchi and T at the base."""
+
+    T: np.ndarray
+    dT: np.ndarray
+    coefficients: PointCoefficients
+    K_base: float
+    K_chi_base: float
+    T_base: float
 
 
 def transfer_solution(target: LayerSpace, source: LayerSpace, x) -> np.ndarray:

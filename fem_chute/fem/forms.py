@@ -17,9 +17,19 @@ by M, the residuals are
     R_en(v)  = int_0^1 (a T' v' / M^2 - (b + s_en) v) dxi + (beta/M) K_phi T^(3/2) v |_(xi=1),
 
 (' = d/dxi) where s_mom, s_en are optional source terms (used only by the
-manufactured-solution tests). The Jacobian forms below are the exact Gateaux
+manufactured-solution tests). The Jacobian forms are the exact Gateaux
 derivatives of these residuals in (chi, T); the coefficient derivatives with
 respect to chi come from ``physics`` as dual numbers.
+
+Every form is given here by its integrand coefficients at the quadrature points: a
+linear form int (value v + gradient v') dxi by (value, gradient), a bilinear form
+int (uv du v + du_v du' v + u_dv du v' + du_dv du' v') dxi by those four arrays, which
+``space.QuadratureTables`` turns into vectors and element matrices.
+
+Pointwise coefficients: ``point_coefficients`` at given (chi, T) for the mixed form, and
+``condensed_point_coefficients`` at given (P, T), chi following from the momentum balance
+F(chi) = P/T, with the total derivatives of the condensed form (also used by the peer
+solvers of ``validation/peers``).
 """
 
 from __future__ import annotations
@@ -27,10 +37,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from skfem import BilinearForm, LinearForm
 
-from ..physics.constitutive import rheology
+from ..physics.constitutive import Rheology, rheology
 from ..physics.material import Material
+from ..physics.normal_stress import density_for_normal_stress
 
 
 @dataclass(frozen=True)
@@ -45,63 +55,101 @@ class PointCoefficients:
     b: np.ndarray        # net production per unit mass: S T^(3/2) / phi
     b_chi: np.ndarray
     b_T: np.ndarray
+    K: np.ndarray        # K_phi (for the base condition)
+    K_chi: np.ndarray
 
 
-def point_coefficients(material: Material, tan_theta: float, chi, T) -> PointCoefficients:
-    """Evaluate the coefficients of the weak forms at given chi and T (arrays)."""
-    r = rheology(material, tan_theta, chi=chi)
+def coefficients_of(r: Rheology, T) -> PointCoefficients:
+    """The coefficients of the weak forms from the rheology at chi (derivatives d/dchi) and T."""
     sqrt_T = np.sqrt(T)
     K_phi = r.K * r.phi
     S_per_phi = r.S / r.phi
     return PointCoefficients(
         F=r.F.val, F_chi=r.F.der,
         a=K_phi.val * sqrt_T, a_chi=K_phi.der * sqrt_T, a_T=0.5 * K_phi.val / sqrt_T,
-        b=S_per_phi.val * T * sqrt_T, b_chi=S_per_phi.der * T * sqrt_T, b_T=1.5 * S_per_phi.val * sqrt_T)
+        b=S_per_phi.val * T * sqrt_T, b_chi=S_per_phi.der * T * sqrt_T, b_T=1.5 * S_per_phi.val * sqrt_T,
+        K=r.K.val, K_chi=r.K.der)
 
 
-@LinearForm
-def momentum_residual(q, w):
-    """int (F T - c M xi - s_mom) q."""
-    return (w.F * w.T - w.c * w.M * w.x[0] - w.s_mom) * q
+def point_coefficients(material: Material, tan_theta: float, chi, T) -> PointCoefficients:
+    """Evaluate the coefficients of the weak forms at given chi and T (arrays)."""
+    return coefficients_of(rheology(material, tan_theta, chi=chi), np.asarray(T))
 
 
-@LinearForm
-def energy_residual(v, w):
+@dataclass(frozen=True)
+class CondensedCoefficients:
+    """Coefficients where chi follows from the momentum balance F(chi) = P/T, with total
+    derivatives along it: ``*_T`` at fixed normal stress P, ``*_P`` at fixed T."""
+
+    chi: np.ndarray
+    a: np.ndarray
+    a_T: np.ndarray
+    a_P: np.ndarray
+    b: np.ndarray
+    b_T: np.ndarray
+    b_P: np.ndarray
+    K: np.ndarray       # K_phi (for the base condition)
+    K_T: np.ndarray
+    K_P: np.ndarray
+    chi_T: np.ndarray   # dchi/dT at fixed P and dchi/dP at fixed T (a first-order predictor of chi)
+    chi_P: np.ndarray
+
+
+def condensed_point_coefficients(material: Material, tan_theta: float, P, T, guess=None) -> CondensedCoefficients:
+    """a, b, K_phi and their total derivatives at normal stress P = c m > 0 and temperature T > 0.
+
+    ``guess``: chi values near the answer (e.g. from the last Newton iterate). Raises
+    StressRatioUnattainable where no density carries P/T (see ``physics.normal_stress``).
+    """
+    P, T = np.asarray(P, dtype=float), np.asarray(T, dtype=float)
+    target = P / T
+    d = density_for_normal_stress(material, tan_theta, target, guess)
+    r = d.rheology
+    dv_dT, dv_dP = -target / T * d.dv_dF, d.dv_dF / T      # v: the inversion's variable
+    sqrt_T = np.sqrt(T)
+    K_phi, S_per_phi = r.K * r.phi, r.S / r.phi
+    a, b = K_phi.val * sqrt_T, S_per_phi.val * T * sqrt_T
+    return CondensedCoefficients(
+        chi=d.chi,
+        a=a, a_T=0.5 * a / T + K_phi.der * dv_dT * sqrt_T, a_P=K_phi.der * dv_dP * sqrt_T,
+        b=b, b_T=1.5 * b / T + S_per_phi.der * dv_dT * T * sqrt_T, b_P=S_per_phi.der * dv_dP * T * sqrt_T,
+        K=r.K.val, K_T=r.K.der * dv_dT, K_P=r.K.der * dv_dP, chi_T=r.chi.der * dv_dT,
+        chi_P=r.chi.der * dv_dP)
+
+
+# -- integrands: linear forms as (value, gradient), bilinear forms as {uv, du_v, u_dv, du_dv} ---------------
+def momentum_residual(F, T, load, source) -> np.ndarray:
+    """int (F T - c M xi - s_mom) q: the value coefficient (load = c M xi)."""
+    return F * T - load - source
+
+
+def energy_residual(a, b, dT, M, source) -> tuple[np.ndarray, np.ndarray]:
     """int a T' v' / M^2 - (b + s_en) v."""
-    return w.a * w.T.grad[0] * v.grad[0] / w.M**2 - (w.b + w.s_en) * v
+    return -(b + source), a * dT / M**2
 
 
-@BilinearForm
-def momentum_jacobian_chi(dchi, q, w):
-    """d R_mom / d chi."""
-    return w.F_chi * w.T * dchi * q
+def momentum_jacobian_chi(F_chi, T) -> dict:
+    """d R_mom / d chi: int F_chi T dchi q."""
+    return {"uv": F_chi * T}
 
 
-@BilinearForm
-def momentum_jacobian_T(dT, q, w):
-    """d R_mom / d T."""
-    return w.F * dT * q
+def momentum_jacobian_T(F) -> dict:
+    """d R_mom / d T: int F dT q."""
+    return {"uv": F}
 
 
-@BilinearForm
-def energy_jacobian_chi(dchi, v, w):
-    """d R_en / d chi."""
-    return (w.a_chi * w.T.grad[0] * v.grad[0] / w.M**2 - w.b_chi * v) * dchi
+def energy_coefficient_change(a_s, b_s, dT, M) -> dict:
+    """The change of R_en through its coefficients a, b along a direction s of their argument:
+    int (a_s T' v' / M^2 - b_s v) ds. With s = chi it is d R_en / d chi; as a linear form
+    (ds = 1) with s = M it is the coefficients' part of d R_en / d M (condensed form)."""
+    return {"uv": -b_s, "u_dv": a_s * dT / M**2}
 
 
-@BilinearForm
-def energy_jacobian_T(dT, v, w):
-    """d R_en / d T."""
-    return ((w.a * dT.grad[0] + w.a_T * dT * w.T.grad[0]) * v.grad[0] / w.M**2 - w.b_T * dT * v)
+def energy_jacobian_T(a, a_T, b_T, dT, M) -> dict:
+    """d R_en / d T: int ((a dT' + a_T dT T') v' / M^2 - b_T dT v)."""
+    return {"uv": -b_T, "u_dv": a_T * dT / M**2, "du_dv": a / M**2}
 
 
-@LinearForm
-def momentum_mass_derivative(q, w):
-    """d R_mom / d M."""
-    return -w.c * w.x[0] * q
-
-
-@LinearForm
-def energy_mass_derivative(v, w):
-    """d R_en / d M of the volume terms (the base term is added pointwise)."""
-    return -2.0 * w.a * w.T.grad[0] * v.grad[0] / w.M**3
+def energy_mass_derivative(a, dT, M) -> tuple[None, np.ndarray]:
+    """d R_en / d M of the volume terms at fixed coefficients (the base term is added pointwise)."""
+    return None, -2.0 * a * dT / M**3

@@ -1,7 +1,16 @@
-"""Finite element spaces on the layer mesh: Lagrange P1, P2, or hierarchical Pp (p >= 3)."""
+"""Finite element spaces on the layer mesh: Lagrange P1, P2, or hierarchical Pp (p >= 3).
+
+Besides the scikit-fem basis, a space holds what every Newton step on it reuses: the basis
+values and gradients at the quadrature points (``QuadratureTables``), the sparsity pattern
+of its Jacobians with the map from element entries to the compressed storage
+(``SparsePattern``), and a small memo of pointwise coefficients keyed by the state, which
+all equations objects on the space share (continuation creates a new one per parameter
+value). A residual or Jacobian is then a few numpy operations on (element, point) arrays.
+"""
 
 from __future__ import annotations
 
+from collections import OrderedDict
 from functools import cached_property
 
 import numpy as np
@@ -39,10 +48,23 @@ class LayerSpace:
         self.base_dof = int(np.atleast_1d(self.basis.get_dofs("base").nodal["u"])[0])
         self.top_dof = int(np.atleast_1d(self.basis.get_dofs("top").nodal["u"])[0])
         self.vertex_dofs = self.basis.nodal_dofs[0]
+        #: the most recent value of named quantities computed on this space (e.g. the last
+        #: pointwise density, the starting point of the next inversion)
+        self.latest: dict = {}
 
     @cached_property
     def nodes(self) -> np.ndarray:
         return np.append(self.mesh.p[0, self.mesh.t[0]], self.mesh.p[0, self.mesh.t[1, -1]])
+
+    @cached_property
+    def vertex_below_top(self) -> int:
+        """The DOF of the vertex next to the free surface."""
+        return int(self.vertex_dofs[np.argsort(self.mesh.p[0])[1]])
+
+    @cached_property
+    def vertices_below_top(self) -> np.ndarray:
+        """The vertex DOFs without the free-surface one."""
+        return self.vertex_dofs[self.vertex_dofs != self.top_dof]
 
     @cached_property
     def element_sizes(self) -> np.ndarray:
@@ -58,6 +80,37 @@ class LayerSpace:
     @property
     def n_elements(self) -> int:
         return self.mesh.t.shape[1]
+
+    @cached_property
+    def tables(self) -> "QuadratureTables":
+        """Basis values and gradients at the quadrature points, built once per space."""
+        return QuadratureTables(self)
+
+    def pattern(self, n_fields: int) -> "SparsePattern":
+        """The sparsity pattern of an operator coupling ``n_fields`` fields on this space
+        (unknowns ordered field by field), built once per space and number of fields."""
+        patterns = self.__dict__.setdefault("_patterns", {})
+        if n_fields not in patterns:
+            patterns[n_fields] = SparsePattern(self.basis.element_dofs, self.N, n_fields)
+        return patterns[n_fields]
+
+    def memo(self, key, compute, size: int = 6):
+        """compute() cached under ``key`` among the last ``size`` keys of this space.
+
+        Newton evaluates the coefficients at a trial point for its admissibility test,
+        then the residual there, then the Jacobian at the accepted point: the same state
+        three times, often through different equations objects (one per continuation
+        parameter), so the memo lives on the space.
+        """
+        store = self.__dict__.setdefault("_memo", OrderedDict())
+        if key in store:
+            store.move_to_end(key)
+            return store[key]
+        value = compute()
+        store[key] = value
+        while len(store) > size:
+            store.popitem(last=False)
+        return value
 
     def interpolate(self, dofs):
         return self.basis.interpolate(dofs)
@@ -140,3 +193,86 @@ class Sampler:
     def gradients(self, dofs) -> np.ndarray:
         """d/dxi; at interior vertices the value from the element on the right."""
         return self._flatten(self.basis.interpolate(dofs).grad[0])
+
+
+class QuadratureTables:
+    """The space's basis at its quadrature points, with the quadrature weights, for assembly
+    by array operations.
+
+    ``phi[i]``, ``dphi[i]`` (shape (elements, points)) are the value and d/dxi of the i-th
+    local basis function, ``dx`` the weights times the element Jacobian, ``dofs`` the
+    global DOF of each local function (shape (local, elements)), ``x`` the quadrature points.
+    """
+
+    def __init__(self, space: LayerSpace):
+        basis = space.basis
+        self.N = space.N
+        self.dofs = basis.element_dofs
+        self.phi = np.array([np.asarray(basis.basis[i][0]) for i in range(basis.Nbfun)])
+        self.dphi = np.array([np.asarray(basis.basis[i][0].grad[0]) for i in range(basis.Nbfun)])
+        self.dx = np.asarray(basis.dx)
+        self.x = np.asarray(basis.mapping.F(basis.X)[0])
+
+    def values(self, dofs) -> tuple[np.ndarray, np.ndarray]:
+        """(u, du/dxi) of the FE function with these DOFs at the quadrature points."""
+        local = np.asarray(dofs)[self.dofs]
+        return np.einsum("ie,ieq->eq", local, self.phi), np.einsum("ie,ieq->eq", local, self.dphi)
+
+    def vector(self, value=None, gradient=None) -> np.ndarray:
+        """b_i = int (value phi_i + gradient phi_i') dxi for coefficient arrays at the points."""
+        local = 0.0
+        if value is not None:
+            local = local + np.einsum("eq,ieq->ie", value * self.dx, self.phi)
+        if gradient is not None:
+            local = local + np.einsum("eq,ieq->ie", gradient * self.dx, self.dphi)
+        return np.bincount(self.dofs.ravel(), np.broadcast_to(local, self.dofs.shape).ravel(), minlength=self.N)
+
+    def element_matrices(self, uv=None, du_v=None, u_dv=None, du_dv=None) -> np.ndarray:
+        """A[i, j, e] = int_e (uv phi_j phi_i + du_v phi_j' phi_i + u_dv phi_j phi_i'
+        + du_dv phi_j' phi_i') dxi: trial function j, test function i."""
+        local = np.zeros((self.phi.shape[0],) * 2 + (self.dofs.shape[1],))
+        for coefficient, trial, test in ((uv, self.phi, self.phi), (du_v, self.dphi, self.phi),
+                                         (u_dv, self.phi, self.dphi), (du_dv, self.dphi, self.dphi)):
+            if coefficient is not None:
+                local += np.einsum("ieq,jeq,eq->ije", test, trial, coefficient * self.dx)
+        return local
+
+
+class SparsePattern:
+    """Compressed sparse column structure of an operator on ``n_fields`` fields of one space.
+
+    Built once: the COO positions of every element entry of every block (row field a,
+    column field b) and the slot each occupies in the CSC data array. ``matrix`` then
+    sums element matrices into that array with one ``bincount``.
+    """
+
+    def __init__(self, element_dofs: np.ndarray, N: int, n_fields: int):
+        n_local, n_elements = element_dofs.shape
+        rows = np.broadcast_to(element_dofs[:, None, :], (n_local, n_local, n_elements)).ravel()
+        cols = np.broadcast_to(element_dofs[None, :, :], (n_local, n_local, n_elements)).ravel()
+        size = n_fields * N
+        block_rows = np.concatenate([a * N + rows for a in range(n_fields) for _ in range(n_fields)])
+        block_cols = np.concatenate([b * N + cols for _ in range(n_fields) for b in range(n_fields)])
+        keys, slots = np.unique(block_cols.astype(np.int64) * size + block_rows, return_inverse=True)
+        self.shape = (size, size)
+        self.N, self.n_fields = N, n_fields
+        self.indices = (keys % size).astype(np.int32)
+        self.indptr = np.searchsorted(keys // size, np.arange(size + 1)).astype(np.int32)
+        self._keys = keys
+        self._slots = slots.reshape(n_fields, n_fields, -1)
+        self.nnz = keys.size
+
+    def slot(self, row: int, col: int) -> int:
+        """Index in the data array of entry (row, col), which must be in the pattern."""
+        return int(np.searchsorted(self._keys, col * self.shape[0] + row))
+
+    def matrix(self, blocks: dict, extra=()) -> sp.csc_matrix:
+        """The CSC matrix from element matrices ``blocks[(a, b)]`` (shape (local, local,
+        elements), as ``QuadratureTables.element_matrices``) plus single entries
+        ``extra`` = [(row, col, value), ...] at positions of the pattern."""
+        slots = np.concatenate([self._slots[a, b] for a, b in blocks])
+        values = np.concatenate([np.asarray(m).ravel() for m in blocks.values()])
+        data = np.bincount(slots, values, minlength=self.nnz)
+        for row, col, value in extra:
+            data[self.slot(row, col)] += value
+        return sp.csc_matrix((data, self.indices, self.indptr), shape=self.shape)

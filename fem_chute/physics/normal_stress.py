@@ -12,11 +12,13 @@ carries derivatives with respect to T and to the target F.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 
 from ..errors import StressRatioUnattainable
-from .constitutive import Rheology, rheology
+from .constitutive import Rheology, rheology, stress_ratio_discriminant
+from .dual import Dual
 from .material import Material
 
 
@@ -41,42 +43,99 @@ class PointDensity:
         return self.rheology.phi.val
 
 
-def _solve(evaluate, v0, target, lo, hi, log_variable: bool):
+_FIELDS = ("phi", "chi", "p", "mu", "D", "K", "B", "G", "F", "S", "Q")
+
+
+@dataclass(frozen=True)
+class _StartTable:
+    """F on a geometric grid of each half (phi on the dilute one, chi on the dense one), to
+    start the inversion within ~1e-4 of the root when no guess is given."""
+
+    F_half: float
+    log_F_dilute: np.ndarray
+    log_phi: np.ndarray
+    log_F_dense: np.ndarray
+    log_chi: np.ndarray
+
+    def dilute_start(self, F):
+        """phi near the root; below the table F ~ 6 phi/pi (the dilute limit of p)."""
+        logF = np.log(F)
+        inside = np.exp(np.interp(logF, self.log_F_dilute, self.log_phi))
+        return np.where(logF < self.log_F_dilute[0], np.pi * F / 6.0, inside)
+
+    def dense_start(self, F):
+        """chi near the root; beyond the table F ~ F_c chi."""
+        logF = np.log(F)
+        inside = np.exp(np.interp(logF, self.log_F_dense, self.log_chi))
+        beyond = np.exp(self.log_chi[-1] + logF - self.log_F_dense[-1])
+        return np.where(logF > self.log_F_dense[-1], beyond, inside)
+
+
+@lru_cache(maxsize=64)
+def _start_table(material: Material, tan_theta: float, points: int = 200) -> _StartTable:
+    """The start table of a material and inclination (built once: two rheology evaluations).
+    The dense grid stops before the first chi at which the stress ratio has no real root."""
+    pair = material.pair
+    phi_half = 0.5 * pair.phi_c
+    phi = phi_half * np.geomspace(1e-12, 1.0, points)
+    F_dilute = rheology(material, tan_theta, phi=phi).F.val
+    chi = float(pair.chi(phi_half)) * np.geomspace(1.0, 1e10, points)
+    attainable = np.cumprod(stress_ratio_discriminant(material, tan_theta, chi) > 1e-12).astype(bool)
+    chi = chi[attainable]
+    F_dense = rheology(material, tan_theta, chi=chi).F.val
+    return _StartTable(float(F_dilute[-1]), np.log(F_dilute), np.log(phi), np.log(F_dense), np.log(chi))
+
+
+def _solve(evaluate, v0, target, lo, hi, log_variable: bool, first=None):
     """Newton for F(v) = target inside a bracket [lo, hi] with F(lo) <= target <= F(hi).
 
     F is increasing. A Newton step that leaves the (shrinking) bracket is replaced
-    by bisection (geometric in the log variable). Converged when the residual is at
-    rounding level or the bracket has closed.
+    by bisection (geometric in the log variable). A point has converged when its
+    residual is at rounding level, when the Newton step it would take is below 1e-15
+    relative, or when it was reached by a Newton step of relative size below 1e-9
+    (Newton converges quadratically, so the error left is below 1e-16 relative; F itself
+    is only accurate to a few units of rounding, which a residual test alone would
+    chase for many more steps). ``first``: the rheology at v0 if already
+    evaluated (v0 inside the bracket). Returns the root and the rheology evaluated there.
     """
     v = np.clip(v0, lo, hi)
-    for _ in range(200):
-        r = evaluate(v)
+    small_step = np.zeros(v.shape, dtype=bool)
+    for iteration in range(200):
+        r = first if iteration == 0 and first is not None else evaluate(v)
         F, dF = r.F.val, r.F.der
         residual = F - target
-        converged = np.abs(residual) <= 4e-16 * target
+        step = residual / dF
+        converged = (np.abs(residual) <= 4e-16 * target) | (np.abs(step) <= 1e-15 * np.abs(v)) | small_step
         if np.all(converged):
             break
         lo = np.where(residual < 0, v, lo)
         hi = np.where(residual > 0, v, hi)
-        step = residual / dF
         new = v * np.exp(-np.clip(step / v, -5.0, 5.0)) if log_variable else v - step
         outside = ~((new > lo) & (new < hi)) | ~np.isfinite(new)
         middle = np.sqrt(lo * hi) if log_variable else 0.5 * (lo + hi)
         new = np.where(converged, v, np.where(outside, middle, new))
-        if np.all((new == v) | converged):
+        if np.all(new == v):
             break
+        small_step = ~outside & (np.abs(new - v) <= 1e-9 * np.abs(v))
         v = new
-    return v
+    return v, r
 
 
-def _dense_bracket(evaluate, target, chi_low):
-    """An upper chi with F >= target, found by growing from chi_low (F ~ F_c chi)."""
-    hi = np.full(target.shape, 2.0 * chi_low)
+def _dense_bracket(evaluate, target, start, chi_low):
+    """Upper chi values with F >= target, and the rheology at ``start``: one evaluation of
+    both sets of points (its cost hardly depends on their number), then growth by 4 where
+    short (F ~ F_c chi)."""
+    n = target.size
+    hi = np.maximum(2.0 * start, 2.0 * chi_low)
+    both = evaluate(np.concatenate([start, hi]))
+    at_start = Rheology(**{name: Dual(getattr(both, name).val[:n], getattr(both, name).der[:n])
+                           for name in _FIELDS})
+    short = both.F.val[n:] < target
     for _ in range(200):
-        short = evaluate(hi).F.val < target
         if not np.any(short):
-            return hi
+            return hi, at_start
         hi = np.where(short, 4.0 * hi, hi)
+        short = evaluate(hi).F.val < target
     raise StressRatioUnattainable("the normal stress cannot be reached at any density")
 
 
@@ -90,37 +149,38 @@ def density_for_normal_stress(material: Material, tan_theta: float, F_target, gu
     F_target = np.asarray(F_target, dtype=float)
     pair = material.pair
     phi_half = 0.5 * pair.phi_c
-    F_half = float(rheology(material, tan_theta, phi=np.array([phi_half])).F.val[0])
-    dilute = F_target <= F_half
+    table = _start_table(material, tan_theta)
+    dilute = (F_target <= table.F_half).ravel()
     shape = F_target.shape
     flat = F_target.ravel()
-    dilute_flat = dilute.ravel()
-    v = np.empty_like(flat)
-    if np.any(dilute_flat):
-        t = flat[dilute_flat]
-        start = (np.clip(pair.phi(guess.ravel()[dilute_flat]), 1e-300, phi_half) if guess is not None
-                 else np.minimum(np.pi * t / 6.0, phi_half))
-        v[dilute_flat] = _solve(lambda p: rheology(material, tan_theta, phi=p), start, t,
-                                np.zeros(t.shape), np.full(t.shape, phi_half), log_variable=False)
-    if np.any(~dilute_flat):
-        t = flat[~dilute_flat]
+    guess = None if guess is None else np.asarray(guess, dtype=float).ravel()
+    usable = None if guess is None else np.isfinite(guess) & (guess > pair.chi_0)
+    parts = []      # (mask, rheology at the root in the half's own variable)
+    if np.any(dilute):
+        t = flat[dilute]
+        start = table.dilute_start(t)
+        if guess is not None:
+            start = np.where(usable[dilute], np.clip(pair.phi(np.where(usable, guess, 2.0 * pair.chi_0)[dilute]),
+                                                     1e-3 * start, phi_half), start)
+        _, r = _solve(lambda p: rheology(material, tan_theta, phi=p), start, t,
+                      np.zeros(t.shape), np.full(t.shape, phi_half), log_variable=False)
+        parts.append((dilute, r))
+    if not np.all(dilute):
+        t = flat[~dilute]
         chi_half = float(pair.chi(phi_half))
-        c_dense = material.coefficient("p").dense(pair.phi_c)
-        start = guess.ravel()[~dilute_flat] if guess is not None else np.maximum(chi_half, 2.0 * t / c_dense)
+        start = table.dense_start(t)
+        if guess is not None:
+            start = np.where(usable[~dilute], np.maximum(guess[~dilute], chi_half), start)
         evaluate = lambda c: rheology(material, tan_theta, chi=c)
-        upper = _dense_bracket(evaluate, t, chi_half)
-        v[~dilute_flat] = _solve(evaluate, start, t, np.full(t.shape, chi_half), upper, log_variable=True)
-    # evaluate once more at the converged points, each half in its own variable
-    out_phi = np.where(dilute_flat, v, 0.0)
-    out_chi = np.where(dilute_flat, 0.0, v)
-    r_d = rheology(material, tan_theta, phi=np.where(dilute_flat, out_phi, phi_half))
-    r_c = rheology(material, tan_theta, chi=np.where(dilute_flat, pair.chi(phi_half), out_chi))
+        upper, at_start = _dense_bracket(evaluate, t, start, chi_half)
+        _, r = _solve(evaluate, start, t, np.full(t.shape, chi_half), upper, log_variable=True, first=at_start)
+        parts.append((~dilute, r))
     fields = {}
-    for name in ("phi", "chi", "p", "mu", "D", "K", "B", "G", "F", "S", "Q"):
-        a, b = getattr(r_d, name), getattr(r_c, name)
-        val = np.where(dilute_flat, a.val, b.val).reshape(shape)
-        der = np.where(dilute_flat, a.der, b.der).reshape(shape)
-        fields[name] = type(a)(val, der)
+    for name in _FIELDS:
+        val, der = np.empty(flat.shape), np.empty(flat.shape)
+        for mask, r in parts:
+            val[mask], der[mask] = getattr(r, name).val, getattr(r, name).der
+        fields[name] = Dual(val.reshape(shape), der.reshape(shape))
     if not np.allclose(fields["F"].val, F_target, rtol=1e-10, atol=0.0):
         bad = np.argmax(np.abs(fields["F"].val - F_target) / F_target)
         raise StressRatioUnattainable(

@@ -1,0 +1,72 @@
+"""The per-mesh assembly tables and the pointwise inversion behind the fast Newton steps."""
+
+import numpy as np
+import pytest
+import scipy.sparse as sp
+from skfem import BilinearForm, LinearForm
+
+from fem_chute.fem.condensed import CondensedLayerEquations
+from fem_chute.fem.equations import LayerEquations, LayerParameters
+from fem_chute.fem.mesh import layer_mesh
+from fem_chute.fem.space import LayerSpace
+from fem_chute.physics.bulk import bulk_state
+from fem_chute.physics.constitutive import chi_for_normal_stress
+from fem_chute.physics.material import Material
+from fem_chute.physics.normal_stress import density_for_normal_stress
+
+
+@BilinearForm
+def _general(u, v, w):
+    return w.c0 * u * v + w.c1 * u.grad[0] * v + w.c2 * u * v.grad[0] + w.c3 * u.grad[0] * v.grad[0]
+
+
+@LinearForm
+def _general_vector(v, w):
+    return w.c0 * v + w.c1 * v.grad[0]
+
+
+@pytest.mark.parametrize("order", [1, 2, 3, 5])
+def test_tables_assemble_what_scikit_fem_assembles(order):
+    space = LayerSpace(layer_mesh(np.linspace(0, 1, 8) ** 2), order)
+    tables = space.tables
+    rng = np.random.default_rng(order)
+    c = [rng.uniform(-1, 1, tables.dx.shape) for _ in range(4)]
+    dofs = rng.uniform(-1, 1, space.N)
+    u, du = tables.values(dofs)
+    field = space.interpolate(dofs)
+    assert np.allclose(u, field.value, atol=1e-14) and np.allclose(du, field.grad[0], atol=1e-12)
+    vector = _general_vector.assemble(space.basis, c0=c[0], c1=c[1])
+    assert np.allclose(tables.vector(c[0], c[1]), vector, atol=1e-14)
+    A = _general.assemble(space.basis, c0=c[0], c1=c[1], c2=c[2], c3=c[3])
+    local = tables.element_matrices(*c)
+    i = space.base_dof
+    blocks = space.pattern(2).matrix({(0, 0): local, (1, 0): local, (1, 1): 2 * local}, [(space.N + i, i, 3.0)])
+    expected = sp.bmat([[A, None], [A, 2 * A]]) + sp.coo_matrix(([3.0], ([space.N + i], [i])), shape=blocks.shape)
+    assert abs(blocks - expected).max() < 1e-12 * abs(expected).max()
+
+
+def test_memo_is_shared_by_equations_objects_on_one_space():
+    material = Material("partially-rough", 0.7, 1.0)
+    state = bulk_state(material, phi_o=0.6)
+    space = LayerSpace(layer_mesh(np.linspace(0, 1, 9) ** 2), 3)
+    eq = LayerEquations(space, LayerParameters(material, state.tan_theta, 30.0, 1.0))
+    x = np.concatenate([space.interpolate_function(lambda s: 2.0 + 20.0 * s**0.5),
+                        space.interpolate_function(lambda s: 0.05 + 0.6 * s * (1.2 - s))])
+    other = eq.with_parameters(mass=31.0)
+    assert other._state(x) is eq._state(x)          # the coefficients do not depend on M
+    condensed = CondensedLayerEquations(space, eq.parameters)
+    T = x[eq.T_slice]
+    assert condensed.with_parameters(beta=2.0)._state(T) is condensed._state(T)
+    assert condensed.with_parameters(mass=31.0)._state(T) is not condensed._state(T)   # chi depends on M
+
+
+def test_inversion_agrees_with_bisection_with_and_without_a_guess():
+    material = Material("partially-rough", 0.7, 1.0)
+    tan = bulk_state(material, phi_o=0.6).tan_theta
+    F = np.geomspace(1e-10, 1e4, 400)
+    exact = density_for_normal_stress(material, tan, F)
+    assert np.allclose(exact.chi, chi_for_normal_stress(material, tan, F), rtol=1e-11, atol=0)
+    for perturbation in (1e-1, 1e-4, 1e-12):
+        guessed = density_for_normal_stress(material, tan, F, exact.chi * (1 + perturbation))
+        assert np.max(np.abs(guessed.chi / exact.chi - 1)) < 1e-14
+        assert np.max(np.abs(guessed.phi / exact.phi - 1)) < 1e-14
