@@ -15,10 +15,19 @@ about xtol^2.
 Failure (iteration cap, damping below ``lambda_min``, singular or non-finite
 linear solves, wall-time bound) raises :class:`ConvergenceError` with the
 residual and step histories, the parameters and the last iterate.
+
+Wall time: a ``deadline`` argument bounds one call; :func:`time_limit` bounds
+every Newton iteration started inside a ``with`` block (nested blocks keep the
+earliest deadline), so callers can bound code that calls Newton indirectly
+(continuation, h_stop, fallbacks) without threading a deadline through it.
+Either raises :class:`SolveTimeout`, which continuation drivers re-raise
+instead of treating it as a failed step.
 """
 
 from __future__ import annotations
 
+import contextlib
+import contextvars
 import time
 from dataclasses import dataclass, field
 
@@ -31,6 +40,47 @@ from ..errors import ConvergenceError, SolveTimeout
 
 #: below this scaled step the monotonicity test compares rounding errors
 ROUNDING_REGIME = 1e-6
+
+_DEADLINE: contextvars.ContextVar[float | None] = contextvars.ContextVar("fem_chute_newton_deadline", default=None)
+
+
+@contextlib.contextmanager
+def time_limit(seconds: float | None):
+    """Bound the wall time of every Newton iteration started inside the block.
+
+    ``seconds=None`` leaves any enclosing bound in place. Past the bound, the
+    next Newton iteration raises :class:`SolveTimeout` naming ``what`` and the
+    Yields the absolute deadline (a ``time.perf_counter()`` value) or None.
+    """
+    if seconds is None:
+        yield _DEADLINE.get()
+        return
+    from ..errors import check_range
+
+    seconds = check_range("max_seconds", seconds, 0.0, float("inf"), unit="s")
+    outer = _DEADLINE.get()
+    deadline = time.perf_counter() + seconds
+    if outer is not None:
+        deadline = min(deadline, outer)
+    token = _DEADLINE.set(deadline)
+    try:
+        yield deadline
+    finally:
+        _DEADLINE.reset(token)
+
+
+def current_deadline() -> float | None:
+    """The deadline of the innermost :func:`time_limit` block, or None."""
+    return _DEADLINE.get()
+
+
+def check_deadline(deadline: float | None = None, *, parameters: dict | None = None, last_iterate=None) -> None:
+    """Raise :class:`SolveTimeout` if ``deadline`` or the enclosing :func:`time_limit` has passed."""
+    now = time.perf_counter()
+    for limit in (deadline, _DEADLINE.get()):
+        if limit is not None and now > limit:
+            raise SolveTimeout("the wall-time bound was exceeded", parameters=parameters,
+                               last_iterate=last_iterate)
 
 
 @dataclass
@@ -71,6 +121,9 @@ def newton(problem, x0, *, xtol: float = 1e-10, max_iterations: int = 40, lambda
     x = np.array(x0, dtype=float, copy=True)
     result = NewtonResult(x=x, iterations=0)
     params = dict(parameters or {})
+    context_deadline = _DEADLINE.get()
+    if context_deadline is not None:
+        deadline = context_deadline if deadline is None else min(deadline, context_deadline)
 
     def fail(message, cls=ConvergenceError):
         raise cls(message, residual_history=result.residual_norms, parameters=params, last_iterate=x.copy())
@@ -109,6 +162,8 @@ def newton(problem, x0, *, xtol: float = 1e-10, max_iterations: int = 40, lambda
                 if lam == 1.0 and step < ROUNDING_REGIME and np.linalg.norm(trial_residual) < result.residual_norms[-1]:
                     break
             lam *= 0.5
+            if deadline is not None and time.perf_counter() > deadline:
+                fail(f"Newton exceeded its wall-time bound at iteration {k}", SolveTimeout)
             if lam < lambda_min:
                 fail(f"Newton damping fell below {lambda_min:g} at iteration {k} (step norm {step:.3e}): "
                      "no admissible decrease along the Newton direction")
