@@ -5,9 +5,21 @@
    (``physics.hstop``) each raise their own :class:`NoSteadyFlow`.
 2. A mesh graded from the scene's scales (free-surface density drop, top and
    bottom conduction layers, base length 1/beta), or the scene's mesh file.
-3. Newton from the corrected composite asymptotics (4.24)-(5.13); if that
-   fails, natural continuation in h from a thick layer where the asymptotics
-   are accurate.
+   Where the layers are thin compared with the hold-up, the elements grow
+   geometrically through the bulk beyond a dozen layer thicknesses
+   (``initial_nodes``), so that a thick layer does not need 10^4 elements.
+3. Routes to a first solution, in order (``solve_on``): Newton from the
+   corrected composite asymptotics (4.24)-(5.13), with the guess's temperature
+   raised where it would put the density beyond the last real root of the
+   stress ratio (3.6); the same on a mesh refined where that Newton stalled
+   (``_refined_where_stalled``); natural continuation in h from a thick layer
+   where the asymptotics are accurate (on the union of the thick layer's and the
+   target's meshes, so both are resolved all along the way); continuation in
+   beta from an adiabatic base. The continuations classify where their branch
+   ends: a fold in h (``BelowHStop``, kind 'fold'), a fold in beta
+   (``BeyondFold``), or a density at which the stress ratio loses its root
+   (``StressRatioUnattainable``). :func:`solve` can also start from a nearby
+   solved scene (``start=``): continuation in h and beta from it.
 4. Adaptivity: each cycle solves with degree p and, on the same mesh, with
    degree p + 1. Their difference is, per reported scalar q, the estimate
    |q_(p+1) - q_p| of the degree-p error (the p+1 error is smaller by a factor
@@ -18,6 +30,13 @@
    indicator predicts are needed (observed order p + 1, ``refinement_pieces``),
    until every requested scalar meets the tolerance. The degree-p solution is
    returned with its estimates.
+5. ``verification.verify`` on the returned solution (residuals recomputed,
+   positivity, density range, energy and mass balance, finiteness of every
+   scalar and profile); a failure raises ConvergenceError, never an answer.
+
+Wall time: ``max_seconds`` bounds everything inside :func:`solve` (every Newton
+iteration of every route and continuation checks it, through
+``newton.time_limit``) and raises :class:`SolveTimeout`.
 """
 
 from __future__ import annotations
@@ -27,8 +46,8 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from ..errors import (BelowHStop, BeyondFold, ConvergenceError, InvalidInputError, NoBoundaryLayer,
-                      StressRatioUnattainable)
+from ..errors import (BelowHStop, BeyondFold, ConvergenceError, InvalidInputError, NoBoundaryLayer, NoSteadyFlow,
+                      SolveTimeout, StressRatioUnattainable, check_range)
 from ..fem.condensed import CondensedLayerEquations
 from ..fem.equations import LayerEquations, LayerParameters
 from ..fem.mesh import LayerScales, graded_nodes, layer_mesh, read_mesh, refine_elements, subdivide
@@ -36,18 +55,24 @@ from ..fem.outputs import Evaluator
 from ..fem.space import LayerSpace
 from ..physics.asymptotics import composite_temperature
 from ..physics.bulk import BulkState, bulk_state
-from ..physics.constitutive import chi_for_normal_stress
+from ..physics.constitutive import chi_for_normal_stress, rheology, stress_ratio_discriminant
 from ..physics.hstop import dense_limit_hstop
 from ..results import ErrorEstimate, LayerSolution, Profiles
 from ..scene import Scene
 from .bordered import FoldReached, reach
-from .newton import newton
-from .verification import verify
+from .newton import newton, time_limit
+from .verification import verify, verify_outputs
 
 MAX_CYCLES = 14
 #: a stalled branch whose relative stress-ratio discriminant fell below this has reached the
 #: end of the principal root of (3.6), not a fold
 STRESS_RATIO_MARGIN = 1e-2
+#: above this many elements the default grading's bulk size cap gives way to geometric growth
+MAX_INITIAL_ELEMENTS = 1000
+#: boundary-layer e-folding lengths resolved at the layer's element size before the bulk grows
+LAYER_SPAN = 12.0
+#: mesh refinements tried where Newton stalls (``_refined_where_stalled``)
+STALL_REFINEMENTS = 2
 
 
 @dataclass(frozen=True)
@@ -72,6 +97,109 @@ def bulk_for(scene: Scene) -> BulkState:
     return bulk_state(material, phi_o=scene.phi_o)
 
 
+#: the energy bound classifies a layer as static only below this fraction of the computed bound
+ENERGY_BOUND_SAFETY = 0.5
+
+
+@dataclass(frozen=True)
+class EnergyBound:
+    """A lower bound on the hold-up of any flowing state on a dissipative base.
+
+    Integrating the energy equation over the layer (zero flux at the free surface,
+    dT/dy = beta T at the base) gives int_0^M S T^(3/2)/phi dm = beta K_b T_b^(3/2), and
+    the momentum balance gives T = c m / F(chi) everywhere. Every density in a flowing
+    state must lie in the set A where the stress ratio (3.6) has a real principal root.
+    With Lambda = sup over A of max(S, 0)/(F^(3/2) phi) and kappa = inf over A of
+    K/F^(3/2):
+
+        beta kappa (c M)^(3/2) <= beta K_b T_b^(3/2) = int S T^(3/2)/phi dm <= Lambda c^(3/2) (2/5) M^(5/2),
+
+    so a flowing state needs M >= M_min = (5/2) beta kappa / Lambda. It is tiny where the
+    production S > 0 is available at dense states (h_stop of the linear limit is far
+    above it), and large where the principal root ends just above the bulk density (the
+    bulk at the double root of (3.6)): then no density with a real root produces enough
+    heat. Lambda = 0 (S <= 0 on all of A) gives M_min = inf. Evaluated on a grid of A
+    (about 170 points per decade of chi - chi(0), the ends of its intervals found by
+    bisection); the classification uses ENERGY_BOUND_SAFETY times the bound.
+    """
+
+    M_min: float
+    h_min: float
+    Lambda: float
+    kappa: float
+    chi_Lambda: float
+    chi_kappa: float
+
+
+def admissible_densities(material, tan_theta: float, chi_o: float | None = None):
+    """chi values covering the set A where the stress ratio (3.6) has a real root.
+
+    A log grid of chi - chi(0) from 1e-10 chi(0) to 1e14 chi(0) (about 170 points per
+    decade), points clustered about chi_o, and the ends of every interval of A inside
+    that range (to 1e-13 relative, from inside). Returns (chi sorted, open_low,
+    open_high): whether A reaches the artificial ends of the grid, where the extremes
+    of the energy bound are limits rather than values.
+    """
+    chi_0 = material.pair.chi_0
+    grid = chi_0 + chi_0 * np.geomspace(1e-10, 1e14, 4000)
+    if chi_o is not None:
+        grid = np.concatenate([grid, chi_o * (1.0 + np.concatenate([-np.geomspace(1e-1, 1e-12, 120),
+                                                                     np.geomspace(1e-12, 1e-1, 120)]))])
+    grid = np.unique(grid[(grid > chi_0) & (grid <= chi_0 * (1.0 + 1e14))])
+    with np.errstate(all="ignore"):
+        disc = stress_ratio_discriminant(material, tan_theta, grid)
+    inside = disc > 0
+    ends = []
+    for k in np.nonzero(inside[:-1] != inside[1:])[0]:
+        good = grid[k] if inside[k] else grid[k + 1]
+        bad = grid[k + 1] if inside[k] else grid[k]
+        for _ in range(80):
+            mid = 0.5 * (good + bad)
+            with np.errstate(all="ignore"):
+                if stress_ratio_discriminant(material, tan_theta, np.array([mid]))[0] > 0:
+                    good = mid
+                else:
+                    bad = mid
+            if abs(good - bad) <= 1e-13 * good:
+                break
+        ends.append(good)
+    out = np.unique(np.concatenate([grid[inside], ends]))
+    return out, bool(inside[0]), bool(inside[-1])
+
+
+def energy_bound(material, state: BulkState, beta: float) -> EnergyBound:
+    """The :class:`EnergyBound` for a dissipative base beta d > 0.
+
+    Where A is unbounded above, inf K/F^(3/2) = 0 (K/F^(3/2) ~ chi^(-1/2) in the dense
+    limit) and there is no bound (M_min = 0); where the largest production ratio sits at
+    the dilute end of the grid it is taken as unbounded (M_min = 0) too. A bound is
+    reported only from extremes inside A or at the ends of its intervals.
+    """
+    chi, open_low, open_high = admissible_densities(material, state.tan_theta, state.chi_o)
+    if chi.size == 0:
+        return EnergyBound(M_min=0.0, h_min=0.0, Lambda=float("nan"), kappa=float("nan"), chi_Lambda=float("nan"),
+                           chi_kappa=float("nan"))
+    with np.errstate(all="ignore"):
+        r = rheology(material, state.tan_theta, chi=chi)
+        F, S, K, phi = r.F.val, r.S.val, r.K.val, r.phi.val
+        production = np.where(np.isfinite(S), np.maximum(S, 0.0), np.inf) / (F**1.5 * phi)
+        conduction = np.where(np.isfinite(K), K / F**1.5, 0.0)
+    production = np.where(np.isfinite(production), production, np.inf)
+    conduction = np.where(np.isfinite(conduction), conduction, 0.0)
+    i, j = int(np.argmax(production)), int(np.argmin(conduction))
+    Lam, kap = float(production[i]), float(conduction[j])
+    if (open_low and i == 0) or (open_high and i == chi.size - 1):
+        Lam = float("inf")
+    if open_high or (open_low and j == 0):
+        kap = 0.0
+    if kap == 0.0 or Lam == float("inf"):
+        M_min = 0.0
+    else:
+        M_min = 2.5 * beta * kap / Lam if Lam > 0 else float("inf")
+    return EnergyBound(M_min=M_min, h_min=M_min / state.phi_o, Lambda=Lam, kappa=kap,
+                       chi_Lambda=float(chi[i]), chi_kappa=float(chi[j]))
+
+
 def setup(scene: Scene) -> LayerSetup:
     """Bulk state, existence checks and mesh scales; raises NoSteadyFlow where no flow exists."""
     state = bulk_for(scene)
@@ -93,7 +221,21 @@ def setup(scene: Scene) -> LayerSetup:
                 raise BelowHStop(
                     f"h = {scene.h:.6g} d is below h_stop = {stop.h_stop:.6g} d (theta = {state.theta_deg:.4f} deg, "
                     f"beta d = {scene.beta:g}): the base dissipates more than shear can produce and the layer is "
-                    "static (T = 0)", h=scene.h, h_stop=stop.h_stop, M=mass, M_stop=stop.M_stop)
+                    "static (T = 0)", h=scene.h, h_stop=stop.h_stop, M=mass, M_stop=stop.M_stop, kind="closed_form",
+                    beta=scene.beta)
+    if scene.beta > 0 and h_stop is None:
+        bound = energy_bound(scene.material, state, scene.beta)
+        h_min = ENERGY_BOUND_SAFETY * bound.h_min
+        if scene.h < h_min:
+            raise BelowHStop(
+                f"h = {scene.h:.6g} d is below h_min = {h_min:.6g} d, a lower bound on h_stop from the energy "
+                f"balance (theta = {state.theta_deg:.4f} deg, beta d = {scene.beta:g}): at every density where the "
+                f"stress ratio (3.6) has a real root, production is at most Lambda = {bound.Lambda:.4g} (at chi = "
+                f"{bound.chi_Lambda:.6g}; bulk chi_o = {state.chi_o:.6g}), too little to supply the heat a "
+                "dissipative base removes, so the layer is static (T = 0)",
+                h=scene.h, h_stop=h_min, h_min=h_min, M=mass, M_min=ENERGY_BOUND_SAFETY * bound.M_min,
+                Lambda=bound.Lambda, kappa=bound.kappa, chi_Lambda=bound.chi_Lambda, chi_kappa=bound.chi_kappa,
+                kind="energy_bound", beta=scene.beta)
     phi = state.phi_o
     scales = LayerScales(top_drop=phi * state.delta / state.chi_o, top_layer=phi * state.delta / state.alpha,
                          bottom_layer=phi * state.bottom_layer_thickness,
@@ -101,10 +243,62 @@ def setup(scene: Scene) -> LayerSetup:
     return LayerSetup(scene, state, mass, scales, h_stop)
 
 
+def initial_nodes(scales: LayerScales) -> np.ndarray:
+    """Nodes on [0, M]: ``fem.mesh.graded_nodes`` unless that needs more than
+    MAX_INITIAL_ELEMENTS elements (a hold-up many layer thicknesses deep).
+
+    Then the same sizes near the ends, but the bulk cap min(top, bottom layer)/2
+    holds only within LAYER_SPAN e-folding lengths of each layer (the layers
+    decay exponentially; the bulk correction (3.17) algebraically, which the
+    geometric growth g = 0.25 per element follows), beyond which the elements
+    grow geometrically to the middle.
+    """
+    nodes = graded_nodes(scales)
+    if nodes.size - 1 <= MAX_INITIAL_ELEMENTS:
+        return nodes
+    M = scales.mass
+    g = 0.25
+    top_cap = min(scales.top_layer, M / 4.0) / 2.0
+    base_cap = min(scales.bottom_layer, M / 4.0) / 2.0
+    h_top = min(scales.top_drop / 8.0, top_cap)
+    h_base = min(min(scales.bottom_layer, scales.base) / 8.0, base_cap)
+    top_span, base_span = LAYER_SPAN * scales.top_layer, LAYER_SPAN * scales.bottom_layer
+
+    def size(m):
+        cap = min(max(top_cap, g * (m - top_span)), max(base_cap, g * (M - m - base_span)))
+        return min(cap, h_top + g * m, h_base + g * (M - m))
+
+    out = [0.0]
+    while out[-1] < M:
+        out.append(out[-1] + size(out[-1]))
+    out = np.array(out)
+    if len(out) > 2 and (out[-1] - M) > 0.5 * (out[-1] - out[-2]):
+        out = out[:-1]
+    return out * (M / out[-1])
+
+
 def initial_mesh(s: LayerSetup):
     if s.scene.mesh is not None:
         return read_mesh(s.scene.mesh, mass=1.0)
-    return layer_mesh(graded_nodes(s.scales) / s.mass)
+    return layer_mesh(initial_nodes(s.scales) / s.mass)
+
+
+def union_mesh(*node_sets, merge: float = 0.2):
+    """A mesh of [0, 1] on the union of node sets (in xi), merging nodes closer than
+    ``merge`` times the smaller of their neighbouring gaps (no slivers)."""
+    nodes = np.unique(np.concatenate([np.asarray(n, dtype=float) for n in node_sets]))
+    nodes = nodes[(nodes >= 0.0) & (nodes <= 1.0)]
+    keep = [nodes[0]]
+    for k in range(1, nodes.size - 1):
+        gap_left = nodes[k] - keep[-1]
+        gap_right = nodes[k + 1] - nodes[k]
+        if gap_left > merge * min(gap_right, gap_left if len(keep) < 2 else keep[-1] - keep[-2]):
+            keep.append(nodes[k])
+    if nodes[-1] - keep[-1] < merge * (keep[-1] - keep[-2] if len(keep) > 1 else 1.0) and len(keep) > 1:
+        keep[-1] = nodes[-1]
+    else:
+        keep.append(nodes[-1])
+    return layer_mesh(np.array(keep))
 
 
 def equations_for(space: LayerSpace, s: LayerSetup):
@@ -114,99 +308,276 @@ def equations_for(space: LayerSpace, s: LayerSetup):
     return LayerEquations(space, s.parameters)
 
 
+def stress_limit(material, tan_theta: float, chi_from: float) -> float | None:
+    """The densest chi above ``chi_from`` before the relative discriminant of the stress
+    ratio (3.6) first falls below STRESS_RATIO_MARGIN (None if it never does up to 1e14)."""
+    chi = np.geomspace(max(chi_from, material.pair.chi_0 * (1 + 1e-9)), 1e14, 400)
+    with np.errstate(all="ignore"):
+        disc = stress_ratio_discriminant(material, tan_theta, chi)
+    low = np.nonzero(~(disc > STRESS_RATIO_MARGIN))[0]
+    if low.size == 0:
+        return None
+    return float(chi[max(low[0] - 1, 0)])
+
+
 def asymptotic_guess(equations, s: LayerSetup, mass: float) -> np.ndarray:
-    """Unknowns from the corrected composite (5.13), chi from the momentum balance F(chi) T = c m."""
+    """Unknowns from the corrected composite (5.13), chi from the momentum balance F(chi) T = c m.
+
+    Where the composite temperature is so low that F(chi) T = c m would need a density
+    beyond the last real root of the stress ratio (3.6) (a cold, dense base), T is
+    raised to the temperature at which chi stays just below that density: an
+    admissible start that Newton then corrects (or that shows, by failing, that no
+    state exists there).
+    """
     p = s.parameters
+    material, tan_theta = s.scene.material, s.state.tan_theta
+    chi_lim = stress_limit(material, tan_theta, s.state.chi_o)
+    F_lim = None if chi_lim is None else float(rheology(material, tan_theta, chi=np.array([chi_lim])).F.val[0])
 
     def T(xi):
-        return np.maximum(composite_temperature(s.state, s.scene.beta, mass, xi * mass), 1e-8 * p.c * mass / s.state.F)
+        T_c = np.maximum(composite_temperature(s.state, s.scene.beta, mass, xi * mass), 1e-8 * p.c * mass / s.state.F)
+        if F_lim is not None:
+            T_c = np.maximum(T_c, 1.01 * p.c * mass * np.asarray(xi) / F_lim)
+        return T_c
 
     def chi(xi):
-        return chi_for_normal_stress(s.scene.material, s.state.tan_theta, p.c * mass * xi / T(xi))
+        return chi_for_normal_stress(material, tan_theta, p.c * mass * xi / T(xi))
 
     return equations.from_fields(chi, T)
+
+
+def _context(s: LayerSetup, space: LayerSpace) -> dict:
+    return {"h": s.scene.h, "beta": s.scene.beta, "phi_o": s.state.phi_o, "theta_deg": s.state.theta_deg,
+            "n_elements": space.n_elements, "order": space.order}
 
 
 def solve_on(space: LayerSpace, s: LayerSetup, guess=None, deadline=None):
     """Solve on one space: Newton from ``guess``, or else from the asymptotics with fallbacks.
 
-    Without a guess: Newton from the composite asymptotics; failing that,
-    continuation in h from a thick layer (not for beta < 0); failing that,
-    continuation in beta from an adiabatic base (beta = 0). Where the beta-branch folds before the
-    target (energising bases), :class:`BeyondFold` is raised with the fold; where
-    it ends because the stress ratio loses its root, :class:`StressRatioUnattainable`.
-    Returns (equations, x, newton iteration counts, residual histories).
+    Without a guess, the routes of the module docstring in turn (for beta < 0 the
+    continuation in h is skipped: an energising base has two steady branches for
+    beta_fold < beta < 0, a dense one connected to beta = 0 and one with a dilute,
+    hot base; a thick-layer start can land on the second, so only the continuation
+    from beta = 0 identifies the dense branch). A route that finds where its branch
+    ends raises the NoSteadyFlow of that end (BelowHStop at a fold in h, BeyondFold at a
+    fold in beta, StressRatioUnattainable at the end of the principal root).
+    Returns (equations, x, newton iteration counts, residual histories); the
+    equations may live on a different (refined or union) space than ``space``.
     """
     equations = equations_for(space, s)
-    context = {"h": s.scene.h, "beta": s.scene.beta, "phi_o": s.state.phi_o, "theta_deg": s.state.theta_deg,
-               "n_elements": space.n_elements, "order": space.order}
-    options = {"parameters": context, "deadline": deadline}
+    options = {"parameters": _context(s, space), "deadline": deadline}
     if guess is not None:
         result = newton(equations, guess, **options)
         return equations, result.x, [result.iterations], [result.residual_norms]
+    failures = []
+    stalled = None
     try:
         result = newton(equations, asymptotic_guess(equations, s, s.mass), **options)
         return equations, result.x, [result.iterations], [result.residual_norms]
+    except SolveTimeout:
+        raise
     except ConvergenceError as exc:
-        failures = [f"Newton from the composite asymptotics: {exc.args[0].splitlines()[0]}"]
-    # An energising base has two steady branches for beta_fold < beta < 0 (a dense one
-    # connected to beta = 0 and one with a dilute, hot base); a thick-layer start can land
-    # on the second, so only the continuation from beta = 0 identifies the dense branch.
-    routes = (_from_adiabatic_base,) if s.scene.beta < 0 else (_from_thick_layer, _from_adiabatic_base)
+        failures.append(f"Newton from the composite asymptotics: {exc.args[0].splitlines()[0]}")
+        stalled = exc.last_iterate
+    routes = [_refined_where_stalled]
+    if s.scene.beta >= 0:
+        routes.append(_from_thick_layer)
+    if s.scene.beta != 0:
+        routes.append(_from_adiabatic_base)
+    if s.scene.beta < 0:
+        routes.append(_from_thick_energised)
     for route in routes:
         try:
-            x = route(equations, space, s, options)
-            result = newton(equations, x, **options)
-            return equations, result.x, [result.iterations], [result.residual_norms]
+            eq, x = route(equations, s, options, stalled=stalled)
+            result = newton(eq, x, **{**options, "parameters": _context(s, eq.space)})
+            return eq, result.x, [result.iterations], [result.residual_norms]
+        except SolveTimeout:
+            raise
         except ConvergenceError as exc:
             failures.append(f"{route.__doc__.strip().splitlines()[0]}: {exc.args[0].splitlines()[0]}")
-    raise ConvergenceError("no converged flowing state; tried\n    " + "\n    ".join(failures), parameters=context)
+    raise ConvergenceError("no converged flowing state; tried\n    " + "\n    ".join(failures),
+                           parameters=options["parameters"], last_iterate=stalled)
 
 
-def _from_thick_layer(equations: LayerEquations, space: LayerSpace, s: LayerSetup, options) -> np.ndarray:
-    """continuation in h from a thick layer"""
-    thick = max(4.0 * s.mass, s.mass + 40.0 * (s.scales.top_layer + s.scales.bottom_layer))
-    family = lambda M: equations.with_parameters(mass=M)
-    start = newton(family(thick), asymptotic_guess(family(thick), s, thick), **options).x
+def _residual_indicator(equations, x) -> np.ndarray | None:
+    """Per element (sorted order), the largest |residual| of the DOFs it touches, or None."""
+    if x is None or np.size(x) != equations.n_unknowns or not np.all(np.isfinite(x)):
+        return None
     try:
-        return reach(family, "mass", equations.amplitude_functional("mean_temperature"), start, thick, s.mass,
-                     newton_options=options)
+        r = np.abs(equations.residual(x))
+    except (ArithmeticError, ValueError, NoSteadyFlow):
+        return None
+    N = equations.space.N
+    per_dof = r.reshape(-1, N).max(axis=0) if r.size % N == 0 else r[:N]
+    return per_dof[equations.space.basis.element_dofs].max(axis=0)
+
+
+def _refined_where_stalled(equations, s: LayerSetup, options, stalled=None):
+    """Newton from the asymptotics on a mesh refined where Newton stalled"""
+    eq, x = equations, stalled
+    last = None
+    for _ in range(STALL_REFINEMENTS):
+        eta = _residual_indicator(eq, x)
+        pieces = np.ones(eq.space.n_elements, dtype=int)
+        if eta is None or not np.any(eta > 0):
+            pieces[:] = 2
+        else:
+            pieces[eta >= 0.05 * eta.max()] = 4
+            # the boundary layers: the elements at either end are always split
+            pieces[[0, -1]] = 4
+        eq = equations_for(LayerSpace(subdivide(eq.space.mesh, pieces), eq.space.order), s)
+        try:
+            result = newton(eq, asymptotic_guess(eq, s, s.mass), **{**options, "parameters": _context(s, eq.space)})
+            return eq, result.x
+        except SolveTimeout:
+            raise
+        except ConvergenceError as exc:
+            x, last = exc.last_iterate, exc
+    raise last
+
+
+def _thick_space(equations, s: LayerSetup, thick: float) -> LayerSpace:
+    """The union of the thick layer's graded mesh and the target's, in xi = m/M."""
+    thick_nodes = initial_nodes(replace(s.scales, mass=thick)) / thick
+    return LayerSpace(union_mesh(thick_nodes, equations.space.nodes), equations.space.order)
+
+
+def _from_thick_layer(equations, s: LayerSetup, options, stalled=None):
+    """continuation in h from a thick layer"""
+    M = s.mass
+    first = max(4.0 * M, M + 40.0 * (s.scales.top_layer + s.scales.bottom_layer))
+    failures = []
+    for thick in (first, 16.0 * first):
+        space = _thick_space(equations, s, thick)
+        target = equations_for(space, s)
+        family = lambda mass, target=target: target.with_parameters(mass=mass)
+        try:
+            start = newton(family(thick), asymptotic_guess(family(thick), s, thick), **options).x
+            break
+        except SolveTimeout:
+            raise
+        except ConvergenceError as exc:
+            failures.append(f"h = {thick / s.state.phi_o:.4g} d: {exc.args[0].splitlines()[0]}")
+    else:
+        raise ConvergenceError("no thick-layer start converged (" + "; ".join(failures) + ")",
+                               parameters=options.get("parameters"))
+    at_limit = lambda x: target.stress_ratio_margin(x) < STRESS_RATIO_MARGIN
+    try:
+        x = reach(family, "mass", target.amplitude_functional("mean_temperature"), start, thick, M,
+                  terminal=at_limit, newton_options=options)
+        return target, x
     except FoldReached as fold:
         h_fold = fold.point.p / s.state.phi_o
         raise BelowHStop(
             f"h = {s.scene.h:.6g} d is below h_stop = {h_fold:.6g} d, where the flowing branch folds "
             f"(continuation in h at beta d = {s.scene.beta:g}, {space.n_elements} elements)",
-            h=s.scene.h, h_stop=h_fold, M_stop=fold.point.p, kind="fold") from None
+            h=s.scene.h, h_stop=h_fold, M_stop=fold.point.p, kind="fold", beta=s.scene.beta) from None
+    except SolveTimeout:
+        raise
+    except ConvergenceError as exc:
+        _raise_if_stress_limit(exc, target, s)
+        raise
 
 
-def _from_adiabatic_base(equations: LayerEquations, space: LayerSpace, s: LayerSetup, options) -> np.ndarray:
+def _raise_if_stress_limit(exc: ConvergenceError, target, s: LayerSetup) -> None:
+    """Raise StressRatioUnattainable if a continuation in h stalled at the end of the principal
+    root of (3.6) (the relative discriminant of its last state below STRESS_RATIO_MARGIN)."""
+    end = exc.last_iterate
+    if end is None or np.size(end) != target.n_unknowns:
+        return
+    margin = target.stress_ratio_margin(end)
+    if not margin < STRESS_RATIO_MARGIN:
+        return
+    M_end = exc.parameters.get("parameter", float("nan"))
+    chi_b, T_b = target.base_values(end)
+    raise StressRatioUnattainable(
+        f"decreasing h from a thick layer at beta d = {s.scene.beta:g}, the flowing branch ends at "
+        f"h = {M_end / s.state.phi_o:.6g} d > {s.scene.h:.6g} d, where the layer needs a density "
+        f"(chi = {chi_b:.4g} at the base, T_base = {T_b:.4g}) at which the stress ratio (3.6) has no "
+        f"real root (relative discriminant {margin:.2e})",
+        h=s.scene.h, h_end=M_end / s.state.phi_o, chi_base=chi_b, T_base=T_b, discriminant=margin,
+        beta=s.scene.beta, kind="h") from None
+
+
+def _from_adiabatic_base(equations, s: LayerSetup, options, stalled=None):
     """continuation in beta from an adiabatic base"""
-    family = lambda b: equations.with_parameters(beta=b)
     adiabatic = replace(s, scene=s.scene.with_changes(beta=0.0))
-    start = newton(family(0.0), asymptotic_guess(family(0.0), adiabatic, s.mass), **options).x
-    ell = equations.amplitude_functional("base_temperature")
-    ends_at_stress_limit = lambda x: equations.stress_ratio_margin(x) < STRESS_RATIO_MARGIN
+    start_eq = equations.with_parameters(beta=0.0)
     try:
-        return reach(family, "beta", ell, start, 0.0, s.scene.beta, terminal=ends_at_stress_limit,
-                     newton_options=options)
+        start = newton(start_eq, asymptotic_guess(start_eq, adiabatic, s.mass), **options).x
+    except SolveTimeout:
+        raise
+    except ConvergenceError:
+        try:
+            start_eq, start = _from_thick_layer(start_eq, adiabatic, options)
+        except NoSteadyFlow as exc:
+            raise ConvergenceError(f"the adiabatic base at this h has no flowing state to start from "
+                                   f"({exc.reason}: {str(exc).splitlines()[0]})",
+                                   parameters=options.get("parameters")) from None
+    base_eq = start_eq.with_parameters(beta=s.scene.beta)
+    family = lambda b: base_eq.with_parameters(beta=b)
+    ell = base_eq.amplitude_functional("base_temperature")
+    ends_at_stress_limit = lambda x: base_eq.stress_ratio_margin(x) < STRESS_RATIO_MARGIN
+    try:
+        return base_eq, reach(family, "beta", ell, start, 0.0, s.scene.beta, terminal=ends_at_stress_limit,
+                              newton_options=options)
     except FoldReached as fold:
         beta_fold = fold.point.p
         raise BeyondFold(
             f"beta d = {s.scene.beta:g} is beyond the fold of the steady branch at beta d = {beta_fold:.8g} "
             f"(h = {s.scene.h:g} d; base temperature {fold.point.tau:.6g} at the fold): "
             f"no steady state for beta d {'<' if beta_fold < 0 else '>'} {beta_fold:.6g}",
-            beta=s.scene.beta, beta_fold=beta_fold, T_base_fold=fold.point.tau, n_elements=space.n_elements) from None
+            beta=s.scene.beta, beta_fold=beta_fold, T_base_fold=fold.point.tau, h=s.scene.h,
+            n_elements=base_eq.space.n_elements) from None
+    except SolveTimeout:
+        raise
     except ConvergenceError as exc:
         end = exc.last_iterate
-        if end is not None and end.size == equations.n_unknowns:
-            margin = equations.stress_ratio_margin(end)
+        if end is not None and np.size(end) == base_eq.n_unknowns:
+            margin = base_eq.stress_ratio_margin(end)
             if margin < STRESS_RATIO_MARGIN:
                 beta_end = exc.parameters.get("parameter")
+                chi_b, T_b = base_eq.base_values(end)
                 raise StressRatioUnattainable(
                     f"the steady branch from an adiabatic base ends at beta d = {beta_end:.6g} before reaching "
                     f"{s.scene.beta:g}: the base layer needs a density at which the stress ratio (3.6) has no "
                     f"real root (relative discriminant {margin:.2e} at the end)",
-                    beta=s.scene.beta, beta_end=beta_end, discriminant=margin) from None
+                    beta=s.scene.beta, beta_end=beta_end, discriminant=margin, chi_base=chi_b, T_base=T_b,
+                    h=s.scene.h, kind="beta") from None
+        raise
+
+
+def _from_thick_energised(equations, s: LayerSetup, options, stalled=None):
+    """continuation in beta on a thick layer, then in h"""
+    M, beta = s.mass, s.scene.beta
+    thick = max(4.0 * M, M + 40.0 * (s.scales.top_layer + s.scales.bottom_layer))
+    space = _thick_space(equations, s, thick)
+    adiabatic = replace(s, scene=s.scene.with_changes(beta=0.0))
+    target = equations_for(space, s)
+    start_eq = target.with_parameters(mass=thick, beta=0.0)
+    start = newton(start_eq, asymptotic_guess(start_eq, adiabatic, thick), **options).x
+    by_beta = lambda b: target.with_parameters(mass=thick, beta=b)
+    try:
+        x = reach(by_beta, "beta", target.amplitude_functional("base_temperature"), start, 0.0, beta,
+                  terminal=lambda x: target.stress_ratio_margin(x) < STRESS_RATIO_MARGIN, newton_options=options)
+    except FoldReached as fold:
+        raise ConvergenceError(f"on the thick layer (h = {thick / s.state.phi_o:.4g} d) the branch folds in beta at "
+                               f"beta d = {fold.point.p:.6g}, before {beta:g}", parameters=options.get("parameters"))
+    family = lambda mass: target.with_parameters(mass=mass)
+    at_limit = lambda x: target.stress_ratio_margin(x) < STRESS_RATIO_MARGIN
+    try:
+        return target, reach(family, "mass", target.amplitude_functional("mean_temperature"), x, thick, M,
+                             terminal=at_limit, newton_options=options)
+    except FoldReached as fold:
+        h_fold = fold.point.p / s.state.phi_o
+        raise BelowHStop(
+            f"h = {s.scene.h:.6g} d is below h_stop = {h_fold:.6g} d, where the flowing branch folds "
+            f"(continuation in h at beta d = {beta:g} from a thick layer, {space.n_elements} elements)",
+            h=s.scene.h, h_stop=h_fold, M_stop=fold.point.p, kind="fold", beta=beta) from None
+    except SolveTimeout:
+        raise
+    except ConvergenceError as exc:
+        _raise_if_stress_limit(exc, target, s)
         raise
 
 
@@ -253,19 +624,39 @@ def solve(scene: Scene, *, max_seconds: float | None = None, progress=None) -> L
 
     Returns a verified :class:`LayerSolution` (the degree-p solution, with error
     estimates from the degree-(p+1) re-solve on the same mesh); raises
-    NoSteadyFlow (no flowing state, with the reason) or ConvergenceError (with
-    histories). ``max_seconds`` bounds the wall time (SolveTimeout).
+    NoSteadyFlow (no flowing state, with the reason and the numbers that justify
+    it), ConvergenceError (with histories) or, past ``max_seconds`` of wall time
+    (every route, continuation and adaptive cycle included), SolveTimeout.
     ``progress(cycle, n_elements, worst)`` is called after each adaptive cycle.
     """
-    deadline = None if max_seconds is None else time.perf_counter() + max_seconds
+    if not isinstance(scene, Scene):
+        raise InvalidInputError(f"solve() needs a Scene, got {type(scene).__name__} {scene!r}")
+    if max_seconds is not None:
+        max_seconds = check_range("max_seconds", max_seconds, 0.0, np.inf, unit="s")
+    started = time.perf_counter()
+    try:
+        with time_limit(max_seconds):
+            return _solve(scene, progress)
+    except SolveTimeout as exc:
+        raise SolveTimeout(
+            f"the solve exceeded its wall-time bound max_seconds = {max_seconds:g} s "
+            f"(stopped after {time.perf_counter() - started:.1f} s): {exc.args[0].splitlines()[0]}",
+            residual_history=exc.residual_history,
+            parameters={"h": scene.h, "beta": scene.beta, "phi_o": scene.phi_o, "theta_deg": scene.theta_deg,
+                        "max_seconds": max_seconds, **{k: v for k, v in exc.parameters.items()
+                                                       if k in ("n_elements", "order", "parameter")}},
+            last_iterate=exc.last_iterate) from None
+
+
+def _solve(scene: Scene, progress) -> LayerSolution:
     s = setup(scene)
     order, names = scene.order, scene.quantities
-    space = LayerSpace(initial_mesh(s), order)
-    eq, x, its, history = solve_on(space, s, deadline=deadline)
+    eq, x, its, history = solve_on(LayerSpace(initial_mesh(s), order), s)
+    space = eq.space
     refinement_history = []
     for cycle in range(MAX_CYCLES):
         richer = LayerSpace(space.mesh, order + 1)
-        eq_r, x_r, its_r, hist_r = solve_on(richer, s, guess=eq.transfer_to(x, richer), deadline=deadline)
+        eq_r, x_r, its_r, hist_r = _resolve(richer, s, eq.transfer_to(x, richer))
         its += its_r
         history += hist_r
         q, q_r = scalars(eq, x, names), scalars(eq_r, x_r, names)
@@ -279,15 +670,42 @@ def solve(scene: Scene, *, max_seconds: float | None = None, progress=None) -> L
             return package(s, eq, x, estimate, its, history, refinement_history)
         eta = element_indicator(eq, x, eq_r, x_r)
         refined = LayerSpace(subdivide(space.mesh, refinement_pieces(eta, worst / scene.rtol, order)), order)
-        eq, x, its_c, hist_c = solve_on(refined, s, guess=eq_r.transfer_to(x_r, refined), deadline=deadline)
+        eq, x, its_c, hist_c = _resolve(refined, s, eq_r.transfer_to(x_r, refined))
         its += its_c
         history += hist_c
-        space = refined
+        space = eq.space
     raise ConvergenceError(
         f"adaptive refinement did not reach rtol = {scene.rtol:g} in {MAX_CYCLES} cycles "
         f"(last estimate {refinement_history[-1]['max_relative_estimate']:.3g} with "
         f"{refinement_history[-1]['n_elements']} elements)",
-        residual_history=history[-1], parameters={"h": scene.h, "beta": scene.beta, "phi_o": s.state.phi_o})
+        residual_history=history[-1], parameters={"h": scene.h, "beta": scene.beta, "phi_o": s.state.phi_o},
+        last_iterate=x)
+
+
+def _resolve(space: LayerSpace, s: LayerSetup, guess):
+    """Newton on ``space`` from a transferred solution; if that fails, the full routes of
+    ``solve_on`` on the same space (a refined or richer space is not always within
+    Newton's reach of the coarse solution where a layer is barely resolved)."""
+    try:
+        return solve_on(space, s, guess=guess)
+    except SolveTimeout:
+        raise
+    except ConvergenceError:
+        eq, x, its, hist = solve_on(space, s)
+        if eq.space is not space:     # a route moved to another mesh: come back to this one
+            eq2, x2, its2, hist2 = solve_on(space, s, guess=eq.transfer_to(x, space))
+            return eq2, x2, its + its2, hist + hist2
+        return eq, x, its, hist
+
+
+def _height_of_maximum(evaluator, space, xi_max: float) -> float:
+    """y of the temperature maximum: inf at the free surface, 0 at the base vertex (whose
+    xi may round to just below 1, where ``height_above_base`` has no element to integrate)."""
+    if xi_max <= 0:
+        return float("inf")
+    if xi_max >= space.nodes[-1]:
+        return 0.0
+    return evaluator.height_above_base(xi_max)
 
 
 def package(s: LayerSetup, equations, x, estimate, iterations, history, refinement_history) -> LayerSolution:
@@ -310,10 +728,10 @@ def package(s: LayerSetup, equations, x, estimate, iterations, history, refineme
     h = s.mass / state.phi_o
     mean_velocity = flow / s.mass
     verification = verify(equations, x)
-    return LayerSolution(
+    solution = LayerSolution(
         scene=scene, theta_deg=state.theta_deg, phi_o=state.phi_o, chi_o=state.chi_o, h=h, M=s.mass,
         beta=scene.beta, T_base=T_b, T_top=equations.top_values(x)[1], T_max=T_max,
-        y_T_max=evaluator.height_above_base(xi_max) if xi_max > 0 else float("inf"),
+        y_T_max=_height_of_maximum(evaluator, space, xi_max),
         phi_base=float(scene.material.pair.phi(chi_b)), chi_base=chi_b,
         flow_rate=flow, mean_velocity=mean_velocity, surface_velocity=evaluator.surface_velocity(),
         surface_height=None if surface is None else evaluator.height_above_base(surface),
@@ -324,3 +742,11 @@ def package(s: LayerSetup, equations, x, estimate, iterations, history, refineme
         newton_iterations=list(iterations),
         residual_history=[list(h_) for h_ in history], refinement_history=refinement_history,
         verification=verification, mesh_nodes=space.nodes * s.mass)
+    outputs = {name: getattr(solution, name) for name in ("theta_deg", "phi_o", "chi_o", "h", "M", "T_base", "T_top",
+                                                          "T_max", "y_T_max", "phi_base", "chi_base", "flow_rate",
+                                                          "mean_velocity", "surface_velocity", "surface_height",
+                                                          "froude")}
+    estimates = {f"error_estimate[{k}]": v for k, v in estimate.items()}
+    verification.update(verify_outputs({**outputs, **estimates}, profiles.as_dict(), phi_c=scene.material.pair.phi_c,
+                                       mass=s.mass, x=x))
+    return solution

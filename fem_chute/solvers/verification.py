@@ -1,28 +1,56 @@
 """Independent checks of a returned solution.
 
-Recomputed from the final iterate, apart from the Newton loop: the relative
-residual of each equation (against the size of its own terms), positivity of
-T, 0 < phi < phi_c at every quadrature point, the momentum balance at the base
-(P = c M) and the global energy balance: production minus dissipation in the
-layer equals the heat lost through the base,
+``verify(equations, x)`` recomputes from the final iterate, apart from the Newton loop:
 
-    int_0^M S T^(3/2)/phi dm = beta K_phi T^(3/2) |_base.
+* the relative residual of each equation (against the size of its own terms,
+  assembled here with separate forms) and of the base condition;
+* a forward-error estimate: one Newton correction |J^-1 r| from the recomputed
+  residual and Jacobian, in the scaled unknowns. A residual can sit above the
+  tolerance only at its rounding floor (very thick layers, where the bulk's
+  T ~ m makes the energy rows cancel to ~ eps m/dm): then the correction is
+  at rounding level (below CORRECTION_TOLERANCE) and the residual still below
+  ROUNDING_RESIDUAL;
+* positivity of T and 0 < phi < phi_c at every quadrature point and vertex;
+* the momentum balance at the base, P = F(chi_b) T_b = c M (reported: exact for the
+  condensed form, within the discretisation error for the L2-projected mixed form);
+* mass balance: the hold-up recovered from the pressure field, 2 int_0^1 F T dxi / c,
+  equals M (the momentum balance tested with v = 1: exact for both formulations);
+* the global energy balance: production minus dissipation in the layer equals the
+  heat lost through the base,
 
-The energy balance holds exactly for the discrete solution (the test function
-v = 1 is in the space), so it closes to the solver tolerance. A solution that
-fails a check is never returned: :class:`ConvergenceError` is raised.
+      int_0^M S T^(3/2)/phi dm = beta K_phi T^(3/2) |_base,
+
+  which holds exactly for the discrete solution (v = 1 is in the space), so it
+  closes to the solver tolerance (or to the rounding floor, as above);
+* finiteness of every number used.
+
+``verify_outputs(...)`` checks what ``layer.package`` derives from it: every
+reported scalar and profile finite, T > 0 and 0 < phi < phi_c in the profiles,
+heights strictly increasing from y = 0, no slip (u = 0 at the base), velocity
+non-decreasing upwards (G T^(1/2)/phi > 0), mean velocity = Q/M.
+
+A solution that fails a check is never returned: :class:`ConvergenceError` is
+raised, carrying the checks and the iterate.
 """
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
+import scipy.sparse.linalg as spla
 from skfem import LinearForm
 
-from ..errors import ConvergenceError
+from ..errors import ConvergenceError, StressRatioUnattainable
 from ..fem.forms import point_coefficients
 from ..physics.constitutive import rheology
 
+#: relative residual of each equation, base condition, mass and energy balance
 TOLERANCE = 1e-8
+#: a scaled Newton correction below this means the iterate is converged to rounding
+CORRECTION_TOLERANCE = 1e-10
+#: where the correction is at rounding level, the residuals must still be below this
+ROUNDING_RESIDUAL = 1e-5
 
 
 @LinearForm
@@ -35,18 +63,44 @@ def _energy_size(v, w):
     return np.abs(w.a * w.T.grad[0] * v.grad[0]) / w.M**2 + np.abs(w.b * v)
 
 
+def _fail(message, checks, x):
+    raise ConvergenceError(f"the solution failed verification: {message}",
+                           parameters=dict(checks), last_iterate=np.array(x, copy=True))
+
+
+def newton_correction(equations, x) -> float:
+    """max |J^-1 r| / scale(x) at x (inf if the Jacobian cannot be factorised)."""
+    try:
+        r, J = equations.linearize(x)
+        scale = np.maximum(equations.scale(x) if hasattr(equations, "scale") else np.abs(x), 1e-300)
+        with np.errstate(all="ignore"):
+            dx = spla.splu(J.tocsc()).solve(-np.asarray(r, dtype=float))
+        value = float(np.max(np.abs(dx) / scale))
+    except (RuntimeError, ValueError, ArithmeticError, StressRatioUnattainable):
+        return float("inf")
+    return value if math.isfinite(value) else float("inf")
+
+
 def verify(equations, x) -> dict:
     """Check a solution of LayerEquations or CondensedLayerEquations; raise if it fails."""
+    x = np.asarray(x, dtype=float)
+    if x.shape != (equations.n_unknowns,) or not np.all(np.isfinite(x)):
+        _fail("non-finite or misshapen unknowns", {"n_unknowns": equations.n_unknowns}, x)
     p, space = equations.parameters, equations.space
     basis = space.basis
     T_dofs = equations.temperature_dofs(x)
     T_f = space.interpolate(T_dofs)
-    chi_q, T_q = equations.quadrature_fields(x)
-    phi_q = p.material.pair.phi(chi_q)
-    pc = point_coefficients(p.material, p.tan_theta, chi_q, T_q)
-    r = equations.residual(x)
+    try:
+        chi_q, T_q = equations.quadrature_fields(x)
+        chi_q, T_q = np.asarray(chi_q), np.asarray(T_q)
+        phi_q = p.material.pair.phi(chi_q)
+        pc = point_coefficients(p.material, p.tan_theta, chi_q, T_q)
+        r = equations.residual(x)
+    except StressRatioUnattainable as exc:
+        _fail(f"the stress ratio has no real root at the solution ({exc})", {}, x)
     N = space.N
-    load = p.c * p.mass * basis.mapping.F(basis.X)[0]
+    xi_q = basis.mapping.F(basis.X)[0]
+    load = p.c * p.mass * xi_q
     if r.size == 2 * N:       # mixed: the momentum balance is a projected equation
         momentum = float(np.linalg.norm(r[:N]) / np.linalg.norm(_momentum_size.assemble(basis, F=pc.F, T=T_f, c=p.c,
                                                                                        M=p.mass)))
@@ -59,25 +113,88 @@ def verify(equations, x) -> dict:
     K_b = float(rheology(p.material, p.tan_theta, chi=np.array([chi_b])).K.val[0])
     base_loss = p.beta * K_b * T_b**1.5
     energy_scale = float(p.mass * np.sum(np.abs(pc.b) * basis.dx)) + abs(base_loss)
+    recovered_mass = float(2.0 * np.sum(pc.F * T_q * basis.dx) / p.c)     # 2 int F T dxi / c = M
+    F_b = float(rheology(p.material, p.tan_theta, chi=np.array([chi_b])).F.val[0])
+    vertices = space.vertex_dofs
+    chi_v = None
+    if hasattr(equations, "split"):
+        chi_v = equations.split(x)[0][vertices[vertices != space.top_dof]]
     checks = {
         "momentum_residual": momentum,
         "energy_residual": energy,
-        "energy_balance": abs(production - base_loss) / energy_scale,
-        "base_pressure": abs(pc.F[-1, -1] * T_q[-1, -1] - load[-1, -1]) / load[-1, -1],
-        "T_min": float(min(T_q.min(), T_dofs[space.vertex_dofs].min())),
+        "energy_balance": abs(production - base_loss) / energy_scale if energy_scale > 0 else float("inf"),
+        "base_pressure": abs(F_b * T_b - p.c * p.mass) / (p.c * p.mass),
+        "mass_balance": abs(recovered_mass - p.mass) / p.mass,
+        "newton_correction": newton_correction(equations, x),
+        "T_min": float(min(T_q.min(), T_dofs[vertices].min())),
         "phi_min": float(phi_q.min()),
         "phi_max": float(phi_q.max()),
         "production_minus_dissipation": production,
         "base_heat_loss": float(base_loss),
     }
-    failures = [name for name in ("momentum_residual", "energy_residual", "energy_balance")
-                if not checks[name] <= TOLERANCE]
+    if chi_v is not None and chi_v.size:
+        checks["phi_max"] = max(checks["phi_max"], float(p.material.pair.phi(chi_v).max()))
+    at_rounding = checks["newton_correction"] <= CORRECTION_TOLERANCE
+    failures = []
+    for name in ("momentum_residual", "energy_residual", "energy_balance", "mass_balance"):
+        value = checks[name]
+        if not (value <= TOLERANCE or (at_rounding and value <= ROUNDING_RESIDUAL)):
+            failures.append(f"{name} = {value:.3g}")
+    for name, value in checks.items():
+        if not math.isfinite(value):
+            failures.append(f"{name} not finite")
     if not checks["T_min"] > 0:
-        failures.append("T_min")
+        failures.append(f"T_min = {checks['T_min']:.3g}")
     if not (checks["phi_min"] > 0 and checks["phi_max"] < p.material.pair.phi_c):
-        failures.append("phi range")
+        failures.append(f"phi range [{checks['phi_min']:.6g}, {checks['phi_max']:.6g}]")
     if failures:
-        raise ConvergenceError(f"the solution failed verification: {', '.join(failures)}",
-                               parameters={k: checks[k] for k in checks}, last_iterate=np.array(x, copy=True))
+        _fail(", ".join(dict.fromkeys(failures)), checks, x)
+    checks["residual_at_rounding_floor"] = bool(max(checks[k] for k in ("momentum_residual", "energy_residual",
+                                                                          "energy_balance")) > TOLERANCE)
     checks["passed"] = True
     return checks
+
+
+SCALAR_NAMES = ("theta_deg", "phi_o", "chi_o", "h", "M", "T_base", "T_top", "T_max", "phi_base", "chi_base",
+                "flow_rate", "mean_velocity", "surface_velocity", "froude")
+
+
+def verify_outputs(scalars: dict, profiles: dict, *, phi_c: float, mass: float, x=None) -> dict:
+    """Check the derived scalars and profiles of a solution; raise ConvergenceError if any fails.
+
+    ``scalars`` maps names to numbers (``y_T_max`` may be inf: the maximum at the free
+    surface; ``surface_height`` may be None); ``profiles`` maps names to arrays from the
+    base upwards (``y``, ``T``, ``phi``, ``velocity``, ...).
+    """
+    failures = []
+    for name, value in scalars.items():
+        if value is None and name == "surface_height":
+            continue
+        if name == "y_T_max" and value == float("inf"):
+            continue
+        if not (isinstance(value, (int, float, np.floating, np.integer)) and math.isfinite(float(value))):
+            failures.append(f"{name} = {value!r}")
+    for name, array in profiles.items():
+        if not np.all(np.isfinite(array)):
+            failures.append(f"profile {name} not finite")
+    y, T, phi, u = (np.asarray(profiles[k]) for k in ("y", "T", "phi", "velocity"))
+    if y.size < 2:
+        failures.append("profiles have fewer than two points")
+    else:
+        if not (y[0] == 0.0 and np.all(np.diff(y) > 0)):
+            failures.append("heights not strictly increasing from y = 0 at the base")
+        if u[0] != 0.0:
+            failures.append(f"no slip violated: u(0) = {u[0]!r}")
+        if not np.all(np.diff(u) >= 0):
+            failures.append("velocity decreases upwards somewhere")
+    if not np.all(T > 0):
+        failures.append("T <= 0 in the profiles")
+    if not np.all((phi > 0) & (phi < phi_c)):
+        failures.append("phi outside (0, phi_c) in the profiles")
+    Q, mean = scalars.get("flow_rate"), scalars.get("mean_velocity")
+    if Q is not None and mean is not None and not abs(mean * mass - Q) <= 1e-12 * abs(Q) + 1e-300:
+        failures.append("mean velocity != Q/M")
+    if failures:
+        raise ConvergenceError("the solution's outputs failed verification: " + ", ".join(failures),
+                               parameters={"failures": failures}, last_iterate=None if x is None else np.array(x))
+    return {"outputs_finite": True, "heights_increasing": True, "no_slip": True, "velocity_monotone": True}
