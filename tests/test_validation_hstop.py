@@ -1,4 +1,4 @@
-"""validation/hstop.py (section 7: h_stop, Figs 17-20, the flow rule).
+"""validation/hstop.py (section 7: h_stop, Figs 17-20, the flow rule) and validation/benchmark_hstop.py.
 
 Tolerances: closed forms (Bessel roots by brentq to rtol 8.9e-16, bulk coefficients in double
 precision) are compared at 1e-12 relative; continuation values at issue 4's 1e-8; complete-model
@@ -15,7 +15,7 @@ import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))   # the repository root holds validation/
 import validation as validation_package  # noqa: E402
-from validation import hstop, run  # noqa: E402
+from validation import benchmark_hstop, hstop, run  # noqa: E402
 
 CLOSED = 1e-12
 CONTINUATION = 1e-8
@@ -123,3 +123,17 @@ def test_run_all_finds_the_hstop_section(monkeypatch):
     # (fem_chute.cli.load_validation): look the section up in this repository's package
     monkeypatch.setitem(sys.modules, "validation", validation_package)
     assert Path(run._section("hstop").__file__) == Path(hstop.__file__)
+
+
+def test_committed_benchmark_is_consistent():
+    data = json.loads(benchmark_hstop.RESULT.read_text())
+    assert data["min_seconds"] <= data["median_seconds"] <= data["max_seconds"]
+    assert data["every_run_reaches_accuracy"]
+    assert data["h_stop"] == pytest.approx(data["closed_form"], rel=CONTINUATION)
+    assert data["profile"]["inclusive"]["march_to_stop"]["fraction"] <= 1.0
+
+
+def test_benchmark_measures_one_call():
+    data = benchmark_hstop.measure(repeats=1, warm_up=False, profile=False)
+    assert data["repeats"] == 1 and data["every_run_reaches_accuracy"]
+    assert data["h_stop"] == pytest.approx(42.3807002662893, rel=CONTINUATION)
