@@ -337,12 +337,14 @@ def command_sweep(args) -> int:
 
 # --- validate ----------------------------------------------------------------------------------------------
 
-def load_validation(directory: Path):
-    """Import ``<directory>/run.py`` as the module ``<directory name>.run``.
+@contextlib.contextmanager
+def validation_suite(directory: Path):
+    """Import ``<directory>/run.py`` as ``<directory name>.run`` for the duration of the block.
 
     The directory's parent goes on sys.path so that the suite can import its
-    own sibling modules as a package; a cached package of the same name from
-    another folder is dropped first.
+    own sibling modules as a package. Whatever modules of that package name were
+    loaded before (another folder's suite, or the repository's own) are put back
+    afterwards, so running one suite never leaves it in place of another.
     """
     directory = directory.resolve()
     if not (directory / "run.py").is_file():
@@ -350,28 +352,30 @@ def load_validation(directory: Path):
             f"no validation suite: {directory / 'run.py'} does not exist (it provides run_all(quick, outdir)). "
             "Run from the repository root or pass --validation-dir DIR.")
     package = directory.name
-    cached = sys.modules.get(package)
-    if cached is not None and str(directory) not in [str(Path(p).resolve()) for p in getattr(cached, "__path__", [])]:
-        for name in [n for n in sys.modules if n == package or n.startswith(package + ".")]:
-            del sys.modules[name]
+    owned = lambda name: name == package or name.startswith(package + ".")
+    saved = {name: module for name, module in sys.modules.items() if owned(name)}
+    for name in saved:
+        del sys.modules[name]
     sys.path.insert(0, str(directory.parent))
     try:
         module = importlib.import_module(f"{package}.run")
+        if not callable(getattr(module, "run_all", None)):
+            raise InvalidInputError(f"{directory / 'run.py'} has no function run_all(quick, outdir)")
+        yield module
     finally:
         sys.path.remove(str(directory.parent))
-    if not callable(getattr(module, "run_all", None)):
-        raise InvalidInputError(f"{directory / 'run.py'} has no function run_all(quick, outdir)")
-    return module
+        for name in [n for n in sys.modules if owned(n)]:
+            del sys.modules[name]
+        sys.modules.update(saved)
 
 
 def command_validate(args) -> int:
     directory = Path(args.validation_dir) if args.validation_dir else Path.cwd() / "validation"
-    module = load_validation(directory)
     outdir = Path(args.output) if args.output else directory / "output"
-    outdir.mkdir(parents=True, exist_ok=True)
     start = time.time()
     # keep stdout for the one JSON object: whatever the suite prints goes to stderr
-    with contextlib.redirect_stdout(sys.stderr if args.json else sys.stdout):
+    with validation_suite(directory) as module, contextlib.redirect_stdout(sys.stderr if args.json else sys.stdout):
+        outdir.mkdir(parents=True, exist_ok=True)
         summary = module.run_all(quick=args.quick, outdir=outdir)
     path = write_json(summary, outdir / "validation_summary.json")
     # the figures of this run, not older files left in the folder

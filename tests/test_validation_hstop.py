@@ -14,7 +14,6 @@ import numpy as np
 import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))   # the repository root holds validation/
-import validation as validation_package  # noqa: E402
 from validation import benchmark_hstop, hstop, run  # noqa: E402
 
 CLOSED = 1e-12
@@ -118,10 +117,9 @@ def test_committed_table_matches_a_fresh_computation(results):
                 assert float(old[key]) == pytest.approx(new[key], rel=5e-6)   # 6 significant digits
 
 
-def test_run_all_finds_the_hstop_section(monkeypatch):
-    # tests/test_cli.py's fake suites leave another package cached as sys.modules["validation"]
-    # (fem_chute.cli.load_validation): look the section up in this repository's package
-    monkeypatch.setitem(sys.modules, "validation", validation_package)
+def test_run_all_finds_the_hstop_section():
+    # also after tests/test_cli.py has run its fake suites: fem_chute.cli.validation_suite puts
+    # the repository's own validation package back when a suite finishes
     assert Path(run._section("hstop").__file__) == Path(hstop.__file__)
 
 
