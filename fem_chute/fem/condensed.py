@@ -128,7 +128,10 @@ class CondensedLayerEquations:
         latest = self.space.latest.get(("condensed", p.material, p.tan_theta))
         guess = None
         if latest is not None and latest.T.size == T.size:
-            guess = latest.chi + latest.chi_T * (T - latest.T) + latest.chi_P * (P - latest.P)
+            # the predictor's error grows like the square of the change; beyond 1 % the
+            # inversion's own start (a table of F, within ~1e-4) is better (NaN: not usable)
+            near = np.abs(T - latest.T) <= 1e-2 * T
+            guess = np.where(near, latest.chi + latest.chi_T * (T - latest.T) + latest.chi_P * (P - latest.P), np.nan)
         both = condensed_point_coefficients(p.material, p.tan_theta, P, T, guess)
         self.space.latest[("condensed", p.material, p.tan_theta)] = _Latest(T, P, both.chi, both.chi_T, both.chi_P)
         shape = T_q.shape

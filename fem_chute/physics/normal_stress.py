@@ -59,13 +59,13 @@ class _StartTable:
 
     def dilute_start(self, F):
         """phi near the root; below the table F ~ 6 phi/pi (the dilute limit of p)."""
-        logF = np.log(F)
+        logF = np.log(np.maximum(F, 1e-300))    # F <= 0 has no root: rejected after the solve
         inside = np.exp(np.interp(logF, self.log_F_dilute, self.log_phi))
         return np.where(logF < self.log_F_dilute[0], np.pi * F / 6.0, inside)
 
     def dense_start(self, F):
         """chi near the root; beyond the table F ~ F_c chi."""
-        logF = np.log(F)
+        logF = np.log(np.maximum(F, 1e-300))
         inside = np.exp(np.interp(logF, self.log_F_dense, self.log_chi))
         beyond = np.exp(self.log_chi[-1] + logF - self.log_F_dense[-1])
         return np.where(logF > self.log_F_dense[-1], beyond, inside)
@@ -91,7 +91,7 @@ def _solve(evaluate, v0, target, lo, hi, log_variable: bool, first=None):
 
     F is increasing. A Newton step that leaves the (shrinking) bracket is replaced
     by bisection (geometric in the log variable). A point has converged when its
-    residual is at rounding level, when the Newton step it would take is below 1e-15
+    residual is at rounding level, when the Newton step it would take is below 4e-15
     relative, or when it was reached by a Newton step of relative size below 1e-9
     (Newton converges quadratically, so the error left is below 1e-16 relative; F itself
     is only accurate to a few units of rounding, which a residual test alone would
@@ -105,7 +105,7 @@ def _solve(evaluate, v0, target, lo, hi, log_variable: bool, first=None):
         F, dF = r.F.val, r.F.der
         residual = F - target
         step = residual / dF
-        converged = (np.abs(residual) <= 4e-16 * target) | (np.abs(step) <= 1e-15 * np.abs(v)) | small_step
+        converged = (np.abs(residual) <= 4e-16 * target) | (np.abs(step) <= 4e-15 * np.abs(v)) | small_step
         if np.all(converged):
             break
         lo = np.where(residual < 0, v, lo)
