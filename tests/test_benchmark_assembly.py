@@ -70,3 +70,27 @@ def test_inversion_agrees_with_bisection_with_and_without_a_guess():
         guessed = density_for_normal_stress(material, tan, F, exact.chi * (1 + perturbation))
         assert np.max(np.abs(guessed.chi / exact.chi - 1)) < 1e-14
         assert np.max(np.abs(guessed.phi / exact.phi - 1)) < 1e-14
+
+
+@pytest.mark.parametrize("order", range(1, 11))
+def test_space_numbering_and_tables_are_scikit_fems(order):
+    from skfem import Basis
+
+    from fem_chute.fem.mesh import refine_elements
+    from fem_chute.fem.space import line_element
+
+    nodes = np.sort(np.concatenate([[0.0, 1.0], np.random.default_rng(order).random(6)]))
+    mesh = refine_elements(layer_mesh(nodes), [0, 3, 5])
+    space = LayerSpace(mesh, order)
+    basis = Basis(mesh, line_element(order), intorder=2 * order + 3)       # what the space builds lazily
+    assert space.N == basis.N and np.array_equal(space.element_dofs, basis.element_dofs)
+    assert np.array_equal(space.vertex_dofs, basis.nodal_dofs[0])
+    assert space.base_dof == int(np.atleast_1d(basis.get_dofs("base").nodal["u"])[0])
+    assert space.top_dof == int(np.atleast_1d(basis.get_dofs("top").nodal["u"])[0])
+    tables = space.tables
+    for i in range(basis.Nbfun):
+        assert np.array_equal(tables.phi[i], np.asarray(basis.basis[i][0]))
+        assert np.allclose(tables.dphi[i], basis.basis[i][0].grad[0], rtol=1e-14, atol=1e-12)
+    assert np.array_equal(tables.dx, basis.dx) and np.array_equal(tables.x, basis.mapping.F(basis.X)[0])
+    if order <= 2:
+        assert np.allclose(space.interpolate_function(np.cos), np.cos(basis.doflocs[0]), rtol=0, atol=1e-15)

@@ -111,7 +111,7 @@ class CondensedLayerEquations:
         """|T| at vertex/Lagrange DOFs; the element's vertex size for hierarchical bubbles."""
         s = np.abs(x).copy()
         if self.space.order > 2:
-            dofs = self.space.basis.element_dofs
+            dofs = self.space.element_dofs
             s[dofs[2:]] = 0.5 * (s[dofs[0]] + s[dofs[1]])[None, :]
         return s
 

@@ -112,7 +112,7 @@ class LayerEquations:
         chi_part[:] = np.maximum(np.abs(x[self.chi_slice] - chi_0), 1e-4 * chi_0)
         chi_part[self.space.top_dof] = chi_part[self.space.vertex_below_top]
         if self.space.order > 2:
-            dofs = self.space.basis.element_dofs
+            dofs = self.space.element_dofs
             for part in (self.chi_slice, self.T_slice):
                 field = s[part]
                 vertex_size = 0.5 * (field[dofs[0]] + field[dofs[1]])
@@ -161,8 +161,7 @@ class LayerEquations:
         losing the real root of the stress ratio (3.6); 0 at a terminal point of the branch."""
         from ..physics.constitutive import stress_ratio_discriminant
 
-        chi, _ = self.split(x)
-        chi_q = np.asarray(self.space.interpolate(chi))
+        chi_q = self.space.tables.values(self.split(x)[0])[0]
         return float(np.min(stress_ratio_discriminant(self.parameters.material, self.parameters.tan_theta, chi_q)))
 
     # -- assembly ---------------------------------------------------------------------

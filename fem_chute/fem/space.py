@@ -1,21 +1,27 @@
 """Finite element spaces on the layer mesh: Lagrange P1, P2, or hierarchical Pp (p >= 3).
 
-Besides the scikit-fem basis, a space holds what every Newton step on it reuses: the basis
-values and gradients at the quadrature points (``QuadratureTables``), the sparsity pattern
-of its Jacobians with the map from element entries to the compressed storage
-(``SparsePattern``), and a small memo of pointwise coefficients keyed by the state, which
-all equations objects on the space share (continuation creates a new one per parameter
-value). A residual or Jacobian is then a few numpy operations on (element, point) arrays.
+A space holds what every Newton step on it reuses: the basis values and gradients at the
+quadrature points (``QuadratureTables``, mapped from reference-element tables computed once
+per degree), the sparsity pattern of its Jacobians with the map from element entries to the
+compressed storage (``SparsePattern``), and a small memo of pointwise coefficients keyed by
+the state, which all equations objects on the space share (continuation creates a new one
+per parameter value). A residual or Jacobian is then a few numpy operations on (element,
+point) arrays. The scikit-fem basis (``basis``), whose construction costs about a
+millisecond, is built only when something asks for it (projections, scikit-fem forms); its
+DOF numbering - vertices first in point order, then each element's interior functions - is
+the one the space uses throughout.
 """
 
 from __future__ import annotations
 
 from collections import OrderedDict
-from functools import cached_property
+from functools import cached_property, lru_cache
 
 import numpy as np
 import scipy.sparse as sp
 from skfem import Basis, ElementLineP1, ElementLineP2, ElementLinePp, MeshLine
+from skfem.quadrature import get_quadrature
+from skfem.refdom import RefLine
 
 from ..errors import InvalidInputError
 
@@ -43,14 +49,23 @@ class LayerSpace:
         self.mesh = mesh
         self.order = int(order)
         self.element = line_element(order)
-        self.basis = Basis(mesh, self.element, intorder=2 * self.order + 3)
-        self.N = self.basis.N
-        self.base_dof = int(np.atleast_1d(self.basis.get_dofs("base").nodal["u"])[0])
-        self.top_dof = int(np.atleast_1d(self.basis.get_dofs("top").nodal["u"])[0])
-        self.vertex_dofs = self.basis.nodal_dofs[0]
+        n_vertices, n_elements = mesh.p.shape[1], mesh.t.shape[1]
+        interior = self.order - 1
+        #: global DOF of each local function, shape (order + 1, elements): scikit-fem's numbering
+        self.element_dofs = np.vstack([mesh.t, n_vertices + interior * np.arange(n_elements)[None, :]
+                                       + np.arange(interior)[:, None]]).astype(np.int64)
+        self.N = n_vertices + interior * n_elements
+        self.vertex_dofs = np.arange(n_vertices)
+        self.base_dof = int(mesh.t[1, -1])       # elements are sorted: the last one ends at the base
+        self.top_dof = int(mesh.t[0, 0])
         #: the most recent value of named quantities computed on this space (e.g. the last
         #: pointwise density, the starting point of the next inversion)
         self.latest: dict = {}
+
+    @cached_property
+    def basis(self) -> Basis:
+        """The scikit-fem basis (same DOFs and quadrature as the tables), built on first use."""
+        return Basis(self.mesh, self.element, intorder=2 * self.order + 3)
 
     @cached_property
     def nodes(self) -> np.ndarray:
@@ -73,9 +88,7 @@ class LayerSpace:
     @cached_property
     def integrals(self) -> np.ndarray:
         """int_0^1 phi_i dxi for every basis function (so integrals @ dofs = int u dxi)."""
-        from skfem import LinearForm
-
-        return LinearForm(lambda v, w: v).assemble(self.basis)
+        return self.tables.vector(np.ones(self.tables.dx.shape))
 
     @property
     def n_elements(self) -> int:
@@ -91,7 +104,7 @@ class LayerSpace:
         (unknowns ordered field by field), built once per space and number of fields."""
         patterns = self.__dict__.setdefault("_patterns", {})
         if n_fields not in patterns:
-            patterns[n_fields] = SparsePattern(self.basis.element_dofs, self.N, n_fields)
+            patterns[n_fields] = SparsePattern(self.element_dofs, self.N, n_fields)
         return patterns[n_fields]
 
     def memo(self, key, compute, size: int = 6):
@@ -120,7 +133,10 @@ class LayerSpace:
         hierarchical Pp, vertex values with zero bubbles (piecewise linear). Either
         keeps bounds such as T > 0 that hold at the nodes."""
         if self.order <= 2:
-            return np.asarray(function(self.basis.doflocs[0]), dtype=float)
+            x = self.mesh.p[0]
+            if self.order == 2:      # the interior DOF of P2 is the value at the midpoint
+                x = np.concatenate([x, 0.5 * (x[self.mesh.t[0]] + x[self.mesh.t[1]])])
+            return np.asarray(function(x), dtype=float)
         dofs = np.zeros(self.N)
         dofs[self.vertex_dofs] = function(self.mesh.p[0])
         return dofs
@@ -128,7 +144,7 @@ class LayerSpace:
     def transfer(self, other: "LayerSpace", dofs) -> np.ndarray:
         """Represent an FE function of ``other`` in this space: exact when the spaces are
         nested (refined mesh, same or higher order), L2 projection otherwise."""
-        X = self.basis.mapping.F(self.basis.X)[0]
+        X = self.tables.x
         values = other.evaluation_matrix(X.ravel()) @ dofs
         return self.basis.project(values.reshape(X.shape))
 
@@ -147,7 +163,7 @@ class LayerSpace:
         element = np.clip(np.searchsorted(nodes, x, side="right") - 1, 0, self.n_elements - 1)
         h = nodes[element + 1] - nodes[element]
         X = ((x - nodes[element]) / h)[None, :]
-        dofs = self.basis.element_dofs[:, element]
+        dofs = self.element_dofs[:, element]
         element_type = line_element(self.order)
         rows, cols, vals = [], [], []
         for i in range(dofs.shape[0]):
@@ -195,6 +211,18 @@ class Sampler:
         return self._flatten(self.basis.interpolate(dofs).grad[0])
 
 
+@lru_cache(maxsize=None)
+def reference_tables(order: int):
+    """Gauss points X and weights W on the reference element [0, 1], exact to degree
+    2 order + 3, and the values and d/dX of the local basis functions there, shape
+    (local, points). Computed once per degree, with an element of its own
+    (ElementLinePp caches its Legendre table by point count, see ``evaluation_matrix``)."""
+    element = line_element(order)
+    X, W = get_quadrature(RefLine, 2 * order + 3)
+    values, gradients = zip(*(element.lbasis(X, i) for i in range(order + 1)))
+    return X[0], W, np.array([np.ravel(v) for v in values]), np.array([np.ravel(g)[: X.shape[1]] for g in gradients])
+
+
 class QuadratureTables:
     """The space's basis at its quadrature points, with the quadrature weights, for assembly
     by array operations.
@@ -202,16 +230,18 @@ class QuadratureTables:
     ``phi[i]``, ``dphi[i]`` (shape (elements, points)) are the value and d/dxi of the i-th
     local basis function, ``dx`` the weights times the element Jacobian, ``dofs`` the
     global DOF of each local function (shape (local, elements)), ``x`` the quadrature points.
+    The same numbers as scikit-fem's basis, from the reference tables and the affine map.
     """
 
     def __init__(self, space: LayerSpace):
-        basis = space.basis
+        X, W, values, gradients = reference_tables(space.order)
+        left, size = space.nodes[:-1, None], space.element_sizes[:, None]
         self.N = space.N
-        self.dofs = basis.element_dofs
-        self.phi = np.array([np.asarray(basis.basis[i][0]) for i in range(basis.Nbfun)])
-        self.dphi = np.array([np.asarray(basis.basis[i][0].grad[0]) for i in range(basis.Nbfun)])
-        self.dx = np.asarray(basis.dx)
-        self.x = np.asarray(basis.mapping.F(basis.X)[0])
+        self.dofs = space.element_dofs
+        self.phi = np.ascontiguousarray(np.broadcast_to(values[:, None, :], (values.shape[0],) + (size.size, X.size)))
+        self.dphi = gradients[:, None, :] / size[None]
+        self.dx = size * W[None, :]
+        self.x = left + size * X[None, :]
 
     def values(self, dofs) -> tuple[np.ndarray, np.ndarray]:
         """(u, du/dxi) of the FE function with these DOFs at the quadrature points."""
