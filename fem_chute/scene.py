@@ -82,8 +82,15 @@ class Scene:
         object.__setattr__(self, "rtol", check_range("rtol", self.rtol, 1e-12, 0.1, low_open=False, high_open=False))
         if isinstance(self.order, bool) or not isinstance(self.order, (int, np.integer)) or not 1 <= self.order <= 10:
             raise InvalidInputError(f"order must be an integer in [1, 10], got {self.order!r}")
-        quantities = tuple(self.quantities)
-        unknown = [q for q in quantities if q not in QUANTITIES]
+        quantities = self.quantities
+        if isinstance(quantities, str):
+            quantities = (quantities,)
+        try:
+            quantities = tuple(quantities)
+        except TypeError:
+            raise InvalidInputError(f"quantities must be a list of names from {', '.join(QUANTITIES)}, "
+                                    f"got {quantities!r}") from None
+        unknown = [q for q in quantities if not isinstance(q, str) or q not in QUANTITIES]
         if unknown or not quantities:
             raise InvalidInputError(f"unknown quantities {unknown}; valid: {', '.join(QUANTITIES)}")
         object.__setattr__(self, "quantities", quantities)
