@@ -186,6 +186,16 @@ class FoldReached(Exception):
         self.point, self.other = point, other
 
 
+class ZeroAmplitudeReached(Exception):
+    """Internal signal: the amplitude fell by the whole span towards zero before the target
+    parameter, with the parameter converging (the branch ends where the amplitude vanishes;
+    ``p_zero`` is p extrapolated linearly to tau = 0 from the last point)."""
+
+    def __init__(self, point: BranchPoint, p_zero: float):
+        super().__init__(f"amplitude -> 0 at parameter {p_zero:.12g}")
+        self.point, self.p_zero = point, p_zero
+
+
 def reach(family, name: str, ell, x_start, p_start: float, p_target: float, *, span: float = 1e4,
           terminal=None, newton_options: dict | None = None) -> np.ndarray:
     """A solution at p_target on the branch through (x_start, p_start).
@@ -194,7 +204,9 @@ def reach(family, name: str, ell, x_start, p_start: float, p_target: float, *, s
     takes over, marching in the direction that moves p towards p_target (up to
     a factor ``span`` in tau), until p passes the target - then Newton at
     p_target from the nearest branch point - or dp/dtau changes sign first:
-    then the fold is located and :class:`FoldReached` raised. Other stalls
+    then the fold is located and :class:`FoldReached` raised. If the amplitude
+    falls by the whole factor ``span`` with p still short of the target, the
+    branch ends at zero amplitude: :class:`ZeroAmplitudeReached`. Other stalls
     raise ConvergenceError (the caller diagnoses them, e.g. a stress-ratio
     terminal point). ``terminal(x)`` returning True at the state where natural
     continuation stalled skips the amplitude march (the branch ends there).
@@ -231,5 +243,9 @@ def reach(family, name: str, ell, x_start, p_start: float, p_target: float, *, s
     if np.sign(last.dp_dtau) != np.sign(start.dp_dtau):
         fold = locate_fold(family, name, ell, points[-2], last, **options)
         raise FoldReached(fold, last)
+    if not grow and last.tau <= tau_end * (1.0 + 1e-9) and last.tau > 0:
+        p_zero = last.p - last.dp_dtau * last.tau
+        if (p_target - p_zero) * towards > 0:
+            raise ZeroAmplitudeReached(last, float(p_zero))
     raise ConvergenceError(f"the branch neither reached {name} = {p_target:g} nor folded within a factor "
                            f"{span:g} of the amplitude", parameters={name: last.p, "tau": last.tau})

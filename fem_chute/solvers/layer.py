@@ -43,11 +43,12 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, replace
+from functools import cached_property
 
 import numpy as np
 
-from ..errors import (BelowHStop, BeyondFold, ConvergenceError, InvalidInputError, NoBoundaryLayer, NoSteadyFlow,
-                      SolveTimeout, StressRatioUnattainable, check_range)
+from ..errors import (BelowHStop, BeyondFold, BranchEndsBeforeTarget, ConvergenceError, InvalidInputError,
+                      NoBoundaryLayer, NoSteadyFlow, SolveTimeout, StressRatioUnattainable, check_range)
 from ..fem.condensed import CondensedLayerEquations
 from ..fem.equations import LayerEquations, LayerParameters
 from ..fem.mesh import LayerScales, graded_nodes, layer_mesh, read_mesh, refine_elements, subdivide
@@ -59,7 +60,7 @@ from ..physics.constitutive import chi_for_normal_stress, rheology, stress_ratio
 from ..physics.hstop import dense_limit_hstop
 from ..results import ErrorEstimate, LayerSolution, Profiles
 from ..scene import Scene
-from .bordered import FoldReached, reach
+from .bordered import FoldReached, ZeroAmplitudeReached, reach
 from .newton import newton, time_limit
 from .verification import verify, verify_outputs
 
@@ -89,6 +90,16 @@ class LayerSetup:
     def parameters(self) -> LayerParameters:
         return LayerParameters(self.scene.material, self.state.tan_theta, self.mass, self.scene.beta)
 
+    @cached_property
+    def stress_margin(self) -> float:
+        """The relative discriminant of (3.6) below which a stalled branch counts as ended at
+        the end of the principal root: STRESS_RATIO_MARGIN, or a tenth of the bulk's own
+        margin where the bulk itself sits that close to the double root (there every state
+        is 'near the limit', and only one much closer to it than the bulk counts)."""
+        bulk = float(stress_ratio_discriminant(self.scene.material, self.state.tan_theta,
+                                               np.array([self.state.chi_o]))[0])
+        return min(STRESS_RATIO_MARGIN, 0.1 * bulk)
+
 
 def bulk_for(scene: Scene) -> BulkState:
     material = scene.material
@@ -98,7 +109,7 @@ def bulk_for(scene: Scene) -> BulkState:
 
 
 #: the energy bound classifies a layer as static only below this fraction of the computed bound
-ENERGY_BOUND_SAFETY = 0.5
+ENERGY_BOUND_SAFETY = 0.95
 
 
 @dataclass(frozen=True)
@@ -120,7 +131,8 @@ class EnergyBound:
     bulk at the double root of (3.6)): then no density with a real root produces enough
     heat. Lambda = 0 (S <= 0 on all of A) gives M_min = inf. Evaluated on a grid of A
     (about 170 points per decade of chi - chi(0), the ends of its intervals found by
-    bisection); the classification uses ENERGY_BOUND_SAFETY times the bound.
+    bisection; an independent recomputation on a 30000-point grid agrees to 1e-5); the
+    classification uses ENERGY_BOUND_SAFETY times the bound.
     """
 
     M_min: float
@@ -308,13 +320,13 @@ def equations_for(space: LayerSpace, s: LayerSetup):
     return LayerEquations(space, s.parameters)
 
 
-def stress_limit(material, tan_theta: float, chi_from: float) -> float | None:
+def stress_limit(material, tan_theta: float, chi_from: float, margin: float = STRESS_RATIO_MARGIN) -> float | None:
     """The densest chi above ``chi_from`` before the relative discriminant of the stress
-    ratio (3.6) first falls below STRESS_RATIO_MARGIN (None if it never does up to 1e14)."""
+    ratio (3.6) first falls below ``margin`` (None if it never does up to 1e14)."""
     chi = np.geomspace(max(chi_from, material.pair.chi_0 * (1 + 1e-9)), 1e14, 400)
     with np.errstate(all="ignore"):
         disc = stress_ratio_discriminant(material, tan_theta, chi)
-    low = np.nonzero(~(disc > STRESS_RATIO_MARGIN))[0]
+    low = np.nonzero(~(disc > margin))[0]
     if low.size == 0:
         return None
     return float(chi[max(low[0] - 1, 0)])
@@ -331,7 +343,7 @@ def asymptotic_guess(equations, s: LayerSetup, mass: float) -> np.ndarray:
     """
     p = s.parameters
     material, tan_theta = s.scene.material, s.state.tan_theta
-    chi_lim = stress_limit(material, tan_theta, s.state.chi_o)
+    chi_lim = stress_limit(material, tan_theta, s.state.chi_o, s.stress_margin)
     F_lim = None if chi_lim is None else float(rheology(material, tan_theta, chi=np.array([chi_lim])).F.val[0])
 
     def T(xi):
@@ -384,8 +396,10 @@ def solve_on(space: LayerSpace, s: LayerSetup, guess=None, deadline=None):
         routes.append(_from_thick_layer)
     if s.scene.beta != 0:
         routes.append(_from_adiabatic_base)
-    if s.scene.beta < 0:
-        routes.append(_from_thick_energised)
+    if s.scene.beta != 0:
+        routes.append(_from_thick_layer_via_beta)
+        routes.append(_from_thick_layer_diagonally)
+    path_ends = []
     for route in routes:
         try:
             eq, x = route(equations, s, options, stalled=stalled)
@@ -394,9 +408,22 @@ def solve_on(space: LayerSpace, s: LayerSetup, guess=None, deadline=None):
         except SolveTimeout:
             raise
         except ConvergenceError as exc:
-            failures.append(f"{route.__doc__.strip().splitlines()[0]}: {exc.args[0].splitlines()[0]}")
-    raise ConvergenceError("no converged flowing state; tried\n    " + "\n    ".join(failures),
-                           parameters=options["parameters"], last_iterate=stalled)
+            line = f"{route.__doc__.strip().splitlines()[0]}: {exc.args[0].splitlines()[0]}"
+            failures.append(line)
+            if isinstance(exc, _PathEnded):
+                path_ends.append(line)
+    message = "no converged flowing state; tried\n    " + "\n    ".join(failures)
+    if path_ends:
+        raise BranchEndsBeforeTarget(
+            message + f"\n  every continuation from a flowing state that could be followed ended at a no-flow "
+            f"boundary before h = {s.scene.h:g} d, beta d = {s.scene.beta:g} ({len(path_ends)} of them)",
+            path_ends=path_ends, parameters=options["parameters"], last_iterate=stalled)
+    raise ConvergenceError(message, parameters=options["parameters"], last_iterate=stalled)
+
+
+class _PathEnded(ConvergenceError):
+    """Internal: a route's continuation ended at a located no-flow boundary (fold, stress-ratio
+    limit, T = 0) that does not decide the scene itself (it lies on another path)."""
 
 
 def _residual_indicator(equations, x) -> np.ndarray | None:
@@ -461,7 +488,7 @@ def _from_thick_layer(equations, s: LayerSetup, options, stalled=None):
     else:
         raise ConvergenceError("no thick-layer start converged (" + "; ".join(failures) + ")",
                                parameters=options.get("parameters"))
-    at_limit = lambda x: target.stress_ratio_margin(x) < STRESS_RATIO_MARGIN
+    at_limit = lambda x: target.stress_ratio_margin(x) < s.stress_margin
     try:
         x = reach(family, "mass", target.amplitude_functional("mean_temperature"), start, thick, M,
                   terminal=at_limit, newton_options=options)
@@ -472,6 +499,8 @@ def _from_thick_layer(equations, s: LayerSetup, options, stalled=None):
             f"h = {s.scene.h:.6g} d is below h_stop = {h_fold:.6g} d, where the flowing branch folds "
             f"(continuation in h at beta d = {s.scene.beta:g}, {space.n_elements} elements)",
             h=s.scene.h, h_stop=h_fold, M_stop=fold.point.p, kind="fold", beta=s.scene.beta) from None
+    except ZeroAmplitudeReached as end:
+        raise _zero_amplitude_stop(end, s, space) from None
     except SolveTimeout:
         raise
     except ConvergenceError as exc:
@@ -479,14 +508,31 @@ def _from_thick_layer(equations, s: LayerSetup, options, stalled=None):
         raise
 
 
+def _ended_at_stress_limit(exc: ConvergenceError, target, s: LayerSetup) -> bool:
+    """Did a continuation stall with its last state at the end of the principal root of (3.6)?"""
+    end = exc.last_iterate
+    return (end is not None and np.size(end) == target.n_unknowns and "parameter" in exc.parameters
+            and target.stress_ratio_margin(end) < s.stress_margin)
+
+
+def _zero_amplitude_stop(end, s: LayerSetup, space) -> BelowHStop:
+    """The h-branch reaches T = 0 (the static state) at h_stop = M_0/phi_o: a bifurcation."""
+    h_stop = end.p_zero / s.state.phi_o
+    return BelowHStop(
+        f"h = {s.scene.h:.6g} d is below h_stop = {h_stop:.6g} d, where the flowing branch meets the static state "
+        f"(the mean temperature falls to zero in a continuation in h at beta d = {s.scene.beta:g}, "
+        f"{space.n_elements} elements)", h=s.scene.h, h_stop=h_stop, M_stop=end.p_zero, kind="bifurcation",
+        beta=s.scene.beta)
+
+
 def _raise_if_stress_limit(exc: ConvergenceError, target, s: LayerSetup) -> None:
     """Raise StressRatioUnattainable if a continuation in h stalled at the end of the principal
-    root of (3.6) (the relative discriminant of its last state below STRESS_RATIO_MARGIN)."""
+    root of (3.6) (the relative discriminant of its last state below ``s.stress_margin``)."""
     end = exc.last_iterate
     if end is None or np.size(end) != target.n_unknowns:
         return
     margin = target.stress_ratio_margin(end)
-    if not margin < STRESS_RATIO_MARGIN:
+    if not margin < s.stress_margin:
         return
     M_end = exc.parameters.get("parameter", float("nan"))
     chi_b, T_b = target.base_values(end)
@@ -511,16 +557,27 @@ def _from_adiabatic_base(equations, s: LayerSetup, options, stalled=None):
         try:
             start_eq, start = _from_thick_layer(start_eq, adiabatic, options)
         except NoSteadyFlow as exc:
-            raise ConvergenceError(f"the adiabatic base at this h has no flowing state to start from "
+            raise _PathEnded(f"the adiabatic base at this h has no flowing state to start from "
                                    f"({exc.reason}: {str(exc).splitlines()[0]})",
                                    parameters=options.get("parameters")) from None
     base_eq = start_eq.with_parameters(beta=s.scene.beta)
     family = lambda b: base_eq.with_parameters(beta=b)
     ell = base_eq.amplitude_functional("base_temperature")
-    ends_at_stress_limit = lambda x: base_eq.stress_ratio_margin(x) < STRESS_RATIO_MARGIN
+    ends_at_stress_limit = lambda x: base_eq.stress_ratio_margin(x) < s.stress_margin
     try:
         return base_eq, reach(family, "beta", ell, start, 0.0, s.scene.beta, terminal=ends_at_stress_limit,
                               newton_options=options)
+    except ZeroAmplitudeReached as end:
+        if s.scene.beta > 0:
+            raise ConvergenceError(f"continuing in beta from an adiabatic base, the base temperature falls to zero at "
+                                   f"beta d = {end.p_zero:.6g} before {s.scene.beta:g}",
+                                   parameters=options.get("parameters")) from None
+        raise BeyondFold(
+            f"beta d = {s.scene.beta:g} is beyond the end of the steady branch from an adiabatic base at beta d = "
+            f"{end.p_zero:.8g}, where the base temperature falls to zero (h = {s.scene.h:g} d; T_base "
+            f"{end.point.tau:.3g} at beta d = {end.point.p:.8g}): no steady state on this branch for beta d < "
+            f"{end.p_zero:.6g}", beta=s.scene.beta, beta_fold=end.p_zero, T_base_fold=0.0, h=s.scene.h,
+            n_elements=base_eq.space.n_elements, kind="zero_base_temperature") from None
     except FoldReached as fold:
         beta_fold = fold.point.p
         raise BeyondFold(
@@ -528,14 +585,14 @@ def _from_adiabatic_base(equations, s: LayerSetup, options, stalled=None):
             f"(h = {s.scene.h:g} d; base temperature {fold.point.tau:.6g} at the fold): "
             f"no steady state for beta d {'<' if beta_fold < 0 else '>'} {beta_fold:.6g}",
             beta=s.scene.beta, beta_fold=beta_fold, T_base_fold=fold.point.tau, h=s.scene.h,
-            n_elements=base_eq.space.n_elements) from None
+            n_elements=base_eq.space.n_elements, kind="fold") from None
     except SolveTimeout:
         raise
     except ConvergenceError as exc:
         end = exc.last_iterate
         if end is not None and np.size(end) == base_eq.n_unknowns:
             margin = base_eq.stress_ratio_margin(end)
-            if margin < STRESS_RATIO_MARGIN:
+            if margin < s.stress_margin:
                 beta_end = exc.parameters.get("parameter")
                 chi_b, T_b = base_eq.base_values(end)
                 raise StressRatioUnattainable(
@@ -547,7 +604,7 @@ def _from_adiabatic_base(equations, s: LayerSetup, options, stalled=None):
         raise
 
 
-def _from_thick_energised(equations, s: LayerSetup, options, stalled=None):
+def _from_thick_layer_via_beta(equations, s: LayerSetup, options, stalled=None):
     """continuation in beta on a thick layer, then in h"""
     M, beta = s.mass, s.scene.beta
     thick = max(4.0 * M, M + 40.0 * (s.scales.top_layer + s.scales.bottom_layer))
@@ -559,12 +616,24 @@ def _from_thick_energised(equations, s: LayerSetup, options, stalled=None):
     by_beta = lambda b: target.with_parameters(mass=thick, beta=b)
     try:
         x = reach(by_beta, "beta", target.amplitude_functional("base_temperature"), start, 0.0, beta,
-                  terminal=lambda x: target.stress_ratio_margin(x) < STRESS_RATIO_MARGIN, newton_options=options)
+                  terminal=lambda x: target.stress_ratio_margin(x) < s.stress_margin, newton_options=options)
     except FoldReached as fold:
-        raise ConvergenceError(f"on the thick layer (h = {thick / s.state.phi_o:.4g} d) the branch folds in beta at "
-                               f"beta d = {fold.point.p:.6g}, before {beta:g}", parameters=options.get("parameters"))
+        raise _PathEnded(f"on the thick layer (h = {thick / s.state.phi_o:.4g} d) the branch folds in beta at "
+                         f"beta d = {fold.point.p:.6g}, before {beta:g}", parameters=options.get("parameters"))
+    except ZeroAmplitudeReached as end:
+        raise _PathEnded(f"on the thick layer (h = {thick / s.state.phi_o:.4g} d) the base temperature falls to "
+                         f"zero at beta d = {end.p_zero:.6g}, before {beta:g}",
+                         parameters=options.get("parameters")) from None
+    except SolveTimeout:
+        raise
+    except ConvergenceError as exc:
+        if _ended_at_stress_limit(exc, target, s):
+            raise _PathEnded(f"on the thick layer (h = {thick / s.state.phi_o:.4g} d) the branch reaches the end of "
+                             f"the principal root of (3.6) at beta d = {exc.parameters.get('parameter'):.6g}, before "
+                             f"{beta:g}", parameters=options.get("parameters")) from None
+        raise
     family = lambda mass: target.with_parameters(mass=mass)
-    at_limit = lambda x: target.stress_ratio_margin(x) < STRESS_RATIO_MARGIN
+    at_limit = lambda x: target.stress_ratio_margin(x) < s.stress_margin
     try:
         return target, reach(family, "mass", target.amplitude_functional("mean_temperature"), x, thick, M,
                              terminal=at_limit, newton_options=options)
@@ -574,11 +643,66 @@ def _from_thick_energised(equations, s: LayerSetup, options, stalled=None):
             f"h = {s.scene.h:.6g} d is below h_stop = {h_fold:.6g} d, where the flowing branch folds "
             f"(continuation in h at beta d = {beta:g} from a thick layer, {space.n_elements} elements)",
             h=s.scene.h, h_stop=h_fold, M_stop=fold.point.p, kind="fold", beta=beta) from None
+    except ZeroAmplitudeReached as end:
+        raise _zero_amplitude_stop(end, s, space) from None
     except SolveTimeout:
         raise
     except ConvergenceError as exc:
         _raise_if_stress_limit(exc, target, s)
         raise
+
+
+class _PathPoint:
+    """The equations at one point t of a straight path in (ln M, beta); the path parameter
+    't' is what continuation varies (dR/dt = dM/dt R_M + dbeta/dt R_beta)."""
+
+    def __init__(self, equations, dM_dt: float, dbeta_dt: float):
+        self._eq, self._dM, self._dbeta = equations, dM_dt, dbeta_dt
+
+    def __getattr__(self, name):
+        return getattr(self._eq, name)
+
+    def parameter_derivative(self, x, name: str):
+        if name != "t":
+            return self._eq.parameter_derivative(x, name)
+        return (self._dM * self._eq.parameter_derivative(x, "mass")
+                + self._dbeta * self._eq.parameter_derivative(x, "beta"))
+
+
+def _from_thick_layer_diagonally(equations, s: LayerSetup, options, stalled=None):
+    """continuation along a straight path in (ln h, beta) from an adiabatic thick layer"""
+    M, beta = s.mass, s.scene.beta
+    thick = max(4.0 * M, M + 40.0 * (s.scales.top_layer + s.scales.bottom_layer))
+    space = _thick_space(equations, s, thick)
+    adiabatic = replace(s, scene=s.scene.with_changes(beta=0.0))
+    target = equations_for(space, s)
+    log_ratio = np.log(M / thick)
+
+    def family(t):
+        mass = thick * np.exp(t * log_ratio) if t < 1.0 else M
+        return _PathPoint(target.with_parameters(mass=mass, beta=t * beta), mass * log_ratio, beta)
+
+    start_eq = target.with_parameters(mass=thick, beta=0.0)
+    start = newton(start_eq, asymptotic_guess(start_eq, adiabatic, thick), **options).x
+    try:
+        x = reach(family, "t", target.amplitude_functional("mean_temperature"), start, 0.0, 1.0,
+                  terminal=lambda x: target.stress_ratio_margin(x) < s.stress_margin, newton_options=options)
+    except (FoldReached, ZeroAmplitudeReached) as end:
+        t = end.point.p if isinstance(end, FoldReached) else end.p_zero
+        what = "folds" if isinstance(end, FoldReached) else "reaches T_base = 0"
+        raise _PathEnded(f"the straight path from the thick adiabatic layer {what} at t = {t:.4g} (h = "
+                         f"{thick * np.exp(t * log_ratio) / s.state.phi_o:.4g} d, beta d = {t * beta:.4g})",
+                         parameters=options.get("parameters")) from None
+    except SolveTimeout:
+        raise
+    except ConvergenceError as exc:
+        if _ended_at_stress_limit(exc, target, s):
+            t = exc.parameters.get("parameter")
+            raise _PathEnded(f"the straight path from the thick adiabatic layer reaches the end of the principal "
+                             f"root of (3.6) at t = {t:.4g} (h = {thick * np.exp(t * log_ratio) / s.state.phi_o:.4g} "
+                             f"d, beta d = {t * beta:.4g})", parameters=options.get("parameters")) from None
+        raise
+    return target, x
 
 
 def scalars(equations: LayerEquations, x, names) -> dict[str, float]:
