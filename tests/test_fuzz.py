@@ -1,0 +1,117 @@
+"""Property-based tests over the whole parameter box (issue 8), with hypothesis.
+
+Both particle models and pair functions, e_n in [0.3, 0.99], e_t in [-1, 1] (the ends
+included), phi_o in [0.3, 0.635] or theta given directly, h from 1 d to 1e4 d (log-uniform),
+beta d from -2 to 100 (zero, negative, log-uniform positive). Every solve either returns a
+verified solution (all scalars and profiles finite, verification passed, never below the energy
+bound) or raises a documented exception; a no-flow reason must be confirmed by the independent
+checks of ``validation/fuzz.py`` (``justify``). A plain ConvergenceError or a timeout fails the
+test; BranchEndsBeforeTarget (every path from a flowing state ended at a located no-flow boundary)
+is documented non-convergence and is counted, not failed.
+
+The fast profile (derandomized, a few dozen examples, a wall-time bound per solve) runs in the
+default suite; the long one is marked slow (``pytest -m slow``), and ``validation/fuzz.py`` runs
+10^4 scenes.
+"""
+
+import sys
+from pathlib import Path
+
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from fem_chute.errors import (BranchEndsBeforeTarget, ConvergenceError, FemChuteError, InvalidInputError,
+                              NoSteadyFlow, SolveTimeout)
+from fem_chute.scene import Scene
+from fem_chute.solvers.layer import solve
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))   # the repository root holds validation/
+from validation import fuzz  # noqa: E402
+
+PER_SOLVE_SECONDS = 20.0
+NO_FLOW_REASONS = {"below_h_stop", "no_boundary_layer", "beyond_fold", "stress_ratio_unattainable", "no_bulk_state"}
+
+e_t = st.one_of(st.sampled_from([-1.0, 1.0]), st.floats(-1.0, 1.0))
+density = st.one_of(st.tuples(st.just("phi_o"), st.floats(0.3, 0.635)),
+                    st.tuples(st.just("theta_deg"), st.floats(0.5, 60.0)))
+beta = st.one_of(st.just(0.0), st.floats(-2.0, 0.0, exclude_max=True), st.floats(-3.0, 2.0).map(lambda u: 10.0**u))
+scenes = st.builds(
+    lambda model, pair, e_n, e_t, dens, log_h, beta: {"model": model, "pair": pair, "e_n": e_n, "e_t": e_t,
+                                                      dens[0]: dens[1], "h": 10.0**log_h, "beta": beta},
+    st.sampled_from(fuzz.MODELS), st.sampled_from(fuzz.PAIRS), st.floats(0.3, 0.99), e_t, density,
+    st.floats(0.0, 4.0), beta)
+
+
+def outcome_is_documented(kwargs: dict) -> str:
+    """Solve one scene; assert the outcome is a verified solution or a justified, documented failure."""
+    scene = Scene(**kwargs)
+    try:
+        solution = solve(scene, max_seconds=PER_SOLVE_SECONDS)
+    except NoSteadyFlow as exc:
+        assert exc.reason in NO_FLOW_REASONS and exc.details, exc
+        ok, why = fuzz.justify(scene, exc)
+        assert ok, f"{exc.reason} not confirmed: {why}\n{exc}"
+        return exc.reason
+    except SolveTimeout as exc:
+        pytest.fail(f"timeout after {PER_SOLVE_SECONDS} s: {exc}")
+    except BranchEndsBeforeTarget as exc:
+        assert exc.path_ends and exc.residual_history is not None and exc.parameters, exc
+        return "branch_ends_before_target"
+    except ConvergenceError as exc:
+        pytest.fail(f"not converged outside the documented regions: {kwargs}\n{exc}")
+    except FemChuteError as exc:
+        pytest.fail(f"undocumented fem_chute error {type(exc).__name__}: {exc}")
+    ok, why = fuzz.check_solution(solution)
+    assert ok, why
+    return "flowing"
+
+
+@settings(max_examples=60, derandomize=True, deadline=None, database=None,
+          suppress_health_check=[HealthCheck.too_slow])
+@given(scenes)
+def test_fast_profile_every_outcome_is_verified_or_justified(kwargs):
+    outcome_is_documented(kwargs)
+
+
+@settings(max_examples=20, derandomize=True, deadline=None, database=None,
+          suppress_health_check=[HealthCheck.too_slow])
+@given(st.builds(lambda model, pair, e_n, phi_o, log_h, beta: {"model": model, "pair": pair, "e_n": e_n, "e_t": 1.0,
+                                                              "phi_o": phi_o, "h": 10.0**log_h, "beta": beta},
+                 st.sampled_from(fuzz.MODELS), st.sampled_from(fuzz.PAIRS), st.floats(0.6, 0.95),
+                 st.floats(0.45, 0.62), st.floats(1.0, 4.0), st.floats(-0.5, 10.0)))
+def test_fast_profile_in_the_flowing_part_of_the_box(kwargs):
+    """Where most scenes flow (smooth-ish particles, dense bulk, thick layers): the same property."""
+    outcome_is_documented(kwargs)
+
+
+@settings(max_examples=20, derandomize=True, deadline=None, database=None)
+@given(st.fixed_dictionaries({}, optional={
+    "e_n": st.one_of(st.floats(allow_nan=True, allow_infinity=True), st.text(max_size=3), st.none(), st.booleans()),
+    "h": st.one_of(st.floats(allow_nan=True, allow_infinity=True), st.integers(), st.text(max_size=3)),
+    "beta": st.one_of(st.floats(allow_nan=True, allow_infinity=True), st.none()),
+    "e_t": st.floats(allow_nan=True, allow_infinity=True)}))
+def test_any_input_is_a_scene_or_a_named_invalid_input(kwargs):
+    try:
+        Scene(**kwargs)
+    except InvalidInputError as exc:
+        assert any(name in str(exc) for name in kwargs), exc
+
+
+@pytest.mark.slow
+@settings(max_examples=400, derandomize=True, deadline=None, database=None,
+          suppress_health_check=[HealthCheck.too_slow])
+@given(scenes)
+def test_long_profile_every_outcome_is_verified_or_justified(kwargs):
+    outcome_is_documented(kwargs)
+
+
+def test_the_fuzz_script_classifies_a_few_scenes(tmp_path):
+    """validation/fuzz.py end to end on six scenes: table, summary and map written, nothing unexplained."""
+    records = fuzz.run(6, seed=8, workers=1, max_seconds=20.0, out=tmp_path, niceness=0, progress=False)
+    summary = fuzz.summarise(records)
+    assert summary["unclassified_exceptions"] == summary["nan_or_inf_results"] == summary["hangs"] == 0
+    assert summary["unjustified_no_flow"] == 0
+    for name in ("fuzz_scenes.csv", "fuzz_summary.json", "fuzz_outcomes.csv", "fuzz_map.png"):
+        assert (tmp_path / name).stat().st_size > 0
+    assert fuzz.sample_scene(8, 3) == fuzz.sample_scene(8, 3)          # each scene reproducible on its own
