@@ -15,9 +15,10 @@ follow the branch down to the stop (``solvers.hstop``); the two-field mixed
 form (``equations``) is the default elsewhere.
 
 The inversion is the costly part of an evaluation. It is done once per state for the
-quadrature points and the base together, memoised on the space, and started from the
-last state's chi carried to the new T and load by its derivatives (first-order
-predictor), so that a Newton step of the outer solver needs only a few inner steps.
+quadrature points and the base together, memoised on the space, and started where T has
+hardly changed from the last state's chi carried to the new T and load by its derivatives
+(first-order predictor), elsewhere from the inversion's own table, so that each half
+(dilute, dense) of an inversion needs one or two evaluations of the rheology.
 """
 
 from __future__ import annotations
@@ -128,9 +129,9 @@ class CondensedLayerEquations:
         latest = self.space.latest.get(("condensed", p.material, p.tan_theta))
         guess = None
         if latest is not None and latest.T.size == T.size:
-            # the predictor's error grows like the square of the change; beyond 1 % the
-            # inversion's own start (a table of F, within ~1e-4) is better (NaN: not usable)
-            near = np.abs(T - latest.T) <= 1e-2 * T
+            # the predictor's error grows like the square of the change; beyond 1e-5 relative
+            # the inversion's own start (a table of F^-1, within ~3e-10) is better (NaN: not usable)
+            near = np.abs(T - latest.T) <= 1e-5 * T
             guess = np.where(near, latest.chi + latest.chi_T * (T - latest.T) + latest.chi_P * (P - latest.P), np.nan)
         both = condensed_point_coefficients(p.material, p.tan_theta, P, T, guess)
         self.space.latest[("condensed", p.material, p.tan_theta)] = _Latest(T, P, both.chi, both.chi_T, both.chi_P)

@@ -47,43 +47,61 @@ _FIELDS = ("phi", "chi", "p", "mu", "D", "K", "B", "G", "F", "S", "Q")
 
 
 @dataclass(frozen=True)
+class _LogTable:
+    """log v against log F on a grid, with the slopes d log v/d log F = F/(v dF/dv): a cubic
+    Hermite interpolant of the inverse (within ~3e-10 of the root on the 1600-point grids used
+    here, so that one Newton step of the inversion reaches rounding)."""
+
+    log_F: np.ndarray
+    log_v: np.ndarray
+    slope: np.ndarray
+
+    @classmethod
+    def of(cls, v, r) -> "_LogTable":
+        return cls(np.log(r.F.val), np.log(v), r.F.val / (v * r.F.der))
+
+    def __call__(self, log_F):
+        k = np.clip(np.searchsorted(self.log_F, log_F) - 1, 0, self.log_F.size - 2)
+        h = self.log_F[k + 1] - self.log_F[k]
+        t = (log_F - self.log_F[k]) / h
+        t2, t3 = t * t, t * t * t
+        return np.exp((2 * t3 - 3 * t2 + 1) * self.log_v[k] + (t3 - 2 * t2 + t) * h * self.slope[k]
+                      + (3 * t2 - 2 * t3) * self.log_v[k + 1] + (t3 - t2) * h * self.slope[k + 1])
+
+
+@dataclass(frozen=True)
 class _StartTable:
-    """F on a geometric grid of each half (phi on the dilute one, chi on the dense one), to
-    start the inversion within ~1e-4 of the root when no guess is given."""
+    """The inverse of F on a geometric grid of each half (phi on the dilute one, chi on the
+    dense one), to start the inversion close to the root when no guess is given."""
 
     F_half: float
-    log_F_dilute: np.ndarray
-    log_phi: np.ndarray
-    log_F_dense: np.ndarray
-    log_chi: np.ndarray
+    dilute: _LogTable
+    dense: _LogTable
 
     def dilute_start(self, F):
         """phi near the root; below the table F ~ 6 phi/pi (the dilute limit of p)."""
-        logF = np.log(np.maximum(F, 1e-300))    # F <= 0 has no root: rejected after the solve
-        inside = np.exp(np.interp(logF, self.log_F_dilute, self.log_phi))
-        return np.where(logF < self.log_F_dilute[0], np.pi * F / 6.0, inside)
+        log_F = np.log(np.maximum(F, 1e-300))    # F <= 0 has no root: rejected after the solve
+        return np.where(log_F < self.dilute.log_F[0], np.pi * F / 6.0, self.dilute(log_F))
 
     def dense_start(self, F):
         """chi near the root; beyond the table F ~ F_c chi."""
-        logF = np.log(np.maximum(F, 1e-300))
-        inside = np.exp(np.interp(logF, self.log_F_dense, self.log_chi))
-        beyond = np.exp(self.log_chi[-1] + logF - self.log_F_dense[-1])
-        return np.where(logF > self.log_F_dense[-1], beyond, inside)
+        log_F = np.log(np.maximum(F, 1e-300))
+        beyond = np.exp(self.dense.log_v[-1] + log_F - self.dense.log_F[-1])
+        return np.where(log_F > self.dense.log_F[-1], beyond, self.dense(log_F))
 
 
 @lru_cache(maxsize=64)
-def _start_table(material: Material, tan_theta: float, points: int = 200) -> _StartTable:
+def _start_table(material: Material, tan_theta: float, points: int = 1600) -> _StartTable:
     """The start table of a material and inclination (built once: two rheology evaluations).
     The dense grid stops before the first chi at which the stress ratio has no real root."""
     pair = material.pair
     phi_half = 0.5 * pair.phi_c
     phi = phi_half * np.geomspace(1e-12, 1.0, points)
-    F_dilute = rheology(material, tan_theta, phi=phi).F.val
+    dilute = rheology(material, tan_theta, phi=phi)
     chi = float(pair.chi(phi_half)) * np.geomspace(1.0, 1e10, points)
-    attainable = np.cumprod(stress_ratio_discriminant(material, tan_theta, chi) > 1e-12).astype(bool)
-    chi = chi[attainable]
-    F_dense = rheology(material, tan_theta, chi=chi).F.val
-    return _StartTable(float(F_dilute[-1]), np.log(F_dilute), np.log(phi), np.log(F_dense), np.log(chi))
+    chi = chi[np.cumprod(stress_ratio_discriminant(material, tan_theta, chi) > 1e-12).astype(bool)]
+    return _StartTable(float(dilute.F.val[-1]), _LogTable.of(phi, dilute),
+                       _LogTable.of(chi, rheology(material, tan_theta, chi=chi)))
 
 
 def _solve(evaluate, v0, target, lo, hi, log_variable: bool, first=None):
