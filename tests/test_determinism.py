@@ -73,6 +73,20 @@ def test_an_interleaved_other_solve_changes_nothing():
     assert fingerprint(SCENES["default"]) == before
 
 
+def test_the_same_material_at_another_scene_in_between_changes_nothing():
+    """Per-material tables (pair-function inversion, density starts) must not depend on which scene built them."""
+    code = ("import sys; sys.path.insert(0, {tests!r}); "
+            "from test_determinism import SCENES, fingerprint; "
+            "fingerprint(SCENES['default'].with_changes(h=37.0, beta=0.3, formulation='condensed')); "
+            "print(fingerprint(SCENES['default']))")
+    from pathlib import Path
+
+    tests = str(Path(__file__).resolve().parent)
+    out = subprocess.run([sys.executable, "-c", code.format(tests=tests)], capture_output=True, text=True,
+                         check=True).stdout.strip().splitlines()[-1]
+    assert out == fingerprint(SCENES["default"])
+
+
 def test_rerun_in_a_fresh_interpreter_is_bit_identical():
     code = ("import sys; sys.path.insert(0, {tests!r}); "
             "from test_determinism import SCENES, fingerprint; print(fingerprint(SCENES['default']))")

@@ -363,7 +363,7 @@ def _context(s: LayerSetup, space: LayerSpace) -> dict:
             "n_elements": space.n_elements, "order": space.order}
 
 
-def solve_on(space: LayerSpace, s: LayerSetup, guess=None, deadline=None):
+def solve_on(space: LayerSpace, s: LayerSetup, guess=None, deadline=None, start=None):
     """Solve on one space: Newton from ``guess``, or else from the asymptotics with fallbacks.
 
     Without a guess, the routes of the module docstring in turn (for beta < 0 the
@@ -373,6 +373,9 @@ def solve_on(space: LayerSpace, s: LayerSetup, guess=None, deadline=None):
     from beta = 0 identifies the dense branch). A route that finds where its branch
     ends raises the NoSteadyFlow of that end (BelowHStop at a fold in h, BeyondFold at a
     fold in beta, StressRatioUnattainable at the end of the principal root).
+    ``start``, a :class:`LayerSolution` of the same material and inclination, is tried
+    first: continuation in h and then in beta from it (``_from_solution``); where that
+    path ends or fails, the usual routes follow.
     Returns (equations, x, newton iteration counts, residual histories); the
     equations may live on a different (refined or union) space than ``space``.
     """
@@ -383,6 +386,15 @@ def solve_on(space: LayerSpace, s: LayerSetup, guess=None, deadline=None):
         return equations, result.x, [result.iterations], [result.residual_norms]
     failures = []
     stalled = None
+    if start is not None:
+        try:
+            eq, x = _from_solution(equations, s, options, start)
+            result = newton(eq, x, **{**options, "parameters": _context(s, eq.space)})
+            return eq, result.x, [result.iterations], [result.residual_norms]
+        except SolveTimeout:
+            raise
+        except (ConvergenceError, FoldReached, ZeroAmplitudeReached) as exc:
+            failures.append(f"continuation from the given nearby solution: {str(exc).splitlines()[0]}")
     try:
         result = newton(equations, asymptotic_guess(equations, s, s.mass), **options)
         return equations, result.x, [result.iterations], [result.residual_norms]
@@ -424,6 +436,38 @@ def solve_on(space: LayerSpace, s: LayerSetup, guess=None, deadline=None):
 class _PathEnded(ConvergenceError):
     """Internal: a route's continuation ended at a located no-flow boundary (fold, stress-ratio
     limit, T = 0) that does not decide the scene itself (it lies on another path)."""
+
+
+def check_start(start, scene: Scene, state: BulkState) -> None:
+    """A nearby solution must be a LayerSolution of the same material and inclination."""
+    if not isinstance(start, LayerSolution):
+        raise InvalidInputError(f"start must be a LayerSolution (a solved nearby scene), got {type(start).__name__}")
+    if start.scene.material != scene.material:
+        raise InvalidInputError(f"start is a solution for another material ({start.scene.material.describe()}); "
+                                f"continuation from it varies only h and beta of {scene.material.describe()}")
+    if not abs(start.theta_deg - state.theta_deg) <= 1e-9 * state.theta_deg:
+        raise InvalidInputError(f"start is at theta = {start.theta_deg:.10g} deg, this scene at "
+                                f"{state.theta_deg:.10g} deg: continuation from it varies only h and beta")
+
+
+def _from_solution(equations, s: LayerSetup, options, start):
+    """continuation from the given nearby solution"""
+    xi_start = np.sort(start.mesh_nodes) / start.M
+    space = LayerSpace(union_mesh(xi_start, equations.space.nodes), equations.space.order)
+    target = equations_for(space, s)
+    P = start.profiles
+    xi_p, order = P.m / start.M, np.argsort(P.m)
+    xi_p, chi_p, T_p = xi_p[order], P.chi[order], P.T[order]
+    chi_0 = s.scene.material.pair.chi_0
+    at_start = target.with_parameters(mass=start.M, beta=start.beta)
+    guess = at_start.from_fields(lambda xi: np.interp(xi, np.append(0.0, xi_p), np.append(chi_0 * (1 + 1e-9), chi_p)),
+                                 lambda xi: np.interp(xi, xi_p, T_p))
+    x = newton(at_start, guess, **options).x
+    x = reach(lambda mass: target.with_parameters(mass=mass, beta=start.beta), "mass",
+              target.amplitude_functional("mean_temperature"), x, start.M, s.mass, newton_options=options)
+    x = reach(lambda b: target.with_parameters(beta=b), "beta", target.amplitude_functional("base_temperature"),
+              x, start.beta, s.scene.beta, newton_options=options)
+    return target, x
 
 
 def _residual_indicator(equations, x) -> np.ndarray | None:
@@ -743,7 +787,8 @@ def refinement_pieces(eta, excess: float, order: int, *, safety: float = 0.5, mo
     return np.minimum(2 ** halvings.astype(int), most)
 
 
-def solve(scene: Scene, *, max_seconds: float | None = None, progress=None) -> LayerSolution:
+def solve(scene: Scene, *, max_seconds: float | None = None, progress=None,
+          start: LayerSolution | None = None) -> LayerSolution:
     """Solve the complete model for ``scene`` to its tolerance ``scene.rtol``.
 
     Returns a verified :class:`LayerSolution` (the degree-p solution, with error
@@ -752,6 +797,9 @@ def solve(scene: Scene, *, max_seconds: float | None = None, progress=None) -> L
     it), ConvergenceError (with histories) or, past ``max_seconds`` of wall time
     (every route, continuation and adaptive cycle included), SolveTimeout.
     ``progress(cycle, n_elements, worst)`` is called after each adaptive cycle.
+    ``start``: a solution of a nearby scene (same material and inclination, other h
+    and/or beta) to continue from first; without it the result does not depend on
+    any earlier call.
     """
     if not isinstance(scene, Scene):
         raise InvalidInputError(f"solve() needs a Scene, got {type(scene).__name__} {scene!r}")
@@ -760,7 +808,7 @@ def solve(scene: Scene, *, max_seconds: float | None = None, progress=None) -> L
     started = time.perf_counter()
     try:
         with time_limit(max_seconds):
-            return _solve(scene, progress)
+            return _solve(scene, progress, start)
     except SolveTimeout as exc:
         raise SolveTimeout(
             f"the solve exceeded its wall-time bound max_seconds = {max_seconds:g} s "
@@ -772,10 +820,12 @@ def solve(scene: Scene, *, max_seconds: float | None = None, progress=None) -> L
             last_iterate=exc.last_iterate) from None
 
 
-def _solve(scene: Scene, progress) -> LayerSolution:
+def _solve(scene: Scene, progress, start=None) -> LayerSolution:
     s = setup(scene)
+    if start is not None:
+        check_start(start, scene, s.state)
     order, names = scene.order, scene.quantities
-    eq, x, its, history = solve_on(LayerSpace(initial_mesh(s), order), s)
+    eq, x, its, history = solve_on(LayerSpace(initial_mesh(s), order), s, start=start)
     space = eq.space
     refinement_history = []
     for cycle in range(MAX_CYCLES):

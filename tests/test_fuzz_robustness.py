@@ -1,0 +1,151 @@
+"""Robustness features that fuzzing showed were needed (issue 8), each on a scene the fuzz run found:
+bounded meshes for thick layers, the thick-layer start on a union mesh, continuation ends classified
+(fold, stress-ratio limit, zero base temperature), timeouts through continuation, continuation from a
+nearby solved scene, and verification that refuses a wrong iterate."""
+
+import numpy as np
+import pytest
+
+from fem_chute.errors import (BelowHStop, BeyondFold, BranchEndsBeforeTarget, ConvergenceError, InvalidInputError,
+                              SolveTimeout, StressRatioUnattainable)
+from fem_chute.fem.space import LayerSpace
+from fem_chute.scene import Scene
+from fem_chute.solvers.layer import energy_bound, bulk_for, initial_mesh, setup, solve, solve_on
+from fem_chute.solvers.newton import time_limit
+from fem_chute.solvers.verification import verify, verify_outputs
+
+DEFAULT = Scene(e_n=0.7, phi_o=0.6, h=100.0, beta=1.0)
+# scenes of the fuzz run (validation/fuzz.py, seed 8), by index
+THIN_ADIABATIC_AT_STRESS_LIMIT = dict(model="rough", pair="carnahan-starling", e_n=0.5847585257220818,
+                                      e_t=0.4132303518088398, phi_o=0.3083605239335087, h=3.4609404246170605,
+                                      beta=0.0)                                                        # 41
+FOLD_IN_H_ADIABATIC = dict(model="rough", pair="carnahan-starling", e_n=0.9809133661821021, e_t=0.8550764558207313,
+                           phi_o=0.3373074151034874, h=6.802652129104663, beta=0.0)                     # 48
+ENERGISED_UNREACHABLE = dict(model="rough", pair="torquato", e_n=0.7745452457834808, e_t=0.9982229351690308,
+                             phi_o=0.3073513394980302, h=4.004102695982422, beta=-1.7956554654932657)    # 512
+MAXIMUM_AT_THE_BASE = dict(model="rough", pair="carnahan-starling", e_n=0.7056600053186239, e_t=0.698687261901753,
+                           phi_o=0.3681000520777756, h=14.884607360700345, beta=-0.3471921759011296)    # 982
+
+
+def test_a_thick_layer_gets_a_bounded_mesh():
+    """Before: h = 7087 d with a 0.25 d bottom layer meshed with 17289 elements (the bulk size cap
+    everywhere); the elements now grow geometrically beyond a dozen layer thicknesses."""
+    scene = Scene(model="partially-rough", pair="carnahan-starling", e_n=0.935764239564941,
+                  e_t=-0.3814466684772353, phi_o=0.30552307508603294, h=7087.136442597253, beta=-1.123917028675282)
+    assert initial_mesh(setup(scene)).t.shape[1] < 400
+    with pytest.raises(BeyondFold) as info:
+        solve(scene, max_seconds=60)
+    assert scene.beta < info.value.details["beta_fold"] < 0
+
+
+def test_thin_adiabatic_layer_ends_at_the_stress_ratio_limit():
+    with pytest.raises(StressRatioUnattainable) as info:
+        solve(Scene(**THIN_ADIABATIC_AT_STRESS_LIMIT), max_seconds=60)
+    d = info.value.details
+    assert d["kind"] == "h" and d["h_end"] > d["h"] and d["discriminant"] < 1e-3
+    # the near side of the end flows
+    assert solve(Scene(**{**THIN_ADIABATIC_AT_STRESS_LIMIT, "h": 1.25 * d["h_end"]}), max_seconds=60).verification["passed"]
+
+
+def test_fold_in_h_found_from_a_thick_start_on_a_union_mesh():
+    """The thick-layer start used to fail on the target's mesh (its layers 700 times thinner in xi)."""
+    with pytest.raises(BelowHStop) as info:
+        solve(Scene(**FOLD_IN_H_ADIABATIC), max_seconds=60)
+    d = info.value.details
+    assert d["kind"] == "fold" and d["h_stop"] > d["h"]
+    assert solve(Scene(**{**FOLD_IN_H_ADIABATIC, "h": 1.25 * d["h_stop"]}), max_seconds=60).verification["passed"]
+
+
+def test_energising_branch_ending_at_zero_base_temperature_is_beyond_its_end():
+    scene = Scene(**{**ENERGISED_UNREACHABLE, "h": 10.0, "beta": -0.9})
+    with pytest.raises(BeyondFold) as info:
+        solve(scene, max_seconds=60)
+    d = info.value.details
+    assert d["kind"] == "zero_base_temperature" and scene.beta < d["beta_fold"] < 0
+    assert solve(scene.with_changes(beta=0.5 * d["beta_fold"]), max_seconds=60).verification["passed"]
+
+
+def test_scene_no_path_reaches_is_a_documented_non_convergence():
+    with pytest.raises(BranchEndsBeforeTarget) as info:
+        solve(Scene(**ENERGISED_UNREACHABLE), max_seconds=60)
+    exc = info.value
+    assert isinstance(exc, ConvergenceError) and len(exc.path_ends) >= 2
+    assert "ended at a no-flow boundary" in str(exc) and exc.parameters["h"] == ENERGISED_UNREACHABLE["h"]
+
+
+def test_temperature_maximum_at_the_base_vertex():
+    """The height of T_max at the base vertex (xi rounding to just below 1) used to raise an IndexError
+    from scikit-fem's basis evaluation."""
+    solution = solve(Scene(**MAXIMUM_AT_THE_BASE), max_seconds=60)
+    assert solution.y_T_max == 0.0 and solution.T_max == solution.T_base
+
+
+def test_timeout_inside_a_continuation_is_a_timeout_not_a_failed_step():
+    """Continuation drivers used to read SolveTimeout as a failed step and halve it to a stall."""
+    with pytest.raises(SolveTimeout, match="wall-time bound max_seconds = 0.3 s"):
+        solve(Scene(**FOLD_IN_H_ADIABATIC), max_seconds=0.3)
+
+
+def test_time_limit_nests_and_keeps_the_earliest_deadline():
+    with time_limit(100.0) as outer:
+        with time_limit(1000.0) as inner:
+            assert inner == outer
+        with time_limit(None) as same:
+            assert same == outer
+
+
+def test_continuation_from_a_nearby_solved_scene():
+    near = solve(DEFAULT)
+    target = DEFAULT.with_changes(h=60.0, beta=0.5)
+    from_near, direct = solve(target, start=near), solve(target)
+    assert from_near.verification["passed"]
+    for q in ("T_base", "T_max", "flow_rate", "chi_base"):
+        assert getattr(from_near, q) == pytest.approx(getattr(direct, q), rel=3e-6)
+
+
+def test_a_nearby_solution_must_share_material_and_inclination():
+    near = solve(DEFAULT)
+    with pytest.raises(InvalidInputError, match="another material"):
+        solve(DEFAULT.with_changes(e_n=0.8), start=near)
+    with pytest.raises(InvalidInputError, match="theta"):
+        solve(DEFAULT.with_changes(phi_o=0.59), start=near)
+    with pytest.raises(InvalidInputError, match="start must be a LayerSolution"):
+        solve(DEFAULT, start={"h": 100})
+
+
+def test_verification_refuses_a_perturbed_iterate():
+    s = setup(DEFAULT)
+    eq, x, *_ = solve_on(LayerSpace(initial_mesh(s), 3), s)
+    assert verify(eq, x)["passed"]
+    wrong = x.copy()
+    wrong[eq.T_slice] *= 1.0 + 1e-5
+    with pytest.raises(ConvergenceError, match="failed verification: momentum_residual = .*mass_balance"):
+        verify(eq, wrong)            # (the energy equation is homogeneous in T: scaling T leaves it satisfied)
+    nan = x.copy()
+    nan[3] = np.nan
+    with pytest.raises(ConvergenceError, match="non-finite"):
+        verify(eq, nan)
+
+
+def test_output_verification_refuses_non_finite_and_non_monotone_profiles():
+    y = np.array([0.0, 1.0, 2.0])
+    good = {"y": y, "T": np.ones(3), "phi": np.full(3, 0.5), "velocity": np.array([0.0, 1.0, 2.0])}
+    assert verify_outputs({"T_base": 1.0}, good, phi_c=0.64, mass=1.0)["no_slip"]
+    for bad, pattern in [({**good, "T": np.array([1.0, np.nan, 1.0])}, "profile T not finite"),
+                         ({**good, "y": np.array([0.0, 2.0, 1.0])}, "heights not strictly increasing"),
+                         ({**good, "velocity": np.array([0.1, 1.0, 2.0])}, "no slip violated"),
+                         ({**good, "phi": np.array([0.5, 0.7, 0.5])}, r"phi outside \(0, phi_c\)")]:
+        with pytest.raises(ConvergenceError, match=pattern):
+            verify_outputs({"T_base": 1.0}, bad, phi_c=0.64, mass=1.0)
+    with pytest.raises(ConvergenceError, match="T_base = inf"):
+        verify_outputs({"T_base": float("inf")}, good, phi_c=0.64, mass=1.0)
+
+
+def test_energy_bound_is_never_above_a_computed_flow():
+    """Every flowing state on a dissipative base lies above the bound (here near the double root)."""
+    scene = Scene(model="rough", pair="carnahan-starling", e_n=0.6923409504980288, e_t=0.46980189105235404,
+                  phi_o=0.46661526838048617, h=40.0, beta=0.01)
+    bound = energy_bound(scene.material, bulk_for(scene), scene.beta)
+    assert 0.1 < bound.h_min < scene.h
+    solution = solve(scene, max_seconds=60)
+    assert solution.verification["passed"] and solution.h > bound.h_min
