@@ -20,7 +20,8 @@ reproducible on its own.
 
     nice -n 19 python3 -m validation.fuzz --n 10000 --workers 2 --max-seconds 30
 
-writes to ``validation/results/``: ``fuzz_scenes.csv`` (one row per scene),
+writes to ``validation/results/``: ``fuzz_scenes.csv`` (one row per scene; the
+untruncated messages go to ``fuzz_scenes_detail.csv``),
 ``fuzz_summary.json`` (counts by outcome and reason, rates, timings),
 ``fuzz_outcomes.csv`` (the outcome table) and ``fuzz_map.png`` (where each
 outcome occurs in (phi_o, e_n) and (h, beta)).
@@ -377,7 +378,7 @@ def run(n: int, *, seed: int = 8, workers: int = 2, max_seconds: float = 30.0, s
     tasks = [(seed, i, max_seconds) for i in range(start, start + n)]
     records = []
     began = time.perf_counter()
-    scenes_csv = out / f"{prefix}_scenes.csv"
+    scenes_csv = out / f"{prefix}_scenes_detail.csv"
     with open(scenes_csv, "w", newline="") as fh:
         writer = csv.DictWriter(fh, fieldnames=COLUMNS, extrasaction="ignore")
         writer.writeheader()
@@ -391,12 +392,55 @@ def run(n: int, *, seed: int = 8, workers: int = 2, max_seconds: float = 30.0, s
                     print(f"[{k + 1}/{n}] {time.perf_counter() - began:.0f} s {dict(counts)}", flush=True)
     summary = summarise(records, seed=seed, max_seconds=max_seconds, workers=workers,
                         wall_seconds=time.perf_counter() - began)
+    write_outputs(records, summary, out, prefix)
+    return records
+
+
+def write_outputs(records, summary: dict, out: Path, prefix: str = "fuzz") -> None:
+    """The summary JSON, the outcome table, a compact per-scene table (numbers to 7 digits, the
+    justification shortened) and the map; the detailed per-scene table was written during the run."""
     (out / f"{prefix}_summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     write_outcome_table(records, out / f"{prefix}_outcomes.csv")
+    with open(out / f"{prefix}_scenes.csv", "w", newline="") as fh:
+        writer = csv.DictWriter(fh, fieldnames=COLUMNS, extrasaction="ignore")
+        writer.writeheader()
+        for r in records:
+            row = {}
+            for k in COLUMNS:
+                v = r.get(k)
+                if isinstance(v, str) and k not in ("detail",):
+                    try:
+                        v = float(v) if k not in ("model", "pair", "outcome", "reason", "kind") and v else v
+                    except ValueError:
+                        pass
+                row[k] = f"{v:.7g}" if isinstance(v, float) else v
+            detail = str(r.get("detail") or "")
+            row["detail"] = detail if r["outcome"] not in ("flowing", "no_steady_flow") else detail.split(" | ")[0][:160]
+            writer.writerow(row)
     try:
         plot_map(records, out / f"{prefix}_map.png")
     except Exception as exc:  # noqa: BLE001 - a figure failure must not lose the table
         print(f"figure failed: {exc}", file=sys.stderr)
+
+
+def read_records(path: Path) -> list[dict]:
+    """Records from a per-scene CSV (numbers as floats, empty cells as None)."""
+    records = []
+    with open(path, newline="") as fh:
+        for row in csv.DictReader(fh):
+            record = {}
+            for k, v in row.items():
+                if v == "":
+                    record[k] = None if k not in ("reason", "kind", "detail") else ""
+                elif k in ("model", "pair", "outcome", "reason", "kind", "detail"):
+                    record[k] = v
+                else:
+                    try:
+                        record[k] = float(v)
+                    except ValueError:
+                        record[k] = v
+            record["index"] = int(record["index"])
+            records.append(record)
     return records
 
 
@@ -502,7 +546,18 @@ def main(argv=None) -> int:
     parser.add_argument("--max-seconds", type=float, default=30.0)
     parser.add_argument("--prefix", default="fuzz")
     parser.add_argument("--output", type=Path, default=RESULTS)
+    parser.add_argument("--from-csv", type=Path, default=None,
+                        help="rebuild the summary, tables and map from a detailed per-scene CSV of an earlier run")
+    parser.add_argument("--wall-seconds", type=float, default=None, help="with --from-csv: the run's wall time")
     args = parser.parse_args(argv)
+    if args.from_csv is not None:
+        records = read_records(args.from_csv)
+        summary = summarise(records, seed=args.seed, max_seconds=args.max_seconds, workers=min(args.workers, 2),
+                            wall_seconds=args.wall_seconds)
+        args.output.mkdir(parents=True, exist_ok=True)
+        write_outputs(records, summary, args.output, args.prefix)
+        print(json.dumps({k: summary[k] for k in ("outcomes", "by_reason", "non_convergence_rate")}, indent=2))
+        return 0
     records = run(args.n, seed=args.seed, workers=min(args.workers, 2), max_seconds=args.max_seconds,
                   start=args.start, out=args.output, prefix=args.prefix)
     summary = summarise(records)
