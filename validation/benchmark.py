@@ -1,0 +1,47 @@
+"""One command for the whole benchmark of issue 6: ``python3 -m validation.benchmark``.
+
+1. reference solutions (``benchmark_reference``), only if a file is missing or ``--references``;
+2. the work-precision study (``benchmark_work_precision``): tables and figures;
+3. the cost of a Newton step and its breakdown (``benchmark_profile``);
+4. the tier estimates against the complete model (``benchmark_tiers``).
+
+Everything is written to ``validation/results/`` (the references to ``validation/reference/``).
+BLAS is limited to one thread before numpy is imported.
+"""
+
+from __future__ import annotations
+
+import os
+
+for _name in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_name, "1")
+
+import argparse  # noqa: E402
+import subprocess  # noqa: E402
+import sys  # noqa: E402
+
+from .benchmark_scenes import SCENES  # noqa: E402
+
+STEPS = ("benchmark_work_precision", "benchmark_profile", "benchmark_tiers")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(prog="python3 -m validation.benchmark")
+    parser.add_argument("--references", action="store_true", help="recompute the reference solutions")
+    parser.add_argument("--quick", action="store_true", help="a few points per method (work-precision only)")
+    args = parser.parse_args()
+    package = __name__.rpartition(".")[0] or "validation"
+    missing = [name for name, bench in SCENES.items() if not bench.reference_path.exists()]
+    if args.references or missing:
+        subprocess.run([sys.executable, "-m", f"{package}.benchmark_reference"], check=True)
+    for step in STEPS:
+        command = [sys.executable, "-m", f"{package}.{step}"]
+        if args.quick and step == "benchmark_work_precision":
+            command += ["--quick", "--output", "validation/output/benchmark_quick"]
+        elif args.quick:
+            continue
+        subprocess.run(command, check=True)
+
+
+if __name__ == "__main__":
+    main()
