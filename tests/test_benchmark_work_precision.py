@@ -8,11 +8,11 @@ from validation import benchmark_work_precision as wp
 
 
 def test_quick_run_writes_tables_and_figures(tmp_path):
-    out = wp.run(["simplified"], quick=True, outdir=tmp_path, budget=0.0, most=2)
-    assert (tmp_path / "work_precision.json").exists() and (tmp_path / "work_precision.csv").exists()
-    assert (tmp_path / "work_precision_simplified.png").exists()
+    out = wp.run(["simplified"], quick=True, outdir=tmp_path, details=tmp_path / "details", budget=0.0, most=2)
+    assert (tmp_path / "details" / "work_precision.json").exists() and (tmp_path / "work_precision.csv").exists()
+    assert (tmp_path / "work_precision_simplified.pdf").exists() and (tmp_path / "details" / "work_precision_simplified.png").exists()
     assert (tmp_path / "work_precision_ratios.md").read_text().count("| simplified |") == 2 * len(wp.TARGETS)
-    stored = json.loads((tmp_path / "work_precision.json").read_text())
+    stored = json.loads((tmp_path / "details" / "work_precision.json").read_text())
     families = {r["family"] for r in stored["runs"]}
     assert {"Chebyshev", "solve_bvp"} <= families and any(f.startswith("FE") for f in families)
     for row in out["rows"]:

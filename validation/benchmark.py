@@ -5,7 +5,8 @@
 3. the cost of a Newton step and its breakdown (``benchmark_profile``);
 4. the tier estimates against the complete model (``benchmark_tiers``).
 
-Everything is written to ``validation/results/`` (the references to ``validation/reference/``).
+Tables and PDF figures are written to ``validation/results/`` (committed), every value and the
+PNG figures to ``validation/output/benchmark/``, the references to ``validation/reference/``.
 BLAS is limited to one thread before numpy is imported.
 """
 
@@ -37,7 +38,8 @@ def main() -> None:
     for step in STEPS:
         command = [sys.executable, "-m", f"{package}.{step}"]
         if args.quick and step == "benchmark_work_precision":
-            command += ["--quick", "--output", "validation/output/benchmark_quick"]
+            command += ["--quick", "--output", "validation/output/benchmark_quick",
+                        "--details", "validation/output/benchmark_quick"]
         elif args.quick:
             continue
         subprocess.run(command, check=True)

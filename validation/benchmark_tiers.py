@@ -43,24 +43,17 @@ QUANTITY_SETS = (QUANTITIES, ("flow_rate",), ("T_max", "flow_rate"))
 
 def tier_errors(scene: Scene, reference: dict) -> dict:
     """Values, estimates and true errors of the cheap tiers at one scene (None where (6.4) has no flow)."""
-    ctx = tiers._Context(scene, layer.setup(scene))
+    ctx = tiers.TierContext(scene, layer.setup(scene))
     try:
-        simple, _ = tiers.simplified_values(ctx, rtol=1e-9)
+        computed = tiers.cheap_tiers(ctx, QUANTITIES, simplified_rtol=1e-9)
     except NoSteadyFlow as exc:
         return {"scene": scene.to_dict(), "skipped": f"(6.4) has no flowing state: {exc.reason}"}
-    est_s = tiers.simplified_model_error(ctx, QUANTITIES, simple["chi_base"])
-    composite, bulk = tiers.composite_values(ctx), tiers.bulk_values(ctx)
-    d_cs = tiers._relative_difference(composite, simple, QUANTITIES)
-    est_c = {q: d_cs[q] * (1 + est_s[q]) + est_s[q] for q in QUANTITIES}
-    d_bc = tiers._relative_difference(bulk, composite, QUANTITIES)
-    est_b = {q: d_bc[q] * (1 + est_c[q]) + est_c[q] for q in QUANTITIES}
-    near = tiers.simplified_model_error(ctx, QUANTITIES, simple["chi_base"])["T_base"] - \
-        tiers.SIMPLIFIED_MODEL_ERROR["T_base"] / min(ctx.state.chi_o, simple["chi_base"])
-    chi = min(ctx.state.chi_o, simple["chi_base"])
-    out = {"scene": scene.to_dict(), "chi_o": ctx.state.chi_o, "chi_base_simplified": simple["chi_base"],
+    chi_b = computed[-1][1]["chi_base"]
+    chi = min(ctx.state.chi_o, chi_b)
+    near = tiers.simplified_model_error(ctx, QUANTITIES, chi_b)["T_base"] - tiers.SIMPLIFIED_MODEL_ERROR["T_base"] / chi
+    out = {"scene": scene.to_dict(), "chi_o": ctx.state.chi_o, "chi_base_simplified": chi_b,
            "near_stop_term": near, "tiers": {}}
-    for tier, values, estimate in (("bulk", bulk, est_b), ("composite", composite, est_c),
-                                   ("simplified", simple, est_s)):
+    for tier, values, estimate, _ in computed:
         error = {q: abs(values[q] - reference[q]) / abs(reference[q]) for q in QUANTITIES}
         out["tiers"][tier] = {"error": error, "estimate": estimate,
                               "bounded": all(estimate[q] >= error[q] for q in QUANTITIES)}

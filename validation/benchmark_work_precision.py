@@ -25,8 +25,11 @@ a quadrature, which the base values do not. BLAS uses one thread.
 Ratios are read at matched error: the cost of a family at error eps is the smallest median
 time among its converged runs whose error (the largest over the quantities asked) is below
 eps, and a ratio divides a peer's cost by ours. ``python3 -m validation.benchmark_work_precision
-[--quick] [--scenes ...]`` writes ``validation/results/work_precision.{json,csv}``,
-``work_precision_ratios.{csv,md}`` and one figure per scene.
+[--quick] [--scenes ...]`` writes the tables ``validation/results/work_precision.csv`` (every run),
+``work_precision_ratios.{csv,md}``, ``work_precision_limits.json`` (where each method stops) and
+one PDF figure per scene (committed), and every value as
+``validation/output/benchmark/work_precision.json`` with PNG figures (not committed);
+``--redraw`` remakes figures and tables from that JSON without running anything.
 """
 
 from __future__ import annotations
@@ -49,7 +52,7 @@ from fem_chute.errors import ConvergenceError, NoSteadyFlow  # noqa: E402
 from fem_chute.fem.mesh import graded_nodes, layer_mesh  # noqa: E402
 from fem_chute.fem.space import LayerSpace  # noqa: E402
 from fem_chute.io.jsonio import write_json  # noqa: E402
-from fem_chute.io.plots import new_figure, save_figure  # noqa: E402
+from fem_chute.io.plots import new_figure  # noqa: E402
 from fem_chute.physics.hstop import dense_limit_hstop  # noqa: E402
 from fem_chute.solvers import layer, simplified, tiers  # noqa: E402
 from fem_chute.solvers.hstop import complete_hstop, linear_limit_length  # noqa: E402
@@ -57,7 +60,8 @@ from fem_chute.solvers.hstop import complete_hstop, linear_limit_length  # noqa:
 from .benchmark_scenes import SCENES, BenchmarkScene  # noqa: E402
 from .peers import PeerResult, bvp, chebyshev, polished_maximum  # noqa: E402
 
-RESULTS = Path(__file__).resolve().parent / "results"
+RESULTS = Path(__file__).resolve().parent / "results"          # committed: tables and PDF figures
+DETAILS = Path(__file__).resolve().parent / "output" / "benchmark"   # not committed: every value, PNGs
 BASE = ("T_base", "chi_base")
 TARGETS = (1e-3, 1e-6, 1e-9)
 #: solve_bvp's node limit in the benchmark (default 1000); at tol = 1e-9 it grows past 1e6
@@ -323,7 +327,7 @@ def _style(name: str, index: int) -> dict:
     return dict(color=color, marker=marker, ls="--" if "mixed" in name else "-", ms=4, mfc="none" if marker == "s" else color)
 
 
-def figure(rows, scene: str, quantities, stem: Path):
+def figure(rows, scene: str, quantities, stems):
     here = [r for r in rows if r["scene"] == scene]
     names = list(dict.fromkeys(r["family"] for r in here))
     columns = 2 if len(quantities) > 1 else 1
@@ -343,11 +347,17 @@ def figure(rows, scene: str, quantities, stem: Path):
     handles, labels = axes[0].get_legend_handles_labels()
     fig.legend(handles, labels, loc="outside lower center", ncol=4, fontsize=7)
     fig.suptitle(f"work-precision, {SCENES[scene].description if scene in SCENES else scene}", fontsize=10)
-    return save_figure(fig, stem)[0]
+    paths = []
+    for stem, suffix in stems:
+        stem.parent.mkdir(parents=True, exist_ok=True)
+        fig.savefig(stem.with_suffix(suffix), dpi=150)
+        paths.append(str(stem.with_suffix(suffix)))
+    return paths
 
 
-def write_tables(rows, table, limits, outdir: Path, meta: dict) -> None:
-    write_json({"meta": meta, "ratios": table, "limits": limits, "runs": rows}, outdir / "work_precision.json")
+def write_tables(rows, table, limits, outdir: Path, details: Path, meta: dict) -> None:
+    write_json({"meta": meta, "ratios": table, "limits": limits, "runs": rows}, details / "work_precision.json")
+    write_json({"meta": meta, "limits": limits}, outdir / "work_precision_limits.json")
     keys = ["scene", "family", "kind", "parameter", "converged", "size", "iterations", "wall_base", "wall_all",
             "cpu_base", "cpu_all", "repeats"]
     quantities = sorted({q for r in rows for q in r["errors"]})
@@ -385,8 +395,31 @@ def quantity_sets(scene: str):
     return [("T_base+chi_base", BASE), ("all", bench.quantities)]
 
 
-def run(scenes, *, quick: bool = False, outdir: Path = RESULTS, budget: float = 0.5, most: int = 9) -> dict:
+def publish(rows, table, limits, meta, outdir: Path, details: Path) -> None:
+    """Figures (PDF with the tables, PNG with the full JSON) and tables."""
+    figures = []
+    for scene in sorted({r["scene"] for r in rows}):
+        quantities = ("h_stop",) if scene.endswith("hstop") else SCENES[scene].quantities
+        stem = f"work_precision_{scene}"
+        figures += figure(rows, scene, quantities, [(outdir / stem, ".pdf"), (details / stem, ".png")])
+    meta["figures"] = figures
+    write_tables(rows, table, limits, outdir, details, meta)
+
+
+def redraw(details: Path = DETAILS, outdir: Path = RESULTS) -> None:
+    """Figures and tables again from the stored runs (``--redraw``), without running anything."""
+    import json
+
+    stored = json.loads((details / "work_precision.json").read_text())
+    rows = stored["runs"]
+    publish(rows, ratios(rows, quantity_sets), peer_limits(rows), stored["meta"], outdir, details)
+
+
+def run(scenes, *, quick: bool = False, outdir: Path = RESULTS, details: Path | None = None, budget: float = 0.5,
+        most: int = 9) -> dict:
+    details = outdir if details is None else details
     outdir.mkdir(parents=True, exist_ok=True)
+    details.mkdir(parents=True, exist_ok=True)
     load_before, rows = _load(), []
     for name in scenes:
         bench = SCENES[name]
@@ -403,12 +436,7 @@ def run(scenes, *, quick: bool = False, outdir: Path = RESULTS, budget: float = 
     limits = peer_limits(rows)
     meta = {"load_before": load_before, "load_after": _load(), "quick": quick, "blas_threads": os.environ.get(
         "OPENBLAS_NUM_THREADS"), "timing": "median wall time of repeated runs after one warm-up run"}
-    figures = []
-    for scene in sorted({r["scene"] for r in rows}):
-        quantities = ("h_stop",) if scene.endswith("hstop") else SCENES[scene].quantities
-        figures.append(str(figure(rows, scene, quantities, outdir / f"work_precision_{scene}")))
-    meta["figures"] = figures
-    write_tables(rows, table, limits, outdir, meta)
+    publish(rows, table, limits, meta, outdir, details)
     return {"rows": rows, "ratios": table, "limits": limits, "meta": meta}
 
 
@@ -416,9 +444,14 @@ def main() -> None:
     parser = argparse.ArgumentParser(prog="python3 -m validation.benchmark_work_precision")
     parser.add_argument("--scenes", nargs="*", default=list(SCENES))
     parser.add_argument("--quick", action="store_true")
-    parser.add_argument("--output", default=str(RESULTS))
+    parser.add_argument("--output", default=str(RESULTS), help="tables and PDF figures")
+    parser.add_argument("--details", default=str(DETAILS), help="every run as JSON, PNG figures")
+    parser.add_argument("--redraw", action="store_true", help="figures and tables from the stored runs only")
     args = parser.parse_args()
-    out = run(args.scenes, quick=args.quick, outdir=Path(args.output))
+    if args.redraw:
+        redraw(Path(args.details), Path(args.output))
+        return
+    out = run(args.scenes, quick=args.quick, outdir=Path(args.output), details=Path(args.details))
     print(f"{len(out['rows'])} runs; tables and figures in {args.output}/ (load {out['meta']['load_before']} -> "
           f"{out['meta']['load_after']})")
 

@@ -102,7 +102,7 @@ class TieredResult:
 
 
 @dataclass(frozen=True)
-class _Context:
+class TierContext:
     """What every tier needs: the scene's setup (bulk state, existence checks) and its scales."""
 
     scene: Scene
@@ -118,7 +118,7 @@ class _Context:
         return self.setup.parameters.c * self.setup.mass / self.state.F
 
 
-def bulk_values(ctx: _Context) -> dict:
+def bulk_values(ctx: TierContext) -> dict:
     """The scalars of the bulk state carried through the whole layer (closed form)."""
     s, state = ctx.setup, ctx.state
     c = s.parameters.c
@@ -126,7 +126,7 @@ def bulk_values(ctx: _Context) -> dict:
     return {"T_base": ctx.T_scale, "T_max": ctx.T_scale, "chi_base": state.chi_o, "flow_rate": flow}
 
 
-def composite_values(ctx: _Context) -> dict:
+def composite_values(ctx: TierContext) -> dict:
     """The scalars of the composite (5.13) with chi from the momentum balance."""
     s, state, beta = ctx.setup, ctx.state, ctx.scene.beta
     p, M = s.parameters, s.mass
@@ -150,7 +150,7 @@ def composite_values(ctx: _Context) -> dict:
     return {"T_base": float(T(M)), "T_max": T_max, "chi_base": float(d.chi[-1]), "flow_rate": flow}
 
 
-def simplified_values(ctx: _Context, rtol: float) -> tuple[dict, object]:
+def simplified_values(ctx: TierContext, rtol: float) -> tuple[dict, object]:
     """The scalars of (6.4) and its solution."""
     sol = simplified.solve(ctx.scene, rtol=rtol)
     v_b = sol.v_base
@@ -159,7 +159,7 @@ def simplified_values(ctx: _Context, rtol: float) -> tuple[dict, object]:
     return values, sol
 
 
-def simplified_model_error(ctx: _Context, quantities, chi_base: float | None = None) -> dict:
+def simplified_model_error(ctx: TierContext, quantities, chi_base: float | None = None) -> dict:
     """est(simplified): the O(1/chi) rheology term plus the h_stop mismatch near the stop.
 
     Without ``chi_base`` (the (6.4) base value, known once it is solved) chi_o is used: a
@@ -175,8 +175,23 @@ def simplified_model_error(ctx: _Context, quantities, chi_base: float | None = N
     return {q: SIMPLIFIED_MODEL_ERROR[q] / chi + near_stop for q in quantities}
 
 
-def _relative_difference(a: dict, b: dict, quantities) -> dict:
+def relative_difference(a: dict, b: dict, quantities) -> dict:
     return {q: abs(a[q] - b[q]) / abs(b[q]) for q in quantities}
+
+
+def cheap_tiers(ctx: TierContext, quantities, simplified_rtol: float) -> list[tuple]:
+    """(tier, values, estimate, solution) of the bulk, composite and (6.4) tiers, cheapest
+    first; raises the NoSteadyFlow of (6.4) when it has no flowing state."""
+    simple, simple_solution = simplified_values(ctx, simplified_rtol)
+    est_simple = simplified_model_error(ctx, quantities, simple["chi_base"])
+    composite = composite_values(ctx)
+    d_cs = relative_difference(composite, simple, quantities)
+    est_composite = {q: d_cs[q] * (1.0 + est_simple[q]) + est_simple[q] for q in quantities}
+    bulk = bulk_values(ctx)
+    d_bc = relative_difference(bulk, composite, quantities)
+    est_bulk = {q: d_bc[q] * (1.0 + est_composite[q]) + est_composite[q] for q in quantities}
+    return [("bulk", bulk, est_bulk, None), ("composite", composite, est_composite, None),
+            ("simplified", simple, est_simple, simple_solution)]
 
 
 def _passes(estimate: dict, tolerance: float) -> bool:
@@ -198,7 +213,7 @@ def solve(scene: Scene, tolerance: float | None = None, quantities=None) -> Tier
     unknown = [q for q in quantities if q not in QUANTITIES]
     if unknown or not quantities:
         raise InvalidInputError(f"unknown quantities {unknown}; valid: {', '.join(QUANTITIES)}")
-    ctx = _Context(scene, layer.setup(scene))
+    ctx = TierContext(scene, layer.setup(scene))
     decisions = []
 
     def finish(tier, values, estimate, reason, solution=None):
@@ -218,27 +233,16 @@ def solve(scene: Scene, tolerance: float | None = None, quantities=None) -> Tier
                                       f"{tolerance:.2g}: bulk, composite and (6.4) skipped (their estimates are larger)"))
     else:
         try:
-            cheap = simplified_values(ctx, rtol=max(0.1 * min(lower_bound.values()), 1e-12))
+            cheap = cheap_tiers(ctx, quantities, simplified_rtol=max(0.1 * min(lower_bound.values()), 1e-12))
         except NoSteadyFlow as exc:
             decisions.append(TierDecision("simplified", lower_bound, False, f"(6.4) has no flowing state: {exc.reason}"))
-    if cheap is not None:
-        simple, simple_solution = cheap
-        est_simple = simplified_model_error(ctx, quantities, simple["chi_base"])
-        composite = composite_values(ctx)
-        d_cs = _relative_difference(composite, simple, quantities)
-        est_composite = {q: d_cs[q] * (1.0 + est_simple[q]) + est_simple[q] for q in quantities}
-        bulk = bulk_values(ctx)
-        d_bc = _relative_difference(bulk, composite, quantities)
-        est_bulk = {q: d_bc[q] * (1.0 + est_composite[q]) + est_composite[q] for q in quantities}
-        for tier, values, estimate, solution in (("bulk", bulk, est_bulk, None),
-                                                 ("composite", composite, est_composite, None),
-                                                 ("simplified", simple, est_simple, simple_solution)):
-            worst = max(estimate.values())
-            if _passes(estimate, tolerance):
-                reason = f"estimated error {worst:.2g} <= tolerance {tolerance:.2g}"
-                decisions.append(TierDecision(tier, estimate, True, reason))
-                return finish(tier, values, estimate, reason, solution)
-            decisions.append(TierDecision(tier, estimate, False, f"estimated error {worst:.2g} > tolerance"))
+    for tier, values, estimate, solution in cheap or ():
+        worst = max(estimate.values())
+        if _passes(estimate, tolerance):
+            reason = f"estimated error {worst:.2g} <= tolerance {tolerance:.2g}"
+            decisions.append(TierDecision(tier, estimate, True, reason))
+            return finish(tier, values, estimate, reason, solution)
+        decisions.append(TierDecision(tier, estimate, False, f"estimated error {worst:.2g} > tolerance"))
     rtol = min(tolerance / COMPLETE_SAFETY, 0.1)
     sol = layer.solve(scene.with_changes(rtol=rtol, quantities=quantities))
     values = {q: getattr(sol, q) for q in quantities}
