@@ -149,3 +149,27 @@ def test_energy_bound_is_never_above_a_computed_flow():
     assert 0.1 < bound.h_min < scene.h
     solution = solve(scene, max_seconds=60)
     assert solution.verification["passed"] and solution.h > bound.h_min
+
+
+def test_an_internal_error_is_a_convergence_error_naming_it(monkeypatch):
+    """A bug deep in numpy or scikit-fem reaches the caller as a documented exception, with the cause chained."""
+    from fem_chute.solvers import layer
+
+    def broken(*args, **kwargs):
+        raise IndexError("index 0 is out of bounds for axis 0 with size 0")
+
+    monkeypatch.setattr(layer, "scalars", broken)
+    with pytest.raises(ConvergenceError, match=r"internal error during the solve \(IndexError: index 0") as info:
+        solve(DEFAULT)
+    assert isinstance(info.value.__cause__, IndexError) and info.value.parameters["internal_error"] == "IndexError"
+
+
+def test_the_callers_progress_callback_exception_passes_through():
+    class Stop(Exception):
+        pass
+
+    def progress(cycle, n_elements, worst):
+        raise Stop("enough")
+
+    with pytest.raises(Stop, match="enough"):
+        solve(DEFAULT, progress=progress)

@@ -293,8 +293,8 @@ def _alarm(signum, frame):
 
 def run_scene(task) -> dict:
     """Solve one scene and classify the outcome (runs in a worker)."""
-    from fem_chute.errors import (BranchEndsBeforeTarget, ConvergenceError, InvalidInputError, NoSteadyFlow,
-                                  SolveTimeout)
+    from fem_chute.errors import (BranchEndsBeforeTarget, ConvergenceError, FemChuteError, InvalidInputError,
+                                  NoSteadyFlow, SolveTimeout)
     from fem_chute.scene import Scene
     from fem_chute.solvers.layer import solve
 
@@ -344,7 +344,9 @@ def run_scene(task) -> dict:
             line.strip() for line in str(exc).splitlines()[:10])[:2000])
     except ConvergenceError as exc:
         seconds = time.perf_counter() - started
-        record.update(outcome="not_converged", reason="convergence", detail=" / ".join(
+        internal = exc.__cause__ is not None and not isinstance(exc.__cause__, FemChuteError)
+        record.update(outcome="unclassified" if internal else "not_converged",
+                      reason=f"internal:{type(exc.__cause__).__name__}" if internal else "convergence", detail=" / ".join(
             line.strip() for line in str(exc).splitlines()[:8])[:1500])
     except InvalidInputError as exc:
         seconds = time.perf_counter() - started

@@ -47,8 +47,9 @@ from functools import cached_property
 
 import numpy as np
 
-from ..errors import (BelowHStop, BeyondFold, BranchEndsBeforeTarget, ConvergenceError, InvalidInputError,
-                      NoBoundaryLayer, NoSteadyFlow, SolveTimeout, StressRatioUnattainable, check_range)
+from ..errors import (BelowHStop, BeyondFold, BranchEndsBeforeTarget, ConvergenceError, FemChuteError,
+                      InvalidInputError, NoBoundaryLayer, NoSteadyFlow, SolveTimeout, StressRatioUnattainable,
+                      check_range)
 from ..fem.condensed import CondensedLayerEquations
 from ..fem.equations import LayerEquations, LayerParameters
 from ..fem.mesh import LayerScales, graded_nodes, layer_mesh, read_mesh, refine_elements, subdivide
@@ -807,8 +808,12 @@ def solve(scene: Scene, *, max_seconds: float | None = None, progress=None,
         max_seconds = check_range("max_seconds", max_seconds, 0.0, np.inf, unit="s")
     started = time.perf_counter()
     try:
-        with time_limit(max_seconds):
+        # every returned number is checked finite by the verification: rounding-level overflows
+        # in trial states (chi -> infinity at phi_c, say) are not worth a warning
+        with time_limit(max_seconds), np.errstate(divide="ignore", over="ignore", invalid="ignore"):
             return _solve(scene, progress, start)
+    except _CallbackError as wrapped:
+        raise wrapped.original from None
     except SolveTimeout as exc:
         raise SolveTimeout(
             f"the solve exceeded its wall-time bound max_seconds = {max_seconds:g} s "
@@ -818,6 +823,21 @@ def solve(scene: Scene, *, max_seconds: float | None = None, progress=None,
                         "max_seconds": max_seconds, **{k: v for k, v in exc.parameters.items()
                                                        if k in ("n_elements", "order", "parameter")}},
             last_iterate=exc.last_iterate) from None
+    except FemChuteError:
+        raise
+    except Exception as exc:  # noqa: BLE001 - never a bare traceback from numpy or scikit-fem
+        raise ConvergenceError(
+            f"internal error during the solve ({type(exc).__name__}: {exc}); the scene is valid, so this is a "
+            "bug: please report it with the scene", parameters={**scene.to_dict(), "internal_error": type(exc).__name__}
+        ) from exc
+
+
+class _CallbackError(Exception):
+    """Carries an exception raised by the caller's progress callback through solve() untouched."""
+
+    def __init__(self, original: BaseException):
+        super().__init__(str(original))
+        self.original = original
 
 
 def _solve(scene: Scene, progress, start=None) -> LayerSolution:
@@ -839,7 +859,10 @@ def _solve(scene: Scene, progress, start=None) -> LayerSolution:
         refinement_history.append({"cycle": cycle, "n_elements": space.n_elements, "max_relative_estimate": worst,
                                    "estimate": estimate})
         if progress is not None:
-            progress(cycle, space.n_elements, worst)
+            try:
+                progress(cycle, space.n_elements, worst)
+            except Exception as exc:  # noqa: BLE001 - the caller's own exception, passed on as it is
+                raise _CallbackError(exc) from exc
         if worst <= scene.rtol:
             return package(s, eq, x, estimate, its, history, refinement_history)
         eta = element_indicator(eq, x, eq_r, x_r)
