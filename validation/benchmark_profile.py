@@ -19,6 +19,10 @@ clock starts and reported separately (``per_mesh_setup_ms``), as is the initial 
 
 Only public entry points are timed, so the same script measures the code before and after
 an optimisation. ``python3 -m validation.benchmark_profile [--output FILE] [--label NAME]``.
+The committed ``validation/results/profile.json`` compares two commits in alternation, each
+from its own archive (``git archive <commit> fem_chute | tar -x -C /tmp/fem_<label>``, then
+``PYTHONPATH=/tmp/fem_<label>:<repo> python3 -m validation.benchmark_profile`` from /tmp,
+three pairs, medians).
 """
 
 from __future__ import annotations
@@ -179,7 +183,7 @@ def report(rows: list[dict]) -> str:
 
 def main() -> None:
     parser = argparse.ArgumentParser(prog="python3 -m validation.benchmark_profile")
-    parser.add_argument("--output", default="validation/results/profile.json")
+    parser.add_argument("--output", default="validation/output/benchmark/profile.json")
     parser.add_argument("--label", default="current")
     parser.add_argument("--repeats", type=int, default=15)
     args = parser.parse_args()

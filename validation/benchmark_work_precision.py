@@ -29,7 +29,10 @@ eps, and a ratio divides a peer's cost by ours. ``python3 -m validation.benchmar
 ``work_precision_ratios.{csv,md}``, ``work_precision_limits.json`` (where each method stops) and
 one PDF figure per scene (committed), and every value as
 ``validation/output/benchmark/work_precision.json`` with PNG figures (not committed);
-``--redraw`` remakes figures and tables from that JSON without running anything.
+``--redraw`` remakes figures and tables from that JSON without running anything. Finally our
+fastest fixed discretisation and each peer's fastest run at every target are timed again in
+alternation (``work_precision_headline.{csv,md}``; ``--headline`` alone redoes this), the numbers
+to quote on a loaded machine.
 """
 
 from __future__ import annotations
@@ -293,6 +296,61 @@ def ratios(rows, quantity_sets) -> list[dict]:
     return out
 
 
+def _best_run(rows, scene: str, names, eps: float, quantities, time_key: str):
+    """The fastest converged run of any of the families ``names`` with every error below eps."""
+    runs = [r for r in rows if r["scene"] == scene and r["family"] in names and r["converged"]
+            and all(q in r["errors"] and r["errors"][q] <= eps for q in quantities)]
+    return min(runs, key=lambda r: r[time_key]) if runs else None
+
+
+def headline(rows, scenes, *, repeats: int = 15, budget: float = 20.0) -> list[dict]:
+    """Our fastest fixed discretisation against each peer's fastest run at matched error, timed
+    again in alternation (ours, peer, ours, peer, ...) so that a change of the machine's load
+    affects both alike; reports both medians, their ratio and the median of the paired ratios."""
+    out = []
+    for scene in scenes:
+        bench = SCENES[scene]
+        by_name = {f.name: f for f in families(bench, quick=False)}
+        ours = [n for n in by_name if n.startswith("FE") and "graded" in n]
+        label, quantities = quantity_sets(scene)[0]
+        for eps in TARGETS:
+            mine = _best_run(rows, scene, ours, eps, quantities, "wall_base")
+            for peer in ("Chebyshev", "solve_bvp"):
+                theirs = _best_run(rows, scene, [peer], eps, quantities, "wall_base")
+                if mine is None or theirs is None:
+                    continue
+                n = int(np.clip(budget / (mine["wall_base"] + theirs["wall_base"]), 5, repeats))
+                t_mine, t_theirs = [], []
+                for k in range(n):
+                    order = ((mine, t_mine), (theirs, t_theirs)) if k % 2 == 0 else ((theirs, t_theirs), (mine, t_mine))
+                    for run, times in order:
+                        times.append(_call(by_name[run["family"]].run, run["parameter"], quantities)[1])
+                paired = np.median(np.array(t_theirs) / np.array(t_mine))
+                out.append({"scene": scene, "quantities": label, "target": eps,
+                            "ours": f"{mine['family']} r={mine['parameter']}", "ours_ms": 1e3 * float(np.median(t_mine)),
+                            "peer": f"{peer} {theirs['parameter']}", "peer_ms": 1e3 * float(np.median(t_theirs)),
+                            "ratio": float(np.median(t_theirs) / np.median(t_mine)), "paired_ratio": float(paired),
+                            "repeats": n, "load": _load()})
+                print(f"  headline {scene} {eps:g}: ours {out[-1]['ours_ms']:.2f} ms, {peer} {out[-1]['peer_ms']:.2f} ms,"
+                      f" ratio {out[-1]['ratio']:.2f} (paired {paired:.2f})", flush=True)
+    return out
+
+
+def write_headline(table, outdir: Path) -> None:
+    columns = ["scene", "quantities", "target", "ours", "ours_ms", "peer", "peer_ms", "ratio", "paired_ratio",
+               "repeats", "load"]
+    with open(outdir / "work_precision_headline.csv", "w", newline="") as handle:
+        writer = csv.writer(handle)
+        writer.writerow(columns)
+        for row in table:
+            writer.writerow([row[c] for c in columns])
+    fmt = lambda v: f"{v:.3g}" if isinstance(v, float) else str(v)
+    lines = ["Matched-error comparisons timed in alternation (medians; ratio = peer / ours)", "",
+             "| " + " | ".join(columns) + " |", "|" + "---|" * len(columns)]
+    lines += ["| " + " | ".join(fmt(row[c]) for c in columns) + " |" for row in table]
+    (outdir / "work_precision_headline.md").write_text("\n".join(lines) + "\n")
+
+
 def peer_limits(rows) -> list[dict]:
     """For each family and scene: the smallest error reached per quantity and the runs that failed."""
     out = []
@@ -346,7 +404,9 @@ def figure(rows, scene: str, quantities, stems):
         ax.grid(True, which="major", alpha=0.3)
     handles, labels = axes[0].get_legend_handles_labels()
     fig.legend(handles, labels, loc="outside lower center", ncol=4, fontsize=7)
-    fig.suptitle(f"work-precision, {SCENES[scene].description if scene in SCENES else scene}", fontsize=10)
+    title = SCENES[scene].description if scene in SCENES else \
+        f"h_stop of the {scene.removesuffix('_hstop')} scene's material and beta (closed form exact)"
+    fig.suptitle(f"work-precision, {title}", fontsize=10)
     paths = []
     for stem, suffix in stems:
         stem.parent.mkdir(parents=True, exist_ok=True)
@@ -434,6 +494,8 @@ def run(scenes, *, quick: bool = False, outdir: Path = RESULTS, details: Path | 
                 rows += measure(hstop_bench, family, hstop_reference, ("h_stop",), budget=budget, most=most)
     table = ratios(rows, quantity_sets)
     limits = peer_limits(rows)
+    if not quick:
+        write_headline(headline(rows, [s for s in scenes if s in SCENES]), outdir)
     meta = {"load_before": load_before, "load_after": _load(), "quick": quick, "blas_threads": os.environ.get(
         "OPENBLAS_NUM_THREADS"), "timing": "median wall time of repeated runs after one warm-up run"}
     publish(rows, table, limits, meta, outdir, details)
@@ -447,9 +509,17 @@ def main() -> None:
     parser.add_argument("--output", default=str(RESULTS), help="tables and PDF figures")
     parser.add_argument("--details", default=str(DETAILS), help="every run as JSON, PNG figures")
     parser.add_argument("--redraw", action="store_true", help="figures and tables from the stored runs only")
+    parser.add_argument("--headline", action="store_true",
+                        help="only the alternating matched-error comparisons, from the stored runs")
     args = parser.parse_args()
-    if args.redraw:
-        redraw(Path(args.details), Path(args.output))
+    if args.redraw or args.headline:
+        import json
+
+        rows = json.loads((Path(args.details) / "work_precision.json").read_text())["runs"]
+        if args.headline:
+            write_headline(headline(rows, args.scenes), Path(args.output))
+        else:
+            redraw(Path(args.details), Path(args.output))
         return
     out = run(args.scenes, quick=args.quick, outdir=Path(args.output), details=Path(args.details))
     print(f"{len(out['rows'])} runs; tables and figures in {args.output}/ (load {out['meta']['load_before']} -> "
