@@ -26,6 +26,12 @@ linear form int (value v + gradient v') dxi by (value, gradient), a bilinear for
 int (uv du v + du_v du' v + u_dv du v' + du_dv du' v') dxi by those four arrays, which
 ``space.QuadratureTables`` turns into vectors and element matrices.
 
+The same integrands are also scikit-fem forms: ``linear_form`` and ``bilinear_form`` below
+are the two generic scikit-fem LinearForm/BilinearForm that any of these integrands
+plugs into, and ``assemble_with_scikit_fem`` assembles with them. The solvers use the
+precomputed tables for speed; ``tests/test_assembly.py`` checks that both assemble the
+same vectors and matrices to rounding.
+
 Pointwise coefficients: ``point_coefficients`` at given (chi, T) for the mixed form, and
 ``condensed_point_coefficients`` at given (P, T), chi following from the momentum balance
 F(chi) = P/T, with the total derivatives of the condensed form (also used by the peer
@@ -37,6 +43,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from skfem import BilinearForm, LinearForm
 
 from ..physics.constitutive import Rheology, rheology
 from ..physics.material import Material
@@ -153,3 +160,29 @@ def energy_jacobian_T(a, a_T, b_T, dT, M) -> dict:
 def energy_mass_derivative(a, dT, M) -> tuple[None, np.ndarray]:
     """d R_en / d M of the volume terms at fixed coefficients (the base term is added pointwise)."""
     return None, -2.0 * a * dT / M**3
+
+
+# -- the same integrands as scikit-fem forms -------------------------------------------------------------------
+@LinearForm
+def linear_form(v, w):
+    """int (value v + gradient v') dxi, the coefficient arrays given at the quadrature points."""
+    return w.value * v + w.gradient * v.grad[0]
+
+
+@BilinearForm
+def bilinear_form(u, v, w):
+    """int (uv u v + du_v u' v + u_dv u v' + du_dv u' v') dxi: trial u, test v."""
+    return w.uv * u * v + w.du_v * u.grad[0] * v + w.u_dv * u * v.grad[0] + w.du_dv * u.grad[0] * v.grad[0]
+
+
+def assemble_with_scikit_fem(basis, integrand):
+    """Assemble an integrand of this module with scikit-fem: a linear form given as
+    (value, gradient) or a bare value array, or a bilinear form given as a dict of
+    some of uv, du_v, u_dv, du_dv (missing ones are zero)."""
+    shape = (basis.nelems, basis.X.shape[1])
+    zero = np.zeros(shape)
+    full = lambda c: zero if c is None else np.broadcast_to(np.asarray(c, dtype=float), shape)
+    if isinstance(integrand, dict):
+        return bilinear_form.assemble(basis, **{k: full(integrand.get(k)) for k in ("uv", "du_v", "u_dv", "du_dv")})
+    value, gradient = integrand if isinstance(integrand, tuple) else (integrand, None)
+    return linear_form.assemble(basis, value=full(value), gradient=full(gradient))

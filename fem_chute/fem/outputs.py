@@ -89,7 +89,9 @@ class Evaluator:
         lo, hi = sample_xi[max(k - 1, 0)], sample_xi[min(k + 1, sample_xi.size - 1)]
         if hi <= lo:
             return float(sample_T[k]), float(sample_xi[k])
-        found = minimize_scalar(lambda s: -float(self.at(s)[1][0]), bounds=(lo, hi), method="bounded",
+        # T alone: the condensed form would otherwise invert the density at every trial point
+        temperature = lambda s: float((self.space.evaluation_matrix([s]) @ self.T_dofs)[0])
+        found = minimize_scalar(lambda s: -temperature(s), bounds=(lo, hi), method="bounded",
                                 options={"xatol": 1e-13 * max(hi, 1e-300)})
         if -found.fun >= sample_T[k]:
             return float(-found.fun), float(found.x)
