@@ -3,26 +3,16 @@
 import numpy as np
 import pytest
 import scipy.sparse as sp
-from skfem import BilinearForm, LinearForm
 
 from fem_chute.fem.condensed import CondensedLayerEquations
 from fem_chute.fem.equations import LayerEquations, LayerParameters
+from fem_chute.fem.forms import bilinear_form, linear_form
 from fem_chute.fem.mesh import layer_mesh
 from fem_chute.fem.space import LayerSpace
 from fem_chute.physics.bulk import bulk_state
 from fem_chute.physics.constitutive import chi_for_normal_stress
 from fem_chute.physics.material import Material
 from fem_chute.physics.normal_stress import density_for_normal_stress
-
-
-@BilinearForm
-def _general(u, v, w):
-    return w.c0 * u * v + w.c1 * u.grad[0] * v + w.c2 * u * v.grad[0] + w.c3 * u.grad[0] * v.grad[0]
-
-
-@LinearForm
-def _general_vector(v, w):
-    return w.c0 * v + w.c1 * v.grad[0]
 
 
 @pytest.mark.parametrize("order", [1, 2, 3, 5])
@@ -34,10 +24,10 @@ def test_tables_assemble_what_scikit_fem_assembles(order):
     dofs = rng.uniform(-1, 1, space.N)
     u, du = tables.values(dofs)
     field = space.interpolate(dofs)
-    assert np.allclose(u, field.value, atol=1e-14) and np.allclose(du, field.grad[0], atol=1e-12)
-    vector = _general_vector.assemble(space.basis, c0=c[0], c1=c[1])
+    assert np.allclose(u, np.asarray(field), atol=1e-14) and np.allclose(du, field.grad[0], atol=1e-12)
+    vector = linear_form.assemble(space.basis, value=c[0], gradient=c[1])
     assert np.allclose(tables.vector(c[0], c[1]), vector, atol=1e-14)
-    A = _general.assemble(space.basis, c0=c[0], c1=c[1], c2=c[2], c3=c[3])
+    A = bilinear_form.assemble(space.basis, uv=c[0], du_v=c[1], u_dv=c[2], du_dv=c[3])
     local = tables.element_matrices(*c)
     i = space.base_dof
     blocks = space.pattern(2).matrix({(0, 0): local, (1, 0): local, (1, 1): 2 * local}, [(space.N + i, i, 3.0)])
