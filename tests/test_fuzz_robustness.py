@@ -173,3 +173,44 @@ def test_the_callers_progress_callback_exception_passes_through():
 
     with pytest.raises(Stop, match="enough"):
         solve(DEFAULT, progress=progress)
+
+
+@pytest.mark.parametrize("kwargs, phi_expected", [
+    # attained only below phi = 1e-3, outside the range physics.bulk searches (fuzz scene 3064)
+    (dict(model="rough", pair="carnahan-starling", e_n=0.6765006037063923, e_t=0.9384450124938286,
+          theta_deg=39.514377209576814), 5.463448540843703e-4),
+    # attained only inside one coarse cell of physics.bulk's grid, near a maximum of theta(phi) (scene 3702)
+    (dict(model="partially-rough", pair="torquato", e_n=0.6900330985375381, e_t=0.35249351758036007,
+          theta_deg=42.66819797015793), 0.03727141804954316),
+])
+def test_inclinations_missed_by_the_coarse_bulk_search_are_found(kwargs, phi_expected):
+    from fem_chute.errors import NoBulkState
+    from fem_chute.physics.bulk import bulk_state
+
+    scene = Scene(**kwargs, h=100.0, beta=0.0)
+    with pytest.raises(NoBulkState):            # physics.bulk's own search misses it
+        bulk_state(scene.material, theta=np.radians(scene.theta_deg))
+    state = bulk_for(scene)
+    assert state.theta_deg == pytest.approx(kwargs["theta_deg"], abs=1e-9)
+    assert state.phi_o == pytest.approx(phi_expected, rel=1e-6)
+
+
+def test_stress_ratio_end_at_an_interval_end_is_no_false_no_flow():
+    """Fuzz scene 253: the energy bound evaluated the rheology at an end of the admissible set whose
+    discriminant rounds to zero, and the bare StressRatioUnattainable passed as a no-flow result; the
+    scene flows."""
+    scene = Scene(model="rough", pair="torquato", e_n=0.6448681918326986, e_t=0.6966591070319141,
+                  phi_o=0.6025328580165474, h=2360.00641292502, beta=0.06126110049405433)
+    assert solve(scene, max_seconds=60).verification["passed"]
+
+
+def test_an_unclassified_stress_ratio_failure_is_internal(monkeypatch):
+    from fem_chute.solvers import layer
+
+    def raw(*args, **kwargs):
+        raise StressRatioUnattainable("the stress ratio has no real root G", discriminant=0.0)
+
+    monkeypatch.setattr(layer, "energy_bound", raw)
+    with pytest.raises(ConvergenceError, match="unclassified StressRatioUnattainable") as info:
+        solve(DEFAULT.with_changes(phi_o=0.5))      # closed form unavailable there: the bound is evaluated
+    assert isinstance(info.value.__cause__, StressRatioUnattainable)

@@ -133,12 +133,12 @@ def check_solution(solution) -> tuple[bool, str]:
 
 
 def _attainable_inclinations(material) -> tuple[float, float]:
-    """(min, max) of theta(phi) in degrees over (0, phi_max) on a grid independent of the solver's."""
+    """(min, max) of theta(phi) in degrees over [1e-12, phi_max) on a grid independent of the solver's."""
     from fem_chute.physics.bulk import tan_inclination
     from fem_chute.physics.dual import value
 
     phi_max = material.phi_max
-    grid = np.unique(np.concatenate([np.linspace(1e-4, phi_max * (1 - 1e-6), 4000),
+    grid = np.unique(np.concatenate([np.geomspace(1e-12, 1e-4, 400), np.linspace(1e-4, phi_max * (1 - 1e-6), 4000),
                                      phi_max * (1 - np.geomspace(1e-3, 1e-13, 400))]))
     t = np.asarray(value(tan_inclination(material, grid)), dtype=float)
     t = t[np.isfinite(t)]
@@ -281,7 +281,7 @@ def justify(scene, exc) -> tuple[bool, str]:
         if d.get("kind") == "beta":
             ok, why = _neighbour_flows(scene, beta=0.5 * d["beta_end"])
             return ok, f"{text}; {why}"
-        return True, text
+        return False, f"{text}; but no located end (kind {d.get('kind')!r}): not a classification"
     return False, f"unknown reason {reason!r}"
 
 
@@ -293,8 +293,8 @@ def _alarm(signum, frame):
 
 def run_scene(task) -> dict:
     """Solve one scene and classify the outcome (runs in a worker)."""
-    from fem_chute.errors import (BranchEndsBeforeTarget, ConvergenceError, FemChuteError, InvalidInputError,
-                                  NoSteadyFlow, SolveTimeout)
+    from fem_chute.errors import (BranchEndsBeforeTarget, ConvergenceError, InvalidInputError, NoSteadyFlow,
+                                  SolveTimeout)
     from fem_chute.scene import Scene
     from fem_chute.solvers.layer import solve
 
@@ -344,9 +344,9 @@ def run_scene(task) -> dict:
             line.strip() for line in str(exc).splitlines()[:10])[:2000])
     except ConvergenceError as exc:
         seconds = time.perf_counter() - started
-        internal = exc.__cause__ is not None and not isinstance(exc.__cause__, FemChuteError)
+        internal = "internal_error" in exc.parameters      # a bug caught by solve(), with its cause chained
         record.update(outcome="unclassified" if internal else "not_converged",
-                      reason=f"internal:{type(exc.__cause__).__name__}" if internal else "convergence", detail=" / ".join(
+                      reason=f"internal:{exc.parameters['internal_error']}" if internal else "convergence", detail=" / ".join(
             line.strip() for line in str(exc).splitlines()[:8])[:1500])
     except InvalidInputError as exc:
         seconds = time.perf_counter() - started

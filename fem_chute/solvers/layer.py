@@ -48,8 +48,8 @@ from functools import cached_property
 import numpy as np
 
 from ..errors import (BelowHStop, BeyondFold, BranchEndsBeforeTarget, ConvergenceError, FemChuteError,
-                      InvalidInputError, NoBoundaryLayer, NoSteadyFlow, SolveTimeout, StressRatioUnattainable,
-                      check_range)
+                      InvalidInputError, NoBoundaryLayer, NoBulkState, NoSteadyFlow, SolveTimeout,
+                      StressRatioUnattainable, check_range)
 from ..fem.condensed import CondensedLayerEquations
 from ..fem.equations import LayerEquations, LayerParameters
 from ..fem.mesh import LayerScales, graded_nodes, layer_mesh, read_mesh, refine_elements, subdivide
@@ -102,11 +102,77 @@ class LayerSetup:
         return min(STRESS_RATIO_MARGIN, 0.1 * bulk)
 
 
+#: the lowest density searched for a bulk state (``physics.bulk`` searches [1e-3, phi_max))
+DILUTE_SEARCH = 1e-12
+
+
 def bulk_for(scene: Scene) -> BulkState:
+    """The bulk state of the scene: from phi_o, or from theta_deg by (3.11).
+
+    ``physics.bulk.density_for_inclination`` looks for phi_o in [1e-3, phi_max) on a
+    grid uniform in ln(phi_max - phi), whose cells are about 0.03 wide at the dilute end.
+    Where it finds none, ``bulk_density_search`` looks again on [1e-12, phi_max) with
+    cells below 2e-4 wide: the fuzz run found inclinations attained only below
+    phi = 1e-3 (rough spheres, Carnahan-Starling, e_n = 0.68, e_t = 0.94, theta =
+    39.514 deg: phi_o = 5.5e-4) and only inside one coarse cell, near a maximum of
+    theta(phi) (partially rough, Torquato, e_n = 0.69, e_t = 0.35, theta = 42.668 deg).
+    The same rule picks the root: the densest where phi_o decreases with theta, else
+    the densest.
+    """
     material = scene.material
-    if scene.theta_deg is not None:
-        return bulk_state(material, theta=float(np.radians(scene.theta_deg)))
-    return bulk_state(material, phi_o=scene.phi_o)
+    if scene.phi_o is not None:
+        return bulk_state(material, phi_o=scene.phi_o)
+    theta = float(np.radians(scene.theta_deg))
+    try:
+        return bulk_state(material, theta=theta)
+    except NoBulkState as exc:
+        phi = bulk_density_search(material, theta)
+        if phi is None:
+            lo, hi = _attainable_range(material)
+            raise NoBulkState(
+                f"no bulk density balances production and dissipation (3.11) at theta = {scene.theta_deg:.6g} deg; "
+                f"attainable range for phi in [{DILUTE_SEARCH:g}, {material.phi_max:g}) is {lo:.6g} .. {hi:.6g} deg",
+                theta_deg=scene.theta_deg, theta_min_deg=lo, theta_max_deg=hi) from exc
+        return bulk_state(material, phi_o=phi)
+
+
+def _density_grid(phi_max: float) -> np.ndarray:
+    """phi on [1e-12, phi_max): log-spaced below 1e-3, cells below 2e-4 above, log-spaced towards phi_max."""
+    return np.unique(np.concatenate([np.geomspace(DILUTE_SEARCH, 1e-3, 400), np.linspace(1e-3, phi_max, 4000)[:-1],
+                                     phi_max - np.geomspace(1e-3 * phi_max, 1e-12 * phi_max, 400)]))
+
+
+def bulk_density_search(material, theta: float) -> float | None:
+    """phi_o with tan(theta(phi_o)) = tan(theta) (3.11) on the fine grid ``_density_grid``, or None."""
+    from scipy.optimize import brentq
+
+    from ..physics.bulk import tan_inclination
+    from ..physics.dual import value
+
+    t = np.tan(theta)
+    grid = _density_grid(material.phi_max)
+    with np.errstate(all="ignore"):
+        f = np.asarray(value(tan_inclination(material, grid)), dtype=float) - t
+    ok = np.isfinite(f)
+    crossings = [i for i in np.nonzero(np.sign(f[:-1]) * np.sign(f[1:]) <= 0)[0] if ok[i] and ok[i + 1]]
+    if not crossings:
+        return None
+    g = lambda phi: float(value(tan_inclination(material, phi))) - t
+    roots = [brentq(g, grid[i], grid[i + 1], xtol=1e-300, rtol=8.9e-16, maxiter=200) for i in crossings]
+    decreasing = [r for r in roots if tan_inclination(material, r).der < 0]
+    return max(decreasing or roots)
+
+
+def _attainable_range(material) -> tuple[float, float]:
+    """(min, max) of the bulk inclination (3.11) in degrees for phi in [1e-12, phi_max)."""
+    from ..physics.bulk import tan_inclination
+    from ..physics.dual import value
+
+    grid = _density_grid(material.phi_max)
+    with np.errstate(all="ignore"):
+        angles = np.degrees(np.arctan(np.asarray(value(tan_inclination(material, grid)), dtype=float)))
+    angles = angles[np.isfinite(angles)]
+    return float(angles.min()), float(angles.max())
 
 
 #: the energy bound classifies a layer as static only below this fraction of the computed bound
@@ -192,9 +258,24 @@ def energy_bound(material, state: BulkState, beta: float) -> EnergyBound:
     if chi.size == 0:
         return EnergyBound(M_min=0.0, h_min=0.0, Lambda=float("nan"), kappa=float("nan"), chi_Lambda=float("nan"),
                            chi_kappa=float("nan"))
+    try:
+        with np.errstate(all="ignore"):
+            r = rheology(material, state.tan_theta, chi=chi)
+    except StressRatioUnattainable:
+        # an interval end whose relative discriminant (~1e-16) rounds to zero in rheology's form:
+        # step inside to 1e-10 (the production ratio changes by ~1e-5 relative there)
+        with np.errstate(all="ignore"):
+            inside = stress_ratio_discriminant(material, state.tan_theta, chi) > 1e-10
+        chi = chi[inside]
+        try:
+            with np.errstate(all="ignore"):
+                r = rheology(material, state.tan_theta, chi=chi)
+        except StressRatioUnattainable:
+            return EnergyBound(M_min=0.0, h_min=0.0, Lambda=float("nan"), kappa=float("nan"),
+                               chi_Lambda=float("nan"), chi_kappa=float("nan"))
+        open_low = open_low and bool(inside[0])
+    F, S, K, phi = r.F.val, r.S.val, r.K.val, r.phi.val
     with np.errstate(all="ignore"):
-        r = rheology(material, state.tan_theta, chi=chi)
-        F, S, K, phi = r.F.val, r.S.val, r.K.val, r.phi.val
         production = np.where(np.isfinite(S), np.maximum(S, 0.0), np.inf) / (F**1.5 * phi)
         conduction = np.where(np.isfinite(K), K / F**1.5, 0.0)
     production = np.where(np.isfinite(production), production, np.inf)
@@ -823,6 +904,14 @@ def solve(scene: Scene, *, max_seconds: float | None = None, progress=None,
                         "max_seconds": max_seconds, **{k: v for k, v in exc.parameters.items()
                                                        if k in ("n_elements", "order", "parameter")}},
             last_iterate=exc.last_iterate) from None
+    except StressRatioUnattainable as exc:
+        if "kind" in exc.details or "G_balance" in exc.details:
+            raise                    # a classification: the bulk, or a located end of a branch
+        # a trial state's rheology evaluated without an admissibility test: not a result
+        raise ConvergenceError(
+            f"internal error during the solve (an unclassified StressRatioUnattainable: {exc}); the scene is "
+            "valid, so this is a bug: please report it with the scene",
+            parameters={**scene.to_dict(), "internal_error": "StressRatioUnattainable"}) from exc
     except FemChuteError:
         raise
     except Exception as exc:  # noqa: BLE001 - never a bare traceback from numpy or scikit-fem
