@@ -426,7 +426,10 @@ def asymptotic_guess(equations, s: LayerSetup, mass: float) -> np.ndarray:
     p = s.parameters
     material, tan_theta = s.scene.material, s.state.tan_theta
     chi_lim = stress_limit(material, tan_theta, s.state.chi_o, s.stress_margin)
-    F_lim = None if chi_lim is None else float(rheology(material, tan_theta, chi=np.array([chi_lim])).F.val[0])
+    try:
+        F_lim = None if chi_lim is None else float(rheology(material, tan_theta, chi=np.array([chi_lim])).F.val[0])
+    except StressRatioUnattainable:     # a margin so small that the discriminant rounds to zero there
+        F_lim = None
 
     def T(xi):
         T_c = np.maximum(composite_temperature(s.state, s.scene.beta, mass, xi * mass), 1e-8 * p.c * mass / s.state.F)
