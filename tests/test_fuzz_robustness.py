@@ -127,6 +127,26 @@ def test_verification_refuses_a_perturbed_iterate():
         verify(eq, nan)
 
 
+THICK_ADIABATIC = dict(model="partially-rough", pair="torquato", e_n=0.48536584691308127, e_t=0.7052567342553098,
+                       phi_o=0.39348324938458434, h=7090.781608577061, beta=0.0)                       # 3752
+
+
+def test_energy_balance_is_measured_against_the_energy_turnover():
+    """Before: the imbalance was divided by int |S| dm, which in a thick adiabatic layer is only the
+    boundary layer's net production: 1.5e-7, rounding in the cancellation of production against
+    dissipation in the bulk, not an imbalance. Against production + dissipation it closes to rounding."""
+    assert solve(Scene(**THICK_ADIABATIC)).verification["energy_balance"] < 1e-13
+
+
+def test_verification_refuses_an_energy_imbalance():
+    s = setup(DEFAULT)
+    eq, x, *_ = solve_on(LayerSpace(initial_mesh(s), 3), s)
+    wrong = x.copy()
+    wrong[eq.T_slice.start + eq.space.base_dof] *= 1.0 + 1e-4       # more heat lost through the base
+    with pytest.raises(ConvergenceError, match="failed verification: .*energy_balance"):
+        verify(eq, wrong)
+
+
 def test_output_verification_refuses_non_finite_and_non_monotone_profiles():
     y = np.array([0.0, 1.0, 2.0])
     good = {"y": y, "T": np.ones(3), "phi": np.full(3, 0.5), "velocity": np.array([0.0, 1.0, 2.0])}

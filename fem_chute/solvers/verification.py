@@ -21,7 +21,11 @@
       int_0^M S T^(3/2)/phi dm = beta K_phi T^(3/2) |_base,
 
   which holds exactly for the discrete solution (v = 1 is in the space), so it
-  closes to the solver tolerance (or to the rounding floor, as above);
+  closes to the solver tolerance (or to the rounding floor, as above). The
+  imbalance is measured against the layer's energy turnover, production plus
+  dissipation plus the base flux: in a thick adiabatic layer S is ~ 0 through
+  the bulk, so the net |S| alone would measure rounding in the cancellation of
+  production against dissipation, not the balance;
 * finiteness of every number used.
 
 ``verify_outputs(...)`` checks what ``layer.package`` derives from it: every
@@ -109,10 +113,12 @@ def verify(equations, x) -> dict:
     energy = float(np.linalg.norm(r[-N:]) / np.linalg.norm(_energy_size.assemble(basis, a=pc.a, b=pc.b, T=T_f,
                                                                                  M=p.mass)))
     production = float(p.mass * np.sum(pc.b * basis.dx))
+    r_q = rheology(p.material, p.tan_theta, chi=chi_q)
+    turnover_q = (2.0 * r_q.mu.val * r_q.G.val**2 - r_q.S.val) / r_q.phi.val * T_q**1.5   # (mu G^2 + eps^2 D) T^3/2/phi
     chi_b, T_b = equations.base_values(x)
     K_b = float(rheology(p.material, p.tan_theta, chi=np.array([chi_b])).K.val[0])
     base_loss = p.beta * K_b * T_b**1.5
-    energy_scale = float(p.mass * np.sum(np.abs(pc.b) * basis.dx)) + abs(base_loss)
+    energy_scale = float(p.mass * np.sum(turnover_q * basis.dx)) + abs(base_loss)
     recovered_mass = float(2.0 * np.sum(pc.F * T_q * basis.dx) / p.c)     # 2 int F T dxi / c = M
     F_b = float(rheology(p.material, p.tan_theta, chi=np.array([chi_b])).F.val[0])
     vertices = space.vertex_dofs
