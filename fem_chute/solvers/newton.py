@@ -2,15 +2,18 @@
 
 The problem object supplies ``residual(x)``, ``linearize(x) -> (r, J)``,
 ``admissible(x) -> bool`` and optionally ``scale(x)`` (the magnitude of each
-unknown; |x| by default). Each step solves J dx = -r with a sparse LU
-factorisation in the scaled unknowns x / s (s = scale(x), floored), then damps:
+unknown; |x| by default). Each step solves J dx = -r with an LU factorisation in
+the scaled unknowns x / s (s = scale(x), floored) - dense for small systems, sparse
+above ``DENSE_LU_MAX`` unknowns - then damps:
 a trial x + lam dx is accepted when it is admissible (e.g. T > 0) and the
 simplified Newton correction from the same factorisation shrinks,
 ||J^-1 r(x + lam dx)|| <= (1 - lam/4) ||dx|| (the natural monotonicity test of
 Deuflhard's NLEQ), or, once the scaled step is below 1e-6 and the test only
 compares rounding errors, when the full step lowers the residual norm. Convergence is declared when the scaled full step is below
-``xtol``; the step is applied, so with quadratic convergence the error left is
-about xtol^2.
+``xtol``, or when the simplified correction after an undamped step is (it is then the next
+Newton step to within a relative O(step), and is applied instead of linearising and
+factorising once more); the step is applied, so with quadratic convergence the error left
+is about xtol^2.
 
 Failure (iteration cap, damping below ``lambda_min``, singular or non-finite
 linear solves, wall-time bound) raises :class:`ConvergenceError` with the
@@ -32,6 +35,7 @@ import time
 from dataclasses import dataclass, field
 
 import numpy as np
+from scipy.linalg import lapack
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
@@ -92,16 +96,37 @@ class NewtonResult:
     damping: list[float] = field(default_factory=list)
 
 
+#: up to this many unknowns the Newton system is factorised densely: below about 80 a dense LU
+#: (LAPACK getrf on the scaled matrix) is faster than SuperLU's ordering and factorisation,
+#: above it the band structure of the 1D operator makes the sparse factorisation cheaper
+DENSE_LU_MAX = 80
+
+
 def _solve(J, r, scale):
-    """Solve J (scale * y) = -r for dx = scale * y; returns (dx, solver)."""
-    Js = J @ sp.diags(scale)
-    try:
-        lu = spla.splu(Js.tocsc())
-    except RuntimeError as exc:  # "Factor is exactly singular"
-        raise np.linalg.LinAlgError(str(exc)) from exc
+    """Factorise the scaled Jacobian J diag(scale); returns correction(residual) -> y with
+    J (scale * y) = -residual (y in scaled units). Dense LU up to DENSE_LU_MAX unknowns,
+    sparse LU (SuperLU) above."""
+    if J.shape[0] <= DENSE_LU_MAX:
+        A = J.toarray() if sp.issparse(J) else np.array(J, dtype=float)
+        A *= scale[None, :]
+        lu, piv, info = lapack.dgetrf(A, overwrite_a=True)
+        if info != 0 or not np.all(np.isfinite(lu)):
+            raise np.linalg.LinAlgError("Factor is exactly singular" if info > 0 else f"dgetrf failed (info {info})")
+
+        def solve(residual):
+            return lapack.dgetrs(lu, piv, -residual)[0]
+    else:
+        J = sp.csc_matrix(J)
+        # column j of J diag(scale) is scale[j] times column j: scale the CSC data in place of a product
+        Js = sp.csc_matrix((J.data * np.repeat(scale, np.diff(J.indptr)), J.indices, J.indptr), shape=J.shape)
+        try:
+            factor = spla.splu(Js)
+        except RuntimeError as exc:  # "Factor is exactly singular"
+            raise np.linalg.LinAlgError(str(exc)) from exc
+        solve = lambda residual: factor.solve(-residual)
 
     def correction(residual):
-        y = lu.solve(-residual)
+        y = solve(residual)
         if not np.all(np.isfinite(y)):
             raise np.linalg.LinAlgError("non-finite Newton correction (singular Jacobian)")
         return y  # in scaled units
@@ -145,6 +170,7 @@ def newton(problem, x0, *, xtol: float = 1e-10, max_iterations: int = 40, lambda
         step = float(np.max(np.abs(y)))
         result.step_norms.append(step)
         lam = 1.0
+        y_bar = None
         while True:
             trial = x + lam * scale * y
             if problem.admissible(trial):
@@ -173,4 +199,14 @@ def newton(problem, x0, *, xtol: float = 1e-10, max_iterations: int = 40, lambda
             result.x, result.iterations = x, k
             result.residual_norms.append(float(np.linalg.norm(problem.residual(x))))
             return result
+        bar = np.inf if y_bar is None or lam != 1.0 else float(np.max(np.abs(y_bar)))
+        if bar <= xtol:
+            # the simplified correction after a full step is the next Newton step up to a relative
+            # O(step): once below xtol it finishes without another linearisation and factorisation
+            final = x + scale * y_bar
+            if problem.admissible(final):
+                result.step_norms.append(bar)
+                result.x, result.iterations = final, k
+                result.residual_norms.append(float(np.linalg.norm(problem.residual(final))))
+                return result
     fail(f"Newton did not converge in {max_iterations} iterations (last scaled step {result.step_norms[-1]:.3e})")

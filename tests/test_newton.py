@@ -1,0 +1,74 @@
+"""Newton's linear solves (dense LU for small systems, sparse above) and its finishing step."""
+
+import numpy as np
+import pytest
+import scipy.sparse as sp
+
+from fem_chute.errors import ConvergenceError
+from fem_chute.fem.mesh import graded_nodes, layer_mesh
+from fem_chute.fem.simplified import SimplifiedEquations, SimplifiedParameters
+from fem_chute.fem.space import LayerSpace
+from fem_chute.scene import Scene
+from fem_chute.solvers import layer, newton as newton_module, simplified
+from fem_chute.solvers.newton import newton
+
+
+def _thick_condensed():
+    s = layer.setup(Scene(formulation="condensed"))
+    space = LayerSpace(layer_mesh(graded_nodes(s.scales, resolution=0.25) / s.mass), 4)
+    equations = layer.equations_for(space, s)
+    return equations, layer.asymptotic_guess(equations, s, s.mass)
+
+
+def _simplified():
+    p = SimplifiedParameters(0.1, 10.0, 1.0)
+    space = LayerSpace(simplified.mesh_for(p, 0.5), 4)
+    return SimplifiedEquations(space, p), simplified.composite_guess(space, p)
+
+
+@pytest.mark.parametrize("problem", [_thick_condensed, _simplified])
+def test_dense_and_sparse_lu_give_the_same_newton_iterates(problem, monkeypatch):
+    runs = {}
+    for name, limit in (("dense", 10**9), ("sparse", 0)):
+        monkeypatch.setattr(newton_module, "DENSE_LU_MAX", limit)
+        equations, guess = problem()
+        runs[name] = newton(equations, guess)
+    dense, sparse = runs["dense"], runs["sparse"]
+    assert dense.iterations == sparse.iterations and dense.damping == sparse.damping
+    assert np.allclose(dense.step_norms[:-1], sparse.step_norms[:-1], rtol=1e-8, atol=1e-13)   # to rounding
+    assert np.max(np.abs(dense.x - sparse.x) / np.abs(dense.x).max()) < 1e-13
+
+
+def test_the_small_thick_system_is_factorised_densely_and_the_fine_one_sparsely():
+    equations, guess = _thick_condensed()
+    assert equations.n_unknowns > newton_module.DENSE_LU_MAX    # this discretisation: sparse
+    eq_s, _ = _simplified()
+    assert eq_s.space.N <= newton_module.DENSE_LU_MAX
+
+
+@pytest.mark.parametrize("limit", [10**9, 0])
+def test_a_singular_jacobian_is_a_convergence_error_on_both_paths(limit, monkeypatch):
+    monkeypatch.setattr(newton_module, "DENSE_LU_MAX", limit)
+
+    class Singular:
+        def residual(self, x):
+            return np.array([x[0] + x[1] - 1.0, 2 * x[0] + 2 * x[1] - 3.0])
+
+        def linearize(self, x):
+            return self.residual(x), sp.csc_matrix(np.array([[1.0, 1.0], [2.0, 2.0]]))
+
+        def admissible(self, x):
+            return True
+
+    with pytest.raises(ConvergenceError, match="singular"):
+        newton(Singular(), np.array([1.0, 2.0]))
+
+
+def test_the_finishing_simplified_correction_leaves_the_error_of_a_further_newton_step():
+    equations, guess = _thick_condensed()
+    result = newton(equations, guess)
+    assert result.step_norms[-1] <= 1e-10 and result.damping[-1] == 1.0
+    # one more exact Newton step from the returned point changes it only at rounding level
+    r, J = equations.linearize(result.x)
+    dx = sp.linalg.spsolve(J.tocsc(), -r)
+    assert np.max(np.abs(dx) / equations.scale(result.x)) < 1e-13    # the unknowns' own scale, as Newton's
