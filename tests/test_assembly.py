@@ -76,3 +76,28 @@ def test_condensed_form_assembles_like_scikit_fem(order):
     J_ref = assemble_with_scikit_fem(basis, energy_jacobian_T(c.a, c.a_T, c.b_T, dT_q, p.mass)).tolil()
     J_ref[i, i] += p.beta / p.mass * (base.K_T[0] * T[i] ** 1.5 + 1.5 * base.K[0] * T[i] ** 0.5)
     assert abs(J - J_ref.tocsc()).max() <= 1e-11 * abs(J).max()
+
+
+@pytest.mark.parametrize("order", [1, 2, 4])
+def test_simplified_form_assembles_like_scikit_fem(order):
+    from fem_chute.fem.simplified import (SimplifiedEquations, SimplifiedParameters, simplified_jacobian,
+                                          simplified_residual, simplified_source)
+
+    space = LayerSpace(layer_mesh(np.linspace(0, 1, 11) ** 1.5), order)
+    p = SimplifiedParameters(A=0.3, h=7.0, beta=0.8)
+    eq = SimplifiedEquations(space, p)
+    x = space.interpolate_function(lambda Y: np.sqrt(Y + 0.1))
+    basis = space.basis
+    v_q, dv_q = at_quadrature(basis, x)
+    Y = basis.mapping.F(basis.X)[0]
+    i = space.base_dof
+    r_ref = assemble_with_scikit_fem(basis, simplified_residual(v_q, dv_q, Y, p.k2))
+    r_ref[i] += 0.5 * p.beta * p.h * x[i]
+    J_ref = assemble_with_scikit_fem(basis, simplified_jacobian(v_q, Y, p.k2)).tolil()
+    J_ref[i, i] += 0.5 * p.beta * p.h
+    r, J = eq.linearize(x)
+    assert np.allclose(r, r_ref, rtol=0, atol=1e-13 * np.abs(r).max())
+    assert abs(J - J_ref.tocsc()).max() <= 1e-12 * abs(J).max()
+    d_ref = -2.0 * p.A * p.h * assemble_with_scikit_fem(basis, simplified_source(v_q, Y))
+    d_ref[i] += 0.5 * p.beta * x[i]
+    assert np.allclose(eq.parameter_derivative(x, "h"), d_ref, rtol=0, atol=1e-13 * np.abs(d_ref).max())

@@ -25,31 +25,27 @@ from __future__ import annotations
 from dataclasses import dataclass, replace
 
 import numpy as np
-import scipy.sparse as sp
-from skfem import BilinearForm, LinearForm
 
 from ..errors import InvalidInputError, check_range
 from .space import LayerSpace
 
 
-@LinearForm
-def simplified_residual(q, w):
+# -- integrands at the quadrature points, in the convention of ``forms`` (linear forms as
+# (value, gradient), bilinear forms as {uv, du_v, u_dv, du_dv}), so that the table assembly and
+# ``forms.assemble_with_scikit_fem`` integrate the same arrays
+def simplified_residual(v, dv, Y, k2) -> tuple[np.ndarray, np.ndarray]:
     """int Y* v' q' - k^2 (Y* v - v^3) q."""
-    Y = w.x[0]
-    return Y * w.v.grad[0] * q.grad[0] - w.k2 * (Y * w.v - w.v**3) * q
+    return -k2 * (Y * v - v**3), Y * dv
 
 
-@BilinearForm
-def simplified_jacobian(dv, q, w):
-    """d R / d v."""
-    Y = w.x[0]
-    return Y * dv.grad[0] * q.grad[0] - w.k2 * (Y - 3.0 * w.v**2) * dv * q
+def simplified_jacobian(v, Y, k2) -> dict:
+    """d R / d v: int Y* dv' q' - k^2 (Y* - 3 v^2) dv q."""
+    return {"uv": -k2 * (Y - 3.0 * v**2), "du_dv": Y}
 
 
-@LinearForm
-def simplified_source(q, w):
+def simplified_source(v, Y) -> np.ndarray:
     """int (Y* v - v^3) q: minus dR/d(k^2)."""
-    return (w.x[0] * w.v - w.v**3) * q
+    return Y * v - v**3
 
 
 @dataclass(frozen=True)
@@ -94,30 +90,30 @@ class SimplifiedEquations:
     def admissible(self, x) -> bool:
         """v finite and positive at vertices and quadrature points (the branch with T = v^2 > 0)."""
         return bool(np.all(np.isfinite(x)) and np.all(x[self.space.vertex_dofs] > 0)
-                    and np.all(np.asarray(self.space.interpolate(x)) > 0))
+                    and np.all(self.space.tables.values(x)[0] > 0))
 
     def residual(self, x) -> np.ndarray:
-        p = self.parameters
-        r = simplified_residual.assemble(self.space.basis, v=self.space.interpolate(x), k2=p.k2)
-        r[self.space.base_dof] += 0.5 * p.beta * p.h * x[self.space.base_dof]
+        return self._residual(x, *self.space.tables.values(x))
+
+    def _residual(self, x, v, dv) -> np.ndarray:
+        p, tables, i = self.parameters, self.space.tables, self.space.base_dof
+        r = tables.vector(*simplified_residual(v, dv, tables.x, p.k2))
+        r[i] += 0.5 * p.beta * p.h * x[i]
         return r
 
     def linearize(self, x):
         """Residual and exact Jacobian (CSC) at x."""
-        p = self.parameters
-        v = self.space.interpolate(x)
-        r = simplified_residual.assemble(self.space.basis, v=v, k2=p.k2)
-        i = self.space.base_dof
-        r[i] += 0.5 * p.beta * p.h * x[i]
-        J = simplified_jacobian.assemble(self.space.basis, v=v, k2=p.k2)
-        robin = sp.coo_matrix(([0.5 * p.beta * p.h], ([i], [i])), shape=J.shape)
-        return r, (J + robin).tocsc()
+        p, tables, i = self.parameters, self.space.tables, self.space.base_dof
+        v, dv = tables.values(x)
+        local = tables.element_matrices(**simplified_jacobian(v, tables.x, p.k2))
+        return self._residual(x, v, dv), self.space.pattern(1).matrix({(0, 0): local}, [(i, i, 0.5 * p.beta * p.h)])
 
     def parameter_derivative(self, x, name: str) -> np.ndarray:
         """d residual / d parameter at fixed x, for name in {'h', 'beta'}."""
         p, i = self.parameters, self.space.base_dof
         if name == "h":
-            d = -2.0 * p.A * p.h * simplified_source.assemble(self.space.basis, v=self.space.interpolate(x))
+            tables = self.space.tables
+            d = -2.0 * p.A * p.h * tables.vector(simplified_source(tables.values(x)[0], tables.x))
             d[i] += 0.5 * p.beta * x[i]
         elif name == "beta":
             d = np.zeros(self.space.N)

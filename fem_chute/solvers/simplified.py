@@ -235,8 +235,6 @@ def solve(scene: Scene, *, rtol: float | None = None) -> SimplifiedSolution:
         m=M * Y, y=scene.h * (1.0 - Y), phi=material.pair.phi(np.maximum(chi, material.pair.chi_0)), chi=chi, T=T,
         strain_rate=rate_scale * v, velocity=velocity, pressure=c_g * M * Y, shear_stress=state.tan_theta * c_g * M * Y,
         heat_flux=K * 2.0 * T_scale * v * dv / scene.h, T_star=v**2, strain_rate_star=v)
-    basis = sol.space.basis
-    v_q = np.asarray(basis.interpolate(sol.dofs))
-    Y_q = basis.mapping.F(basis.X)[0]
-    flow_rate = float(M * scene.h * rate_scale * np.sum(Y_q * v_q * basis.dx))   # int u dm, by parts
+    tables = sol.space.tables
+    flow_rate = float(M * scene.h * rate_scale * np.sum(tables.x * tables.values(sol.dofs)[0] * tables.dx))  # int u dm, by parts
     return replace(sol, profiles=profiles, flow_rate=flow_rate)
