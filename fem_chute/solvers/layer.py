@@ -606,9 +606,9 @@ def _from_thick_layer(equations, s: LayerSetup, options, stalled=None):
     for thick in (first, 16.0 * first):
         space = _thick_space(equations, s, thick)
         target = equations_for(space, s)
-        family = lambda mass, target=target: target.with_parameters(mass=mass)
+        at_thick = target.with_parameters(mass=thick)
         try:
-            start = newton(family(thick), asymptotic_guess(family(thick), s, thick), **options).x
+            start = newton(at_thick, asymptotic_guess(at_thick, s, thick), **options).x
             break
         except SolveTimeout:
             raise
@@ -617,19 +617,27 @@ def _from_thick_layer(equations, s: LayerSetup, options, stalled=None):
     else:
         raise ConvergenceError("no thick-layer start converged (" + "; ".join(failures) + ")",
                                parameters=options.get("parameters"))
+    return target, _continue_in_mass(target, s, start, thick, options)
+
+
+def _continue_in_mass(target, s: LayerSetup, start, thick: float, options) -> np.ndarray:
+    """From a solution ``start`` of ``target``'s equations at mass ``thick``, the solution at the
+    scene's mass; the branch's end before it raises the NoSteadyFlow it shows (BelowHStop at a
+    fold or at T = 0, StressRatioUnattainable at the end of the principal root of (3.6))."""
+    family = lambda mass: target.with_parameters(mass=mass)
     at_limit = lambda x: target.stress_ratio_margin(x) < s.stress_margin
     try:
-        x = reach(family, "mass", target.amplitude_functional("mean_temperature"), start, thick, M,
-                  terminal=at_limit, newton_options=options)
-        return target, x
+        return reach(family, "mass", target.amplitude_functional("mean_temperature"), start, thick, s.mass,
+                     terminal=at_limit, newton_options=options)
     except FoldReached as fold:
         h_fold = fold.point.p / s.state.phi_o
         raise BelowHStop(
             f"h = {s.scene.h:.6g} d is below h_stop = {h_fold:.6g} d, where the flowing branch folds "
-            f"(continuation in h at beta d = {s.scene.beta:g}, {space.n_elements} elements)",
+            f"(continuation in h at beta d = {s.scene.beta:g} from h = {thick / s.state.phi_o:.4g} d, "
+            f"{target.space.n_elements} elements)",
             h=s.scene.h, h_stop=h_fold, M_stop=fold.point.p, kind="fold", beta=s.scene.beta) from None
     except ZeroAmplitudeReached as end:
-        raise _zero_amplitude_stop(end, s, space) from None
+        raise _zero_amplitude_stop(end, s, target.space) from None
     except SolveTimeout:
         raise
     except ConvergenceError as exc:
@@ -761,24 +769,7 @@ def _from_thick_layer_via_beta(equations, s: LayerSetup, options, stalled=None):
                              f"the principal root of (3.6) at beta d = {exc.parameters.get('parameter'):.6g}, before "
                              f"{beta:g}", parameters=options.get("parameters")) from None
         raise
-    family = lambda mass: target.with_parameters(mass=mass)
-    at_limit = lambda x: target.stress_ratio_margin(x) < s.stress_margin
-    try:
-        return target, reach(family, "mass", target.amplitude_functional("mean_temperature"), x, thick, M,
-                             terminal=at_limit, newton_options=options)
-    except FoldReached as fold:
-        h_fold = fold.point.p / s.state.phi_o
-        raise BelowHStop(
-            f"h = {s.scene.h:.6g} d is below h_stop = {h_fold:.6g} d, where the flowing branch folds "
-            f"(continuation in h at beta d = {beta:g} from a thick layer, {space.n_elements} elements)",
-            h=s.scene.h, h_stop=h_fold, M_stop=fold.point.p, kind="fold", beta=beta) from None
-    except ZeroAmplitudeReached as end:
-        raise _zero_amplitude_stop(end, s, space) from None
-    except SolveTimeout:
-        raise
-    except ConvergenceError as exc:
-        _raise_if_stress_limit(exc, target, s)
-        raise
+    return target, _continue_in_mass(target, s, x, thick, options)
 
 
 class _PathPoint:
