@@ -22,12 +22,14 @@ respect to the chosen independent variable, chi (the solver's unknown) or phi
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 
 from ..errors import StressRatioUnattainable
 from .dual import Dual, sqrt, value
 from .material import Material
+from .models import LaurentSet
 
 
 def stress_ratio_root(mu, p, B, tan_theta: float):
@@ -92,7 +94,20 @@ def rheology(material: Material, tan_theta: float, *, chi=None, phi=None) -> Rhe
         phi_v = np.asarray(phi, dtype=float)
         phi_d = Dual(phi_v, np.ones_like(phi_v))
         chi_d = Dual(pair.chi(phi_v), pair.dchi_dphi(phi_v))
-    c = {name: material.coefficient(name)(phi_d, chi_d) for name in ("p", "mu", "D", "K", "B")}
+    return rheology_at(material, tan_theta, phi_d, chi_d)
+
+
+@lru_cache(maxsize=64)
+def _coefficient_set(material: Material) -> LaurentSet:
+    return LaurentSet({name: material.coefficient(name) for name in ("p", "mu", "D", "K", "B")})
+
+
+def rheology_at(material: Material, tan_theta: float, phi: Dual, chi: Dual) -> Rheology:
+    """The rheology at a state given as Duals (phi, chi) carrying the derivatives of both along
+    one direction; that direction may differ from point to point (``physics.normal_stress``
+    inverts in phi on its dilute half and in chi on its dense half, in one evaluation)."""
+    phi_d, chi_d = phi, chi
+    c = _coefficient_set(material)(phi_d, chi_d)
     G = stress_ratio_root(c["mu"], c["p"], c["B"], tan_theta)
     G2 = G * G
     F = c["p"] - c["B"] * G2

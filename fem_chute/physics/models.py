@@ -52,6 +52,48 @@ class LaurentCoefficient:
         return self.c[0] * phi**2
 
 
+class LaurentSet:
+    """Several coefficients of form (*) evaluated together at the same (phi, chi).
+
+    The powers X^(1 - k) and their derivatives are formed once and each coefficient is a
+    weighted sum of them: the cost of an evaluation is a fixed number of array operations
+    on (coefficients, points) arrays instead of a dozen Dual operations per coefficient,
+    which dominates the rheology at the few hundred quadrature points of a layer mesh.
+    """
+
+    def __init__(self, coefficients: dict[str, LaurentCoefficient]):
+        self.names = tuple(coefficients)
+        terms = max(len(c.c) for c in coefficients.values())
+        #: c[k] of every coefficient (rows), zero-padded to the longest series
+        self.matrix = np.zeros((len(self.names), terms))
+        for i, c in enumerate(coefficients.values()):
+            self.matrix[i, :len(c.c)] = c.c
+
+    def __call__(self, phi, chi) -> dict:
+        """{name: Dual} at Dual (phi, chi) (plain numbers are lifted with a zero derivative).
+        Equal to LaurentCoefficient's evaluation up to rounding (the sums run in another order)."""
+        from .dual import Dual
+
+        phi, chi = Dual.lift(phi), Dual.lift(chi)
+        x = np.asarray(phi.val * chi.val, dtype=float)
+        dx = phi.der * chi.val + phi.val * chi.der
+        terms = self.matrix.shape[1]
+        inverse = 1.0 / x
+        powers = np.empty((terms, x.size))           # X^(1 - k), k = 0, 1, ...
+        powers[0] = x.ravel()
+        if terms > 1:
+            powers[1] = 1.0
+        for k in range(2, terms):
+            powers[k] = powers[k - 1] * inverse.ravel()
+        shape = (len(self.names),) + x.shape
+        total = (self.matrix @ powers).reshape(shape)
+        # d X^(1 - k)/dX = (1 - k) X^(1 - k)/X
+        d_total = ((self.matrix * (1.0 - np.arange(terms))) @ powers).reshape(shape) * (inverse * dx)
+        val = phi.val * total
+        der = phi.der * total + phi.val * d_total
+        return {name: Dual(val[i], der[i]) for i, name in enumerate(self.names)}
+
+
 @dataclass(frozen=True)
 class ParticleModel:
     """A particle model: (eps^2, a_t) -> {'p','mu','D','K','B'} -> LaurentCoefficient.
@@ -120,5 +162,5 @@ def particle_model(name_or_object) -> ParticleModel:
         f"unknown particle model {name_or_object!r}; valid: {', '.join(PARTICLE_MODELS)}")
 
 
-__all__ = ["LaurentCoefficient", "ParticleModel", "ROUGH", "PARTIALLY_ROUGH",
+__all__ = ["LaurentCoefficient", "LaurentSet", "ParticleModel", "ROUGH", "PARTIALLY_ROUGH",
            "PARTICLE_MODELS", "particle_model", "COEFFICIENT_NAMES"]
