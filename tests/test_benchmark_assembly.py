@@ -84,3 +84,42 @@ def test_space_numbering_and_tables_are_scikit_fems(order):
     assert np.array_equal(tables.dx, basis.dx) and np.array_equal(tables.x, basis.mapping.F(basis.X)[0])
     if order <= 2:
         assert np.allclose(space.interpolate_function(np.cos), np.cos(basis.doflocs[0]), rtol=0, atol=1e-15)
+
+
+@pytest.mark.parametrize("model, pair", [("partially-rough", "torquato"), ("rough", "carnahan-starling")])
+def test_coefficients_evaluated_together_equal_one_at_a_time(model, pair):
+    from fem_chute.physics.dual import Dual
+    from fem_chute.physics.models import COEFFICIENT_NAMES, LaurentSet
+
+    material = Material(model, 0.8, 0.4, pair)
+    pair = material.pair
+    coefficients = LaurentSet({n: material.coefficient(n) for n in COEFFICIENT_NAMES})
+    # each half in the variable the solver uses there; towards phi = 0 the kinetic terms
+    # ~ X^-2 cancel in the derivative and either order of summation keeps only ~1/X^2 ulps
+    phi = np.geomspace(1e-3, 0.5 * pair.phi_c, 300).reshape(20, 15)
+    chi = np.geomspace(pair.chi(0.5 * pair.phi_c), 1e8, 300).reshape(20, 15)
+    for (phi_d, chi_d), rtol in (((Dual(phi, np.ones_like(phi)), Dual(pair.chi(phi), pair.dchi_dphi(phi))), 1e-9),
+                                 ((Dual(pair.phi(chi), pair.dphi_dchi(chi)), Dual(chi, np.ones_like(chi))), 1e-12)):
+        together = coefficients(phi_d, chi_d)
+        for name in COEFFICIENT_NAMES:
+            alone = material.coefficient(name)(phi_d, chi_d)
+            assert together[name].val.shape == chi.shape
+            assert np.allclose(together[name].val, alone.val, rtol=1e-13, atol=0)
+            assert np.allclose(together[name].der, alone.der, rtol=rtol, atol=0)
+
+
+def test_the_one_evaluation_finish_of_the_inversion_equals_its_newton_iteration(monkeypatch):
+    import fem_chute.physics.normal_stress as normal_stress
+
+    material = Material("partially-rough", 0.7, 1.0)
+    tan = bulk_state(material, phi_o=0.6).tan_theta
+    F = np.geomspace(1e-10, 1e4, 400)
+    finished = density_for_normal_stress(material, tan, F)
+    monkeypatch.setattr(normal_stress, "TAYLOR_STEP", 0.0)      # always iterate to the root
+    iterated = density_for_normal_stress(material, tan, F)
+    for name in ("chi", "phi", "F", "K", "S", "G"):
+        a, b = getattr(finished.rheology, name), getattr(iterated.rheology, name)
+        # S changes sign: its rounding is relative to its largest value
+        scale = np.abs(b.val).max() if name == "S" else np.abs(b.val)
+        assert np.all(np.abs(a.val - b.val) <= 1e-13 * scale)
+        assert np.allclose(a.der, b.der, rtol=1e-6, atol=0)      # derivatives from the start, within 1e-8 of the root

@@ -17,7 +17,7 @@ from functools import lru_cache
 import numpy as np
 
 from ..errors import StressRatioUnattainable
-from .constitutive import Rheology, rheology, stress_ratio_discriminant
+from .constitutive import Rheology, rheology, rheology_at, stress_ratio_discriminant
 from .dual import Dual
 from .material import Material
 
@@ -104,16 +104,16 @@ def _start_table(material: Material, tan_theta: float, points: int = 1600) -> _S
                        _LogTable.of(chi, rheology(material, tan_theta, chi=chi)))
 
 
-def _solve(evaluate, v0, target, lo, hi, log_variable: bool, first=None):
+def _solve(evaluate, v0, target, lo, hi, log_variable, first=None):
     """Newton for F(v) = target inside a bracket [lo, hi] with F(lo) <= target <= F(hi).
 
     F is increasing. A Newton step that leaves the (shrinking) bracket is replaced
-    by bisection (geometric in the log variable). A point has converged when its
-    residual is at rounding level, when the Newton step it would take is below 4e-15
-    relative, or when it was reached by a Newton step of relative size below 1e-9
-    (Newton converges quadratically, so the error left is below 1e-16 relative; F itself
-    is only accurate to a few units of rounding, which a residual test alone would
-    chase for many more steps). ``first``: the rheology at v0 if already
+    by bisection (geometric where ``log_variable``, a mask: the dense half's ln chi). A
+    point has converged when its residual is at rounding level, when the Newton step it
+    would take is below 4e-15 relative, or when it was reached by a Newton step of
+    relative size below 1e-9 (Newton converges quadratically, so the error left is below
+    1e-16 relative; F itself is only accurate to a few units of rounding, which a residual
+    test alone would chase for many more steps). ``first``: the rheology at v0 if already
     evaluated (v0 inside the bracket). Returns the root and the rheology evaluated there.
     """
     v = np.clip(v0, lo, hi)
@@ -128,9 +128,9 @@ def _solve(evaluate, v0, target, lo, hi, log_variable: bool, first=None):
             break
         lo = np.where(residual < 0, v, lo)
         hi = np.where(residual > 0, v, hi)
-        new = v * np.exp(-np.clip(step / v, -5.0, 5.0)) if log_variable else v - step
+        new = np.where(log_variable, v * np.exp(-np.clip(step / v, -5.0, 5.0)), v - step)
         outside = ~((new > lo) & (new < hi)) | ~np.isfinite(new)
-        middle = np.sqrt(lo * hi) if log_variable else 0.5 * (lo + hi)
+        middle = np.where(log_variable, np.sqrt(lo * hi), 0.5 * (lo + hi))
         new = np.where(converged, v, np.where(outside, middle, new))
         if np.all(new == v):
             break
@@ -139,22 +139,42 @@ def _solve(evaluate, v0, target, lo, hi, log_variable: bool, first=None):
     return v, r
 
 
-def _dense_bracket(evaluate, target, start, chi_low):
-    """Upper chi values with F >= target, and the rheology at ``start``: one evaluation of
-    both sets of points (its cost hardly depends on their number), then growth by 4 where
-    short (F ~ F_c chi)."""
-    n = target.size
-    hi = np.maximum(2.0 * start, 2.0 * chi_low)
-    both = evaluate(np.concatenate([start, hi]))
-    at_start = Rheology(**{name: Dual(getattr(both, name).val[:n], getattr(both, name).der[:n])
-                           for name in _FIELDS})
-    short = both.F.val[n:] < target
+def _state(pair, v, dilute):
+    """Duals (phi, chi) at values v of each point's own variable: phi where ``dilute``, else chi."""
+    phi, dphi, chi, dchi = (np.empty(v.shape) for _ in range(4))
+    dense = ~dilute
+    phi[dilute], dphi[dilute] = v[dilute], 1.0
+    chi[dilute], dchi[dilute] = pair.chi(v[dilute]), pair.dchi_dphi(v[dilute])
+    chi[dense], dchi[dense] = v[dense], 1.0
+    phi[dense], dphi[dense] = pair.phi(v[dense]), pair.dphi_dchi(v[dense])
+    return Dual(phi, dphi), Dual(chi, dchi)
+
+
+def _dense_bracket(evaluate, v, target, dilute, chi_low):
+    """Upper ends of the bracket on the dense half (inf on the dilute one): chi values with
+    F >= target, from 2 v, grown by 4 where short (F ~ F_c chi)."""
+    dense = ~dilute
+    hi = np.full(v.shape, np.inf)
+    hi_dense = np.maximum(2.0 * v[dense], 2.0 * chi_low)
+    no_dilute = np.zeros(hi_dense.size, dtype=bool)
     for _ in range(200):
+        short = evaluate(hi_dense, no_dilute).F.val < target[dense]
         if not np.any(short):
-            return hi, at_start
-        hi = np.where(short, 4.0 * hi, hi)
-        short = evaluate(hi).F.val < target
+            hi[dense] = hi_dense
+            return hi
+        hi_dense = np.where(short, 4.0 * hi_dense, hi_dense)
     raise StressRatioUnattainable("the normal stress cannot be reached at any density")
+
+
+#: a start within this relative distance of the root is finished by one first-order (Taylor)
+#: update of the rheology evaluated there: the error left, O(step^2), is below rounding
+TAYLOR_STEP = 1e-8
+
+
+def _taylor(r: Rheology, dv) -> Rheology:
+    """The rheology moved by dv along its variable to first order (values; derivatives kept)."""
+    return Rheology(**{name: Dual(getattr(r, name).val + getattr(r, name).der * dv, getattr(r, name).der)
+                       for name in _FIELDS})
 
 
 def density_for_normal_stress(material: Material, tan_theta: float, F_target, guess=None) -> PointDensity:
@@ -162,43 +182,41 @@ def density_for_normal_stress(material: Material, tan_theta: float, F_target, gu
 
     ``guess`` (chi values, e.g. from the previous Newton iterate) speeds up the
     inversion. Raises :class:`StressRatioUnattainable` if some target exceeds
-    the largest F for which the stress ratio has a real root.
+    the largest F for which the stress ratio has a real root. Both halves are solved
+    together, each point in its own variable, so that every Newton step of the
+    inversion is one evaluation of the rheology; from the start table (or a good guess)
+    the root is within TAYLOR_STEP and that one evaluation is all it takes.
     """
     F_target = np.asarray(F_target, dtype=float)
     pair = material.pair
     phi_half = 0.5 * pair.phi_c
+    chi_half = float(pair.chi(phi_half))
     table = _start_table(material, tan_theta)
-    dilute = (F_target <= table.F_half).ravel()
     shape = F_target.shape
     flat = F_target.ravel()
-    guess = None if guess is None else np.asarray(guess, dtype=float).ravel()
-    usable = None if guess is None else np.isfinite(guess) & (guess > pair.chi_0)
-    parts = []      # (mask, rheology at the root in the half's own variable)
-    if np.any(dilute):
-        t = flat[dilute]
-        start = table.dilute_start(t)
-        if guess is not None:
-            start = np.where(usable[dilute], np.clip(pair.phi(np.where(usable, guess, 2.0 * pair.chi_0)[dilute]),
-                                                     1e-3 * start, phi_half), start)
-        _, r = _solve(lambda p: rheology(material, tan_theta, phi=p), start, t,
-                      np.zeros(t.shape), np.full(t.shape, phi_half), log_variable=False)
-        parts.append((dilute, r))
-    if not np.all(dilute):
-        t = flat[~dilute]
-        chi_half = float(pair.chi(phi_half))
-        start = table.dense_start(t)
-        if guess is not None:
-            start = np.where(usable[~dilute], np.maximum(guess[~dilute], chi_half), start)
-        evaluate = lambda c: rheology(material, tan_theta, chi=c)
-        upper, at_start = _dense_bracket(evaluate, t, start, chi_half)
-        _, r = _solve(evaluate, start, t, np.full(t.shape, chi_half), upper, log_variable=True, first=at_start)
-        parts.append((~dilute, r))
-    fields = {}
-    for name in _FIELDS:
-        val, der = np.empty(flat.shape), np.empty(flat.shape)
-        for mask, r in parts:
-            val[mask], der[mask] = getattr(r, name).val, getattr(r, name).der
-        fields[name] = Dual(val.reshape(shape), der.reshape(shape))
+    dilute = flat <= table.F_half
+    dense = ~dilute
+    start = np.empty(flat.shape)
+    start[dilute] = table.dilute_start(flat[dilute])
+    start[dense] = table.dense_start(flat[dense])
+    if guess is not None:
+        guess = np.asarray(guess, dtype=float).ravel()
+        usable = np.isfinite(guess) & (guess > pair.chi_0)
+        from_guess = pair.phi(np.where(usable, guess, 2.0 * pair.chi_0)[dilute])
+        start[dilute] = np.where(usable[dilute], np.clip(from_guess, 1e-3 * start[dilute], phi_half), start[dilute])
+        start[dense] = np.where(usable[dense], np.maximum(guess[dense], chi_half), start[dense])
+    evaluate = lambda v, mask: rheology_at(material, tan_theta, *_state(pair, v, mask))
+    start = np.where(dilute, np.clip(start, 0.0, phi_half), np.maximum(start, chi_half))
+    at_start = evaluate(start, dilute)
+    step = (at_start.F.val - flat) / at_start.F.der
+    if np.all(np.abs(step) <= TAYLOR_STEP * start):     # the usual case: a table or predictor start
+        r = _taylor(at_start, -step)
+    else:
+        lo = np.where(dilute, 0.0, chi_half)
+        hi = np.where(dilute, phi_half, _dense_bracket(evaluate, start, flat, dilute, chi_half))
+        _, r = _solve(lambda v: evaluate(v, dilute), start, flat, lo, hi, dense, first=at_start)
+    fields = {name: Dual(getattr(r, name).val.reshape(shape), getattr(r, name).der.reshape(shape))
+              for name in _FIELDS}
     if not np.allclose(fields["F"].val, F_target, rtol=1e-10, atol=0.0):
         bad = np.argmax(np.abs(fields["F"].val - F_target) / F_target)
         raise StressRatioUnattainable(
