@@ -12,7 +12,7 @@ Deuflhard's NLEQ), or, once the scaled step is below 1e-6 and the test only
 compares rounding errors, when the full step lowers the residual norm. Convergence is declared when the scaled full step is below
 ``xtol``, or when the simplified correction after an undamped step is (it is then the next
 Newton step to within a relative O(step), and is applied instead of linearising and
-factorising once more); the step is applied, so with quadratic convergence the error left
+factorising once more, or not at all when it is rounding noise); the step is applied, so with quadratic convergence the error left
 is about xtol^2.
 
 Failure (iteration cap, damping below ``lambda_min``, singular or non-finite
@@ -44,6 +44,9 @@ from ..errors import ConvergenceError, SolveTimeout
 
 #: below this scaled step the monotonicity test compares rounding errors
 ROUNDING_REGIME = 1e-6
+#: a scaled correction below this is rounding noise (a few hundred units of rounding in the
+#: unknowns): applying it would not make the solution more accurate
+ROUNDING_LEVEL = 1e-13
 
 _DEADLINE: contextvars.ContextVar[float | None] = contextvars.ContextVar("fem_chute_newton_deadline", default=None)
 
@@ -200,6 +203,13 @@ def newton(problem, x0, *, xtol: float = 1e-10, max_iterations: int = 40, lambda
             result.residual_norms.append(float(np.linalg.norm(problem.residual(x))))
             return result
         bar = np.inf if y_bar is None or lam != 1.0 else float(np.max(np.abs(y_bar)))
+        if bar <= ROUNDING_LEVEL:
+            # the correction is rounding noise: x is as accurate as x + correction, and its
+            # residual is known
+            result.step_norms.append(bar)
+            result.x, result.iterations = x, k
+            result.residual_norms.append(float(np.linalg.norm(trial_residual)))
+            return result
         if bar <= xtol:
             # the simplified correction after a full step is the next Newton step up to a relative
             # O(step): once below xtol it finishes without another linearisation and factorisation
