@@ -10,7 +10,8 @@ exclusive parts (a part's time excludes the timed parts it calls):
 * ``density_inversion``: the pointwise inversion of F(chi) (condensed form), without rheology,
 * ``linearize``, ``residual``, ``admissible``, ``scale``: the equations' own work (assembly,
   interpolation to quadrature points, caches),
-* ``splu`` and ``lu_solve``: sparse LU factorisation and triangular solves,
+* ``splu`` (sparse) or ``dense_lu`` (LAPACK, small systems) factorisation and ``lu_solve``,
+  the triangular solves,
 * ``newton_other``: the rest of the Newton loop (scaling the matrix, norms, Python).
 
 Every run starts on a fresh space (nothing remembered from the previous run); what the
@@ -35,6 +36,7 @@ from pathlib import Path
 
 import numpy as np
 import scipy.sparse.linalg as spla
+from scipy.linalg import lapack
 
 from fem_chute.fem.mesh import graded_nodes, layer_mesh
 from fem_chute.fem.space import LayerSpace
@@ -90,8 +92,9 @@ def _patch(timers: Timers):
     for module_name in ("fem_chute.fem.forms", "fem_chute.fem.equations", "fem_chute.fem.condensed",
                         "fem_chute.physics.normal_stress"):
         module = importlib.import_module(module_name)
-        if hasattr(module, "rheology"):
-            replace(module, "rheology", "rheology")
+        for attribute in ("rheology", "rheology_at"):      # rheology_at: the inversion's entry (newer code)
+            if hasattr(module, attribute):
+                replace(module, attribute, "rheology")
         if hasattr(module, "density_for_normal_stress"):
             replace(module, "density_for_normal_stress", "density_inversion")
     original_splu = spla.splu
@@ -103,6 +106,9 @@ def _patch(timers: Timers):
 
     spla.splu = splu
     undo.append((spla, "splu", original_splu))
+    # small systems are factorised densely by LAPACK (newer code: ``newton.DENSE_LU_MAX``)
+    replace(lapack, "dgetrf", "dense_lu")
+    replace(lapack, "dgetrs", "lu_solve")
 
     def restore():
         for obj, attribute, original in reversed(undo):
