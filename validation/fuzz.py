@@ -374,6 +374,23 @@ COLUMNS = ("index", "model", "pair", "e_n", "e_t", "phi_o", "theta_deg", "h", "b
            "newton_correction", "h_stop", "beta_fold", "detail")
 
 
+def source_commit() -> str:
+    """The git commit of the code under test (with ``+dirty`` if it has uncommitted changes)."""
+    import subprocess
+
+    import fem_chute
+
+    where = Path(fem_chute.__file__).resolve().parent
+    try:
+        head = subprocess.run(["git", "rev-parse", "HEAD"], cwd=where, capture_output=True, text=True,
+                              check=True).stdout.strip()
+        dirty = subprocess.run(["git", "status", "--porcelain", "--", "."], cwd=where, capture_output=True,
+                               text=True, check=True).stdout.strip()
+    except (OSError, subprocess.CalledProcessError):
+        return "unknown"
+    return head + ("+dirty" if dirty else "")
+
+
 def run(n: int, *, seed: int = 8, workers: int = 2, max_seconds: float = 30.0, start: int = 0,
         out: Path = RESULTS, niceness: int = 19, prefix: str = "fuzz", progress: bool = True) -> list[dict]:
     out.mkdir(parents=True, exist_ok=True)
@@ -393,7 +410,7 @@ def run(n: int, *, seed: int = 8, workers: int = 2, max_seconds: float = 30.0, s
                     counts = Counter(r["outcome"] for r in records)
                     print(f"[{k + 1}/{n}] {time.perf_counter() - began:.0f} s {dict(counts)}", flush=True)
     summary = summarise(records, seed=seed, max_seconds=max_seconds, workers=workers,
-                        wall_seconds=time.perf_counter() - began)
+                        wall_seconds=time.perf_counter() - began, commit=source_commit())
     write_outputs(records, summary, out, prefix)
     return records
 
