@@ -176,3 +176,22 @@ def test_results_do_not_depend_on_how_the_free_surface_is_resolved():
     q_plain, q_deep = scalars(*plain[:2], QUANTITIES), scalars(*deep[:2], QUANTITIES)
     for q in QUANTITIES:
         assert q_deep[q] == pytest.approx(q_plain[q], rel=1e-7), q
+
+
+def test_bulk_state_is_computed_once_per_material_and_inclination():
+    """A sweep over h, beta or rtol reuses the bulk state; another inclination, and a failed
+    search (nothing cached), are computed afresh."""
+    from fem_chute.errors import NoBulkState
+    from fem_chute.physics.bulk import bulk_state
+    from fem_chute.solvers.layer import bulk_for, bulk_of
+
+    scene = Scene(e_n=0.7, phi_o=0.6, h=100.0, beta=1.0)
+    first = bulk_for(scene)
+    assert bulk_for(scene.with_changes(h=37.0, beta=-0.2, rtol=1e-4)) is first
+    assert first == bulk_state(scene.material, phi_o=0.6)
+    assert bulk_for(scene.with_changes(phi_o=0.59)) is not first
+    misses = bulk_of.cache_info().misses
+    for _ in range(2):
+        with pytest.raises(NoBulkState):
+            bulk_for(scene.with_changes(theta_deg=80.0))
+    assert bulk_of.cache_info().misses == misses + 2

@@ -43,7 +43,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, replace
-from functools import cached_property
+from functools import cached_property, lru_cache
 
 import numpy as np
 
@@ -107,7 +107,14 @@ DILUTE_SEARCH = 1e-12
 
 
 def bulk_for(scene: Scene) -> BulkState:
-    """The bulk state of the scene: from phi_o, or from theta_deg by (3.11).
+    """The bulk state of the scene: from phi_o, or from theta_deg by (3.11) (see ``bulk_of``)."""
+    return bulk_of(scene.material, scene.phi_o, scene.theta_deg)
+
+
+@lru_cache(maxsize=256)
+def bulk_of(material, phi_o: float | None, theta_deg: float | None) -> BulkState:
+    """The bulk state of a material at phi_o, or else at theta_deg, cached: a sweep over h,
+    beta, rtol or the mesh solves (3.11) and its root search once per material and inclination.
 
     ``physics.bulk.density_for_inclination`` looks for phi_o in [1e-3, phi_max) on a
     grid uniform in ln(phi_max - phi), whose cells are about 0.03 wide at the dilute end.
@@ -119,10 +126,9 @@ def bulk_for(scene: Scene) -> BulkState:
     The same rule picks the root: the densest where phi_o decreases with theta, else
     the densest.
     """
-    material = scene.material
-    if scene.phi_o is not None:
-        return bulk_state(material, phi_o=scene.phi_o)
-    theta = float(np.radians(scene.theta_deg))
+    if phi_o is not None:
+        return bulk_state(material, phi_o=phi_o)
+    theta = float(np.radians(theta_deg))
     try:
         return bulk_state(material, theta=theta)
     except NoBulkState as exc:
@@ -130,9 +136,9 @@ def bulk_for(scene: Scene) -> BulkState:
         if phi is None:
             lo, hi = _attainable_range(material)
             raise NoBulkState(
-                f"no bulk density balances production and dissipation (3.11) at theta = {scene.theta_deg:.6g} deg; "
+                f"no bulk density balances production and dissipation (3.11) at theta = {theta_deg:.6g} deg; "
                 f"attainable range for phi in [{DILUTE_SEARCH:g}, {material.phi_max:g}) is {lo:.6g} .. {hi:.6g} deg",
-                theta_deg=scene.theta_deg, theta_min_deg=lo, theta_max_deg=hi) from exc
+                theta_deg=theta_deg, theta_min_deg=lo, theta_max_deg=hi) from exc
         return bulk_state(material, phi_o=phi)
 
 
