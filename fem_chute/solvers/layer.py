@@ -59,6 +59,7 @@ from ..physics.asymptotics import composite_temperature
 from ..physics.bulk import BulkState, bulk_state
 from ..physics.constitutive import chi_for_normal_stress, rheology, stress_ratio_discriminant
 from ..physics.hstop import dense_limit_hstop
+from ..physics.normal_stress import density_for_normal_stress
 from ..results import ErrorEstimate, LayerSolution, Profiles
 from ..scene import Scene
 from .bordered import FoldReached, ZeroAmplitudeReached, reach
@@ -444,7 +445,14 @@ def asymptotic_guess(equations, s: LayerSetup, mass: float) -> np.ndarray:
         return T_c
 
     def chi(xi):
-        return chi_for_normal_stress(material, tan_theta, p.c * mass * xi / T(xi))
+        target = p.c * mass * np.asarray(xi, dtype=float) / T(xi)
+        inside = target > 0                      # the free surface xi = 0 has phi = 0: chi = chi_0
+        values = np.full(target.shape, material.pair.chi_0 * (1.0 + 1e-12))
+        try:
+            values[inside] = density_for_normal_stress(material, tan_theta, target[inside]).chi
+        except StressRatioUnattainable:          # F_lim unknown (see above): bisection, clipped at the limit
+            values = chi_for_normal_stress(material, tan_theta, target)
+        return values
 
     return equations.from_fields(chi, T)
 
