@@ -20,7 +20,9 @@ clock starts and reported separately (``per_mesh_setup_ms``), as is the initial 
 
 Only public entry points are timed, so the same script measures the code before and after
 an optimisation. ``python3 -m validation.benchmark_profile [--output FILE] [--label NAME]``.
-The committed ``validation/results/profile.json`` compares two commits in alternation, each
+Each run also writes its table to ``validation/results/newton_step_cost.md`` (committed: the
+cost per step of the code as it is). The committed ``validation/results/profile.json`` is the
+record of one optimisation round (issue 6): it compares two commits in alternation, each
 from its own archive (``git archive <commit> fem_chute | tar -x -C /tmp/fem_<label>``, then
 ``PYTHONPATH=/tmp/fem_<label>:<repo> python3 -m validation.benchmark_profile`` from /tmp,
 three pairs, medians).
@@ -177,26 +179,32 @@ def run(repeats: int = 15) -> list[dict]:
 
 def report(rows: list[dict]) -> str:
     names = sorted({k for r in rows for k in r["breakdown_ms_per_step"]})
-    head = ["formulation", "p", "elements", "its", "ms/step"] + names
+    head = ["formulation", "p", "elements", "its", "ms/step"] + names + ["guess ms", "per-mesh setup ms"]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for r in rows:
         b = r["breakdown_ms_per_step"]
         lines.append("| " + " | ".join([r["formulation"], str(r["order"]), str(r["n_elements"]),
                                          str(r["newton_iterations"]), f"{r['ms_per_step']:.3f}"]
-                                        + [f"{b.get(n, 0.0):.3f}" for n in names]) + " |")
+                                        + [f"{b.get(n, 0.0):.3f}" for n in names]
+                                        + [f"{r['initial_guess_ms']:.3f}", f"{r['per_mesh_setup_ms']:.3f}"]) + " |")
     return "\n".join(lines)
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(prog="python3 -m validation.benchmark_profile")
     parser.add_argument("--output", default="validation/output/benchmark/profile.json")
+    parser.add_argument("--table", default="validation/results/newton_step_cost.md")
     parser.add_argument("--label", default="current")
     parser.add_argument("--repeats", type=int, default=15)
     args = parser.parse_args()
     rows = run(args.repeats)
     load = Path("/proc/loadavg").read_text().split()[0] if Path("/proc/loadavg").exists() else None
     write_json({"label": args.label, "load_average_1min": load, "cases": rows}, args.output)
-    print(report(rows))
+    table = report(rows)
+    Path(args.table).parent.mkdir(parents=True, exist_ok=True)
+    Path(args.table).write_text(f"Cost of a Newton step, ms (medians of {args.repeats} runs; label {args.label}, "
+                                f"load average {load}; python3 -m validation.benchmark_profile)\n\n{table}\n")
+    print(table)
 
 
 if __name__ == "__main__":
