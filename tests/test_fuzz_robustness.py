@@ -23,6 +23,8 @@ FOLD_IN_H_ADIABATIC = dict(model="rough", pair="carnahan-starling", e_n=0.980913
                            phi_o=0.3373074151034874, h=6.802652129104663, beta=0.0)                     # 48
 ENERGISED_UNREACHABLE = dict(model="rough", pair="torquato", e_n=0.7745452457834808, e_t=0.9982229351690308,
                              phi_o=0.3073513394980302, h=4.004102695982422, beta=-1.7956554654932657)    # 512
+DISSIPATIVE_UNREACHABLE = dict(model="rough", pair="torquato", e_n=0.8976621514565459, e_t=0.2832810474996277,
+                               phi_o=0.6334788554322623, h=18.038583160002023, beta=0.1508760317952804)  # 946
 MAXIMUM_AT_THE_BASE = dict(model="rough", pair="carnahan-starling", e_n=0.7056600053186239, e_t=0.698687261901753,
                            phi_o=0.3681000520777756, h=14.884607360700345, beta=-0.3471921759011296)    # 982
 
@@ -65,12 +67,27 @@ def test_energising_branch_ending_at_zero_base_temperature_is_beyond_its_end():
     assert solve(scene.with_changes(beta=0.5 * d["beta_fold"]), max_seconds=60).verification["passed"]
 
 
+def test_energising_fold_at_the_scene_h_found_around_the_thick_layer_fold():
+    """Before: every path from a flowing state ended before this thin energised scene (BranchEndsBeforeTarget).
+    Now: half-way to the thick layer's fold in beta, down in h to the scene's h, and along beta there - where
+    the branch folds, so the scene is beyond the fold at its own h; half-way back to where it was solved flows."""
+    scene = Scene(**ENERGISED_UNREACHABLE)
+    with pytest.raises(BeyondFold) as info:
+        solve(scene, max_seconds=60)
+    d = info.value.details
+    assert d["kind"] == "fold" and d["h"] == scene.h and scene.beta < d["beta_fold"] < d["beta_flowing"] < 0
+    between = solve(scene.with_changes(beta=0.5 * (d["beta_fold"] + d["beta_flowing"])), max_seconds=60)
+    assert between.verification["passed"]
+
+
 def test_scene_no_path_reaches_is_a_documented_non_convergence():
+    """A thin, nearly adiabatic layer whose adiabatic branch ends at the stress-ratio limit above its h
+    (33 d > 18 d), and whose thick layer reaches that limit in beta before beta d = 0.15."""
     with pytest.raises(BranchEndsBeforeTarget) as info:
-        solve(Scene(**ENERGISED_UNREACHABLE), max_seconds=60)
+        solve(Scene(**DISSIPATIVE_UNREACHABLE), max_seconds=60)
     exc = info.value
     assert isinstance(exc, ConvergenceError) and len(exc.path_ends) >= 2
-    assert "ended at a no-flow boundary" in str(exc) and exc.parameters["h"] == ENERGISED_UNREACHABLE["h"]
+    assert "ended at a no-flow boundary" in str(exc) and exc.parameters["h"] == DISSIPATIVE_UNREACHABLE["h"]
 
 
 def test_temperature_maximum_at_the_base_vertex():

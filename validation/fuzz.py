@@ -214,13 +214,14 @@ def justify(scene, exc) -> tuple[bool, str]:
     * no_boundary_layer: R_c <= 0 from ``physics.bulk.bulk_state``;
     * below_h_stop: h below the closed-form h_stop of ``physics.hstop``, below the energy
       bound recomputed here, or (fold in h) below the fold, with the scene at 1.25 h_fold flowing;
-    * beyond_fold: beta_fold between 0 and beta, with the scene at beta_fold/2 flowing;
+    * beyond_fold: beta_fold between beta_flowing (where the branch was solved at this h: 0
+      from an adiabatic base) and beta, with the scene half-way between them flowing;
     * stress_ratio_unattainable: the bulk balance on the secondary root (recomputed from
       Table 1), or the discriminant of (3.6) non-positive at some chi >= chi_o with the
-      scene on the near side of the branch's end (1.25 h_end or beta_end/2) flowing.
+      scene on the near side of the branch's end (1.25 h_end, or half-way from beta_flowing
+      to beta_end) flowing.
     """
     from fem_chute.physics.bulk import bulk_state, dense_limit
-    from fem_chute.physics.constitutive import rheology
     from fem_chute.physics.hstop import dense_limit_hstop
 
     material = scene.material
@@ -254,11 +255,11 @@ def justify(scene, exc) -> tuple[bool, str]:
         ok = scene.beta > 0 and scene.h * s.phi_o <= stop.M_stop
         return ok, f"h = {scene.h:.6g} <= closed-form h_stop = {stop.h_stop:.6g}"
     if reason == "beyond_fold":
-        bf = d.get("beta_fold")
-        if bf is None or not (scene.beta < bf < 0 or 0 < bf < scene.beta):
-            return False, f"beta_fold = {bf!r} not between 0 and beta = {scene.beta:g}"
-        ok, why = _neighbour_flows(scene, beta=0.5 * bf)
-        return ok, f"beta_fold = {bf:.6g} between 0 and beta = {scene.beta:g}; {why}"
+        bf, flowing = d.get("beta_fold"), d.get("beta_flowing", 0.0)
+        if bf is None or not (scene.beta < bf < flowing or flowing < bf < scene.beta):
+            return False, f"beta_fold = {bf!r} not between beta_flowing = {flowing:g} and beta = {scene.beta:g}"
+        ok, why = _neighbour_flows(scene, beta=0.5 * (bf + flowing))
+        return ok, f"beta_fold = {bf:.6g} between beta_flowing = {flowing:.4g} and beta = {scene.beta:g}; {why}"
     if reason == "stress_ratio_unattainable":
         if "G_balance" in d:     # the bulk balance only on the secondary root: recompute (3.6) at phi_o
             phi_o = scene.phi_o if scene.phi_o is not None else d["phi_o"]
@@ -279,7 +280,7 @@ def justify(scene, exc) -> tuple[bool, str]:
             ok, why = _neighbour_flows(scene, h=min(1.25 * d["h_end"], 1e6))
             return ok and scene.h < d["h_end"], f"{text}; h < h_end = {d['h_end']:.6g}; {why}"
         if d.get("kind") == "beta":
-            ok, why = _neighbour_flows(scene, beta=0.5 * d["beta_end"])
+            ok, why = _neighbour_flows(scene, beta=0.5 * (d["beta_end"] + d.get("beta_flowing", 0.0)))
             return ok, f"{text}; {why}"
         return False, f"{text}; but no located end (kind {d.get('kind')!r}): not a classification"
     return False, f"unknown reason {reason!r}"

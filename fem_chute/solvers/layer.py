@@ -52,7 +52,7 @@ from ..errors import (BelowHStop, BeyondFold, BranchEndsBeforeTarget, Convergenc
                       StressRatioUnattainable, check_range)
 from ..fem.condensed import CondensedLayerEquations
 from ..fem.equations import LayerEquations, LayerParameters
-from ..fem.mesh import LayerScales, graded_nodes, layer_mesh, read_mesh, refine_elements, subdivide
+from ..fem.mesh import LayerScales, graded_nodes, layer_mesh, read_mesh, subdivide
 from ..fem.outputs import Evaluator
 from ..fem.space import LayerSpace
 from ..physics.asymptotics import composite_temperature
@@ -612,25 +612,31 @@ def _thick_space(equations, s: LayerSetup, thick: float) -> LayerSpace:
     return LayerSpace(union_mesh(thick_nodes, equations.space.nodes), equations.space.order)
 
 
-def _from_thick_layer(equations, s: LayerSetup, options, stalled=None):
-    """continuation in h from a thick layer"""
+def _thick_start(equations, s: LayerSetup, options, beta: float):
+    """A solved thick layer at beta d = ``beta`` (the scene's, or 0 for an adiabatic start):
+    (thick mass, the scene's equations on the union of the thick and target meshes, solution).
+    Tried at M + 40 layer thicknesses (at least 4 M), then 16 times thicker: a thin adiabatic
+    layer's branch can end (at the stress-ratio limit) above the first."""
     M = s.mass
     first = max(4.0 * M, M + 40.0 * (s.scales.top_layer + s.scales.bottom_layer))
+    at_beta = s if beta == s.scene.beta else replace(s, scene=s.scene.with_changes(beta=beta))
     failures = []
     for thick in (first, 16.0 * first):
-        space = _thick_space(equations, s, thick)
-        target = equations_for(space, s)
-        at_thick = target.with_parameters(mass=thick)
+        target = equations_for(_thick_space(equations, s, thick), s)
+        at_thick = target.with_parameters(mass=thick, beta=beta)
         try:
-            start = newton(at_thick, asymptotic_guess(at_thick, s, thick), **options).x
-            break
+            return thick, target, newton(at_thick, asymptotic_guess(at_thick, at_beta, thick), **options).x
         except SolveTimeout:
             raise
         except ConvergenceError as exc:
             failures.append(f"h = {thick / s.state.phi_o:.4g} d: {exc.args[0].splitlines()[0]}")
-    else:
-        raise ConvergenceError("no thick-layer start converged (" + "; ".join(failures) + ")",
-                               parameters=options.get("parameters"))
+    raise ConvergenceError("no thick-layer start converged (" + "; ".join(failures) + ")",
+                           parameters=options.get("parameters"))
+
+
+def _from_thick_layer(equations, s: LayerSetup, options, stalled=None):
+    """continuation in h from a thick layer"""
+    thick, target, start = _thick_start(equations, s, options, s.scene.beta)
     return target, _continue_in_mass(target, s, start, thick, options)
 
 
@@ -712,65 +718,70 @@ def _from_adiabatic_base(equations, s: LayerSetup, options, stalled=None):
                                    f"({exc.reason}: {str(exc).splitlines()[0]})",
                                    parameters=options.get("parameters")) from None
     base_eq = start_eq.with_parameters(beta=s.scene.beta)
-    family = lambda b: base_eq.with_parameters(beta=b)
-    ell = base_eq.amplitude_functional("base_temperature")
-    ends_at_stress_limit = lambda x: base_eq.stress_ratio_margin(x) < s.stress_margin
+    return base_eq, _continue_in_beta(base_eq, s, start, 0.0, options, "an adiabatic base")
+
+
+def _continue_in_beta(target, s: LayerSetup, start, beta_from: float, options, origin: str) -> np.ndarray:
+    """From a solution ``start`` of ``target``'s equations (at the scene's mass) at beta d =
+    ``beta_from``, the solution at the scene's beta; the branch's end before it raises the
+    NoSteadyFlow it shows at this h (BeyondFold at a fold or where T_base falls to zero,
+    StressRatioUnattainable at the end of the principal root of (3.6)). ``details`` name
+    ``beta_flowing`` = beta_from, where the branch was solved at this h."""
+    beta = s.scene.beta
+    family = lambda b: target.with_parameters(beta=b)
+    ends_at_stress_limit = lambda x: target.stress_ratio_margin(x) < s.stress_margin
+    where = dict(beta=beta, beta_flowing=beta_from, h=s.scene.h, n_elements=target.space.n_elements)
     try:
-        return base_eq, reach(family, "beta", ell, start, 0.0, s.scene.beta, terminal=ends_at_stress_limit,
-                              newton_options=options)
+        return reach(family, "beta", target.amplitude_functional("base_temperature"), start, beta_from, beta,
+                     terminal=ends_at_stress_limit, newton_options=options)
     except ZeroAmplitudeReached as end:
-        if s.scene.beta > 0:
-            raise ConvergenceError(f"continuing in beta from an adiabatic base, the base temperature falls to zero at "
-                                   f"beta d = {end.p_zero:.6g} before {s.scene.beta:g}",
+        if beta > 0:
+            raise ConvergenceError(f"continuing in beta from {origin}, the base temperature falls to zero at "
+                                   f"beta d = {end.p_zero:.6g} before {beta:g}",
                                    parameters=options.get("parameters")) from None
         raise BeyondFold(
-            f"beta d = {s.scene.beta:g} is beyond the end of the steady branch from an adiabatic base at beta d = "
+            f"beta d = {beta:g} is beyond the end of the steady branch from {origin} at beta d = "
             f"{end.p_zero:.8g}, where the base temperature falls to zero (h = {s.scene.h:g} d; T_base "
             f"{end.point.tau:.3g} at beta d = {end.point.p:.8g}): no steady state on this branch for beta d < "
-            f"{end.p_zero:.6g}", beta=s.scene.beta, beta_fold=end.p_zero, T_base_fold=0.0, h=s.scene.h,
-            n_elements=base_eq.space.n_elements, kind="zero_base_temperature") from None
+            f"{end.p_zero:.6g}", beta_fold=end.p_zero, T_base_fold=0.0, kind="zero_base_temperature",
+            **where) from None
     except FoldReached as fold:
         beta_fold = fold.point.p
         raise BeyondFold(
-            f"beta d = {s.scene.beta:g} is beyond the fold of the steady branch at beta d = {beta_fold:.8g} "
-            f"(h = {s.scene.h:g} d; base temperature {fold.point.tau:.6g} at the fold): "
-            f"no steady state for beta d {'<' if beta_fold < 0 else '>'} {beta_fold:.6g}",
-            beta=s.scene.beta, beta_fold=beta_fold, T_base_fold=fold.point.tau, h=s.scene.h,
-            n_elements=base_eq.space.n_elements, kind="fold") from None
+            f"beta d = {beta:g} is beyond the fold of the steady branch from {origin} at beta d = "
+            f"{beta_fold:.8g} (h = {s.scene.h:g} d; base temperature {fold.point.tau:.6g} at the fold): "
+            f"no steady state for beta d {'<' if beta_fold < beta_from else '>'} {beta_fold:.6g}",
+            beta_fold=beta_fold, T_base_fold=fold.point.tau, kind="fold", **where) from None
     except SolveTimeout:
         raise
     except ConvergenceError as exc:
         end = exc.last_iterate
-        if end is not None and np.size(end) == base_eq.n_unknowns:
-            margin = base_eq.stress_ratio_margin(end)
+        if end is not None and np.size(end) == target.n_unknowns:
+            margin = target.stress_ratio_margin(end)
             if margin < s.stress_margin:
                 beta_end = exc.parameters.get("parameter")
-                chi_b, T_b = base_eq.base_values(end)
+                chi_b, T_b = target.base_values(end)
                 raise StressRatioUnattainable(
-                    f"the steady branch from an adiabatic base ends at beta d = {beta_end:.6g} before reaching "
-                    f"{s.scene.beta:g}: the base layer needs a density at which the stress ratio (3.6) has no "
+                    f"the steady branch from {origin} ends at beta d = {beta_end:.6g} before reaching "
+                    f"{beta:g}: the base layer needs a density at which the stress ratio (3.6) has no "
                     f"real root (relative discriminant {margin:.2e} at the end)",
-                    beta=s.scene.beta, beta_end=beta_end, discriminant=margin, chi_base=chi_b, T_base=T_b,
-                    h=s.scene.h, kind="beta") from None
+                    beta_end=beta_end, discriminant=margin, chi_base=chi_b, T_base=T_b, kind="beta",
+                    **where) from None
         raise
 
 
 def _from_thick_layer_via_beta(equations, s: LayerSetup, options, stalled=None):
     """continuation in beta on a thick layer, then in h"""
-    M, beta = s.mass, s.scene.beta
-    thick = max(4.0 * M, M + 40.0 * (s.scales.top_layer + s.scales.bottom_layer))
-    space = _thick_space(equations, s, thick)
-    adiabatic = replace(s, scene=s.scene.with_changes(beta=0.0))
-    target = equations_for(space, s)
-    start_eq = target.with_parameters(mass=thick, beta=0.0)
-    start = newton(start_eq, asymptotic_guess(start_eq, adiabatic, thick), **options).x
+    beta = s.scene.beta
+    thick, target, start = _thick_start(equations, s, options, 0.0)
     by_beta = lambda b: target.with_parameters(mass=thick, beta=b)
     try:
         x = reach(by_beta, "beta", target.amplitude_functional("base_temperature"), start, 0.0, beta,
                   terminal=lambda x: target.stress_ratio_margin(x) < s.stress_margin, newton_options=options)
     except FoldReached as fold:
-        raise _PathEnded(f"on the thick layer (h = {thick / s.state.phi_o:.4g} d) the branch folds in beta at "
-                         f"beta d = {fold.point.p:.6g}, before {beta:g}", parameters=options.get("parameters"))
+        ended = (f"on the thick layer (h = {thick / s.state.phi_o:.4g} d) the branch folds in beta at "
+                 f"beta d = {fold.point.p:.6g}, before {beta:g}")
+        return target, _around_the_end(target, s, start, thick, 0.5 * fold.point.p, options, ended)
     except ZeroAmplitudeReached as end:
         raise _PathEnded(f"on the thick layer (h = {thick / s.state.phi_o:.4g} d) the base temperature falls to "
                          f"zero at beta d = {end.p_zero:.6g}, before {beta:g}",
@@ -779,11 +790,31 @@ def _from_thick_layer_via_beta(equations, s: LayerSetup, options, stalled=None):
         raise
     except ConvergenceError as exc:
         if _ended_at_stress_limit(exc, target, s):
-            raise _PathEnded(f"on the thick layer (h = {thick / s.state.phi_o:.4g} d) the branch reaches the end of "
-                             f"the principal root of (3.6) at beta d = {exc.parameters.get('parameter'):.6g}, before "
-                             f"{beta:g}", parameters=options.get("parameters")) from None
+            beta_end = exc.parameters.get("parameter")
+            ended = (f"on the thick layer (h = {thick / s.state.phi_o:.4g} d) the branch reaches the end of the "
+                     f"principal root of (3.6) at beta d = {beta_end:.6g}, before {beta:g}")
+            return target, _around_the_end(target, s, start, thick, 0.5 * beta_end, options, ended)
         raise
     return target, _continue_in_mass(target, s, x, thick, options)
+
+
+def _around_the_end(target, s: LayerSetup, start, thick: float, beta_mid: float, options, ended: str):
+    """Where the thick layer's branch ends in beta before the scene's beta (``ended``): on the
+    thick layer to beta_mid (half-way to that end), in h at beta_mid down to the scene's h, and
+    in beta from there. The last leg is at the scene's h, so where it ends it decides the scene
+    (``_continue_in_beta``); an end of the first two legs only ends this path."""
+    at_mid = replace(s, scene=s.scene.with_changes(beta=beta_mid))
+    try:
+        x = reach(lambda b: target.with_parameters(mass=thick, beta=b), "beta",
+                  target.amplitude_functional("base_temperature"), start, 0.0, beta_mid, newton_options=options)
+        x = _continue_in_mass(target.with_parameters(beta=beta_mid), at_mid, x, thick, options)
+    except SolveTimeout:
+        raise
+    except (NoSteadyFlow, ConvergenceError, FoldReached, ZeroAmplitudeReached) as exc:
+        why = f"{exc.reason}: " if isinstance(exc, NoSteadyFlow) else ""
+        raise _PathEnded(f"{ended}; from beta d = {beta_mid:.4g} there, the continuation in h ends ({why}"
+                         f"{str(exc).splitlines()[0]})", parameters=options.get("parameters")) from None
+    return _continue_in_beta(target, s, x, beta_mid, options, f"the state at this h with beta d = {beta_mid:.4g}")
 
 
 class _PathPoint:
@@ -806,18 +837,13 @@ class _PathPoint:
 def _from_thick_layer_diagonally(equations, s: LayerSetup, options, stalled=None):
     """continuation along a straight path in (ln h, beta) from an adiabatic thick layer"""
     M, beta = s.mass, s.scene.beta
-    thick = max(4.0 * M, M + 40.0 * (s.scales.top_layer + s.scales.bottom_layer))
-    space = _thick_space(equations, s, thick)
-    adiabatic = replace(s, scene=s.scene.with_changes(beta=0.0))
-    target = equations_for(space, s)
+    thick, target, start = _thick_start(equations, s, options, 0.0)
     log_ratio = np.log(M / thick)
 
     def family(t):
         mass = thick * np.exp(t * log_ratio) if t < 1.0 else M
         return _PathPoint(target.with_parameters(mass=mass, beta=t * beta), mass * log_ratio, beta)
 
-    start_eq = target.with_parameters(mass=thick, beta=0.0)
-    start = newton(start_eq, asymptotic_guess(start_eq, adiabatic, thick), **options).x
     try:
         x = reach(family, "t", target.amplitude_functional("mean_temperature"), start, 0.0, 1.0,
                   terminal=lambda x: target.stress_ratio_margin(x) < s.stress_margin, newton_options=options)
