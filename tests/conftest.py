@@ -1,4 +1,3 @@
-import numpy as np
 import pytest
 
 from fem_chute.physics.material import Material

@@ -21,8 +21,6 @@ import time
 import warnings
 from pathlib import Path
 
-import numpy as np
-
 from fem_chute.errors import NoSteadyFlow
 from fem_chute.io.jsonio import write_json
 from fem_chute.scene import QUANTITIES, Scene
