@@ -23,8 +23,11 @@ FOLD_IN_H_ADIABATIC = dict(model="rough", pair="carnahan-starling", e_n=0.980913
                            phi_o=0.3373074151034874, h=6.802652129104663, beta=0.0)                     # 48
 ENERGISED_UNREACHABLE = dict(model="rough", pair="torquato", e_n=0.7745452457834808, e_t=0.9982229351690308,
                              phi_o=0.3073513394980302, h=4.004102695982422, beta=-1.7956554654932657)    # 512
-DISSIPATIVE_UNREACHABLE = dict(model="rough", pair="torquato", e_n=0.8976621514565459, e_t=0.2832810474996277,
-                               phi_o=0.6334788554322623, h=18.038583160002023, beta=0.1508760317952804)  # 946
+DISSIPATIVE_BEYOND_THE_LIMIT = dict(model="rough", pair="torquato", e_n=0.8976621514565459, e_t=0.2832810474996277,
+                                    phi_o=0.6334788554322623, h=18.038583160002023, beta=0.1508760317952804)  # 946
+DISSIPATIVE_UNREACHABLE = dict(model="rough", pair="carnahan-starling", e_n=0.8643966164108421,
+                               e_t=0.9321243751385044, phi_o=0.3236192680993386, h=3.0599095231124687,
+                               beta=0.18403836818777658)                                                # 8300
 MAXIMUM_AT_THE_BASE = dict(model="rough", pair="carnahan-starling", e_n=0.7056600053186239, e_t=0.698687261901753,
                            phi_o=0.3681000520777756, h=14.884607360700345, beta=-0.3471921759011296)    # 982
 
@@ -80,9 +83,23 @@ def test_energising_fold_at_the_scene_h_found_around_the_thick_layer_fold():
     assert between.verification["passed"]
 
 
+def test_dissipative_limit_at_the_scene_h_found_from_the_energised_side():
+    """Before: BranchEndsBeforeTarget. The adiabatic branch ends at the stress-ratio limit above this h (33 d >
+    18 d) and the thick layer reaches that limit in beta before beta d = 0.15; from the energised side (a hot
+    base keeps the density below the limit) the branch at this h is followed up in beta to where the limit
+    ends it, below the scene's beta: no steady flow at this h, and half-way back it flows."""
+    scene = Scene(**DISSIPATIVE_BEYOND_THE_LIMIT)
+    with pytest.raises(StressRatioUnattainable) as info:
+        solve(scene, max_seconds=60)
+    d = info.value.details
+    assert d["kind"] == "beta" and d["h"] == scene.h and d["beta_flowing"] < d["beta_end"] < scene.beta
+    between = solve(scene.with_changes(beta=0.5 * (d["beta_end"] + d["beta_flowing"])), max_seconds=60)
+    assert between.verification["passed"]
+
+
 def test_scene_no_path_reaches_is_a_documented_non_convergence():
-    """A thin, nearly adiabatic layer whose adiabatic branch ends at the stress-ratio limit above its h
-    (33 d > 18 d), and whose thick layer reaches that limit in beta before beta d = 0.15."""
+    """A thin layer below the adiabatic branch's fold in h (55 d > 3.1 d), whose thick layer folds in beta
+    before beta d = 0.18; the legs in h end before the scene's h on both sides of beta = 0."""
     with pytest.raises(BranchEndsBeforeTarget) as info:
         solve(Scene(**DISSIPATIVE_UNREACHABLE), max_seconds=60)
     exc = info.value

@@ -759,7 +759,7 @@ def _continue_in_beta(target, s: LayerSetup, start, beta_from: float, options, o
         if end is not None and np.size(end) == target.n_unknowns:
             margin = target.stress_ratio_margin(end)
             if margin < s.stress_margin:
-                beta_end = exc.parameters.get("parameter")
+                beta_end = float(exc.parameters.get("parameter"))
                 chi_b, T_b = target.base_values(end)
                 raise StressRatioUnattainable(
                     f"the steady branch from {origin} ends at beta d = {beta_end:.6g} before reaching "
@@ -801,20 +801,58 @@ def _from_thick_layer_via_beta(equations, s: LayerSetup, options, stalled=None):
 def _around_the_end(target, s: LayerSetup, start, thick: float, beta_mid: float, options, ended: str):
     """Where the thick layer's branch ends in beta before the scene's beta (``ended``): on the
     thick layer to beta_mid (half-way to that end), in h at beta_mid down to the scene's h, and
-    in beta from there. The last leg is at the scene's h, so where it ends it decides the scene
-    (``_continue_in_beta``); an end of the first two legs only ends this path."""
+    in beta from there. If the leg in h ends for a dissipative beta_mid, the same on the
+    energised side (half-way to the thick layer's fold in beta < 0), whose hotter base keeps
+    the density below the stress-ratio limit. The last leg is at the scene's h, so where it
+    ends it decides the scene (``_continue_in_beta``); an end of the first legs only ends this path."""
+    tried = [ended]
+    for attempt in range(2):
+        try:
+            x = _down_at_beta(target, s, start, thick, beta_mid, options)
+            return _continue_in_beta(target, s, x, beta_mid, options,
+                                     f"the state at this h with beta d = {beta_mid:.4g}")
+        except _PathEnded as exc:
+            tried.append(exc.args[0])
+            if attempt or beta_mid < 0:
+                break
+            beta_mid = 0.5 * _energised_end(target, start, thick, options)
+    raise _PathEnded("; ".join(tried), parameters=options.get("parameters"))
+
+
+def _down_at_beta(target, s: LayerSetup, start, thick: float, beta_mid: float, options) -> np.ndarray:
+    """From the adiabatic thick layer ``start``: in beta to beta_mid, then in h to the scene's h."""
     at_mid = replace(s, scene=s.scene.with_changes(beta=beta_mid))
     try:
         x = reach(lambda b: target.with_parameters(mass=thick, beta=b), "beta",
                   target.amplitude_functional("base_temperature"), start, 0.0, beta_mid, newton_options=options)
-        x = _continue_in_mass(target.with_parameters(beta=beta_mid), at_mid, x, thick, options)
+        return _continue_in_mass(target.with_parameters(beta=beta_mid), at_mid, x, thick, options)
     except SolveTimeout:
         raise
     except (NoSteadyFlow, ConvergenceError, FoldReached, ZeroAmplitudeReached) as exc:
         why = f"{exc.reason}: " if isinstance(exc, NoSteadyFlow) else ""
-        raise _PathEnded(f"{ended}; from beta d = {beta_mid:.4g} there, the continuation in h ends ({why}"
+        raise _PathEnded(f"from beta d = {beta_mid:.4g} on the thick layer, the continuation in h ends ({why}"
                          f"{str(exc).splitlines()[0]})", parameters=options.get("parameters")) from None
-    return _continue_in_beta(target, s, x, beta_mid, options, f"the state at this h with beta d = {beta_mid:.4g}")
+
+
+#: how far an energised thick layer is followed in beta d looking for its fold
+ENERGISED_PROBE = -10.0
+
+
+def _energised_end(target, start, thick: float, options) -> float:
+    """beta d < 0 where the adiabatic thick layer's branch ends (its fold, or T_base = 0)."""
+    try:
+        reach(lambda b: target.with_parameters(mass=thick, beta=b), "beta",
+              target.amplitude_functional("base_temperature"), start, 0.0, ENERGISED_PROBE, newton_options=options)
+    except FoldReached as fold:
+        return fold.point.p
+    except ZeroAmplitudeReached as end:
+        return end.p_zero
+    except SolveTimeout:
+        raise
+    except ConvergenceError as exc:
+        raise _PathEnded(f"the thick layer's energised branch stalls ({str(exc).splitlines()[0]})",
+                         parameters=options.get("parameters")) from None
+    return ENERGISED_PROBE
 
 
 class _PathPoint:
