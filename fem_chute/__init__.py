@@ -5,6 +5,8 @@ The public API, re-exported here (each object lives in the module named beside i
 * ``Material`` (physics.material), ``Scene`` (scene): plain validated data in.
 * ``bulk_state`` (physics.bulk): the bulk state and boundary-layer parameters of sections 3-4.
 * ``solve`` (solvers.layer): the complete model, mesh-adaptive, with error estimates.
+* ``solve_tiered`` (solvers.tiers.solve): the requested scalars from the cheapest model (bulk state,
+  composite asymptotics, (6.4), complete model) whose error estimate meets a tolerance.
 * ``complete_hstop``, ``simplified_hstop_continuation`` (solvers.hstop): h_stop by continuation;
   ``simplified_hstop``, ``dense_limit_hstop`` (physics.hstop): the closed forms of the linear limit.
 * ``sweep``, ``grid`` (sweep): parameter grids through any concurrent.futures executor.
@@ -14,19 +16,21 @@ Units: particle mass = diameter d = g = 1; beta means beta d; angles in radians 
 physics layer and in degrees (``theta_deg``) in scenes and outputs.
 """
 
-from .errors import (BelowHStop, BeyondFold, ConvergenceError, FemChuteError, InvalidInputError, NoBoundaryLayer,
-                     NoBulkState, NoSteadyFlow, SolveTimeout, StressRatioUnattainable)
+from .errors import (BelowHStop, BeyondFold, BranchEndsBeforeTarget, ConvergenceError, FemChuteError,
+                     InvalidInputError, NoBoundaryLayer, NoBulkState, NoSteadyFlow, SolveTimeout,
+                     StressRatioUnattainable)
 from .physics.bulk import bulk_state
 from .physics.hstop import dense_limit_hstop, simplified_hstop
 from .physics.material import Material
 from .scene import Scene
 from .solvers.hstop import complete_hstop, simplified_hstop_continuation
 from .solvers.layer import solve
+from .solvers.tiers import solve as solve_tiered
 from .sweep import grid, sweep
 
 __version__ = "0.1.0"
 
-__all__ = ["Material", "Scene", "bulk_state", "solve", "complete_hstop", "simplified_hstop_continuation",
+__all__ = ["Material", "Scene", "bulk_state", "solve", "solve_tiered", "complete_hstop", "simplified_hstop_continuation",
            "simplified_hstop", "dense_limit_hstop", "sweep", "grid", "FemChuteError", "InvalidInputError",
            "NoSteadyFlow", "BelowHStop", "NoBoundaryLayer", "BeyondFold", "StressRatioUnattainable", "NoBulkState",
-           "ConvergenceError", "SolveTimeout"]
+           "ConvergenceError", "SolveTimeout", "BranchEndsBeforeTarget"]

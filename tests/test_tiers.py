@@ -68,3 +68,11 @@ def test_invalid_requests():
         tiers.solve(scene, 0.1, ("T_surface",))
     summary = tiers.solve(scene, 0.3, ("flow_rate",)).summary()
     assert summary["tier"] and np.isfinite(summary["values"]["flow_rate"])
+
+
+def test_the_public_api_exports_the_tiered_solver():
+    import fem_chute
+
+    assert fem_chute.solve_tiered is tiers.solve and "solve_tiered" in fem_chute.__all__
+    result = fem_chute.solve_tiered(fem_chute.Scene(e_n=0.7, phi_o=0.6, h=400.0, beta=1.0), 0.1, ["flow_rate"])
+    assert result.tier == "bulk" and result.error_estimate["flow_rate"] <= 0.1
