@@ -20,7 +20,7 @@ reproducible on its own.
 
     nice -n 19 python3 -m validation.fuzz --n 10000 --workers 2 --max-seconds 30
 
-writes to ``validation/results/``: ``fuzz_scenes.csv`` (one row per scene; the
+writes to ``validation/results/``: ``fuzz_scenes.csv`` (one row per scene, committed gzipped; the
 untruncated messages go to ``fuzz_scenes_detail.csv``),
 ``fuzz_summary.json`` (counts by outcome and reason, rates, timings),
 ``fuzz_outcomes.csv`` (the outcome table) and ``fuzz_map.png`` (where each
