@@ -55,7 +55,9 @@ def natural_continuation(family, x0, p0: float, p_target: float, *, initial_step
     path = ContinuationPath([p0], [np.array(x0, copy=True)], [0])
     for _ in range(max_steps):
         p_prev = path.parameter
-        p_next = p_prev + direction * min(step, abs(p_target - p_prev))
+        # the last step lands on p_target exactly: p_prev + (p_target - p_prev) can round past it,
+        # and a march past the target would go on away from it
+        p_next = p_target if abs(p_target - p_prev) <= step else p_prev + direction * step
         equations = family(p_next)
         guess = path.x
         if len(path.solutions) > 1:
