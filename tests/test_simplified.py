@@ -123,3 +123,13 @@ def test_invalid_parameters():
         SimplifiedParameters(A=-1.0, h=10.0, beta=1.0)
     with pytest.raises(InvalidInputError):
         solve_equation(0.1, 20.0, 1.0, rtol=0.5)
+
+
+def test_profile_evaluation_takes_depths_rounded_just_outside_the_layer():
+    """A complete-model depth m/M at the base rounds to 1 + 2.2e-16 (h = 50 d of the uniform
+    validation's separated scene): evaluated as the base, while depths truly outside are refused."""
+    sol = solve_equation(0.1, 10.0, 1.0, rtol=1e-8)
+    assert sol.v_at(np.array([1.0 + 2.2e-16, -1e-17])) == pytest.approx([sol.v_base, sol.v_top], rel=1e-14)
+    for outside in (1.0 + 1e-9, -1e-9, np.nan):
+        with pytest.raises(InvalidInputError, match="Y. must lie in"):
+            sol.v_at(np.array([0.5, outside]))

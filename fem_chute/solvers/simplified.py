@@ -44,6 +44,8 @@ from .top_layer import top_layer_w
 
 MAX_REFINEMENTS = 12
 SCALARS = ("v_top", "v_base", "v_max")
+#: how far outside [0, 1] a depth Y* may lie by rounding (m/M at the base) and still be evaluated
+ROUNDING = 1e-12
 
 
 @dataclass(frozen=True)
@@ -88,10 +90,12 @@ class SimplifiedSolution:
         return self.Y_star / self.v**2
 
     def v_at(self, Y_star) -> np.ndarray:
-        """v at depths Y* in [0, 1] (the finite element function itself)."""
+        """v at depths Y* in [0, 1] (the finite element function itself). Values within 1e-12
+        outside are taken as the end points: a depth m/M computed at the base rounds to 1 + eps."""
         Y = np.asarray(Y_star, dtype=float)
-        if np.any((Y < 0) | (Y > 1)) or not np.all(np.isfinite(Y)):
-            raise InvalidInputError("Y* must lie in [0, 1]")
+        if not np.all(np.isfinite(Y)) or np.any((Y < -ROUNDING) | (Y > 1 + ROUNDING)):
+            raise InvalidInputError(f"Y* must lie in [0, 1], got values in [{np.min(Y):.17g}, {np.max(Y):.17g}]")
+        Y = np.clip(Y, 0.0, 1.0)
         return (self.space.evaluation_matrix(Y.ravel()) @ self.dofs).reshape(Y.shape)
 
 
