@@ -755,19 +755,17 @@ def _continue_in_beta(target, s: LayerSetup, start, beta_from: float, options, o
     except SolveTimeout:
         raise
     except ConvergenceError as exc:
-        end = exc.last_iterate
-        if end is not None and np.size(end) == target.n_unknowns:
-            margin = target.stress_ratio_margin(end)
-            if margin < s.stress_margin:
-                beta_end = float(exc.parameters.get("parameter"))
-                chi_b, T_b = target.base_values(end)
-                raise StressRatioUnattainable(
-                    f"the steady branch from {origin} ends at beta d = {beta_end:.6g} before reaching "
-                    f"{beta:g}: the base layer needs a density at which the stress ratio (3.6) has no "
-                    f"real root (relative discriminant {margin:.2e} at the end)",
-                    beta_end=beta_end, discriminant=margin, chi_base=chi_b, T_base=T_b, kind="beta",
-                    **where) from None
-        raise
+        if not _ended_at_stress_limit(exc, target, s):
+            raise
+        end, beta_end = exc.last_iterate, float(exc.parameters["parameter"])
+        margin = target.stress_ratio_margin(end)
+        chi_b, T_b = target.base_values(end)
+        raise StressRatioUnattainable(
+            f"the steady branch from {origin} ends at beta d = {beta_end:.6g} before reaching "
+            f"{beta:g}: the base layer needs a density at which the stress ratio (3.6) has no "
+            f"real root (relative discriminant {margin:.2e} at the end)",
+            beta_end=beta_end, discriminant=margin, chi_base=chi_b, T_base=T_b, kind="beta",
+            **where) from None
 
 
 def _from_thick_layer_via_beta(equations, s: LayerSetup, options, stalled=None):

@@ -46,7 +46,7 @@ import scipy.sparse.linalg as spla
 from skfem import LinearForm
 
 from ..errors import ConvergenceError, StressRatioUnattainable
-from ..fem.forms import point_coefficients
+from ..fem.forms import coefficients_of
 from ..physics.constitutive import rheology
 
 #: relative residual of each equation, base condition, mass and energy balance
@@ -98,7 +98,8 @@ def verify(equations, x) -> dict:
         chi_q, T_q = equations.quadrature_fields(x)
         chi_q, T_q = np.asarray(chi_q), np.asarray(T_q)
         phi_q = p.material.pair.phi(chi_q)
-        pc = point_coefficients(p.material, p.tan_theta, chi_q, T_q)
+        r_q = rheology(p.material, p.tan_theta, chi=chi_q)
+        pc = coefficients_of(r_q, T_q)
         r = equations.residual(x)
     except StressRatioUnattainable as exc:
         _fail(f"the stress ratio has no real root at the solution ({exc})", {}, x)
@@ -113,7 +114,6 @@ def verify(equations, x) -> dict:
     energy = float(np.linalg.norm(r[-N:]) / np.linalg.norm(_energy_size.assemble(basis, a=pc.a, b=pc.b, T=T_f,
                                                                                  M=p.mass)))
     production = float(p.mass * np.sum(pc.b * basis.dx))
-    r_q = rheology(p.material, p.tan_theta, chi=chi_q)
     turnover_q = (2.0 * r_q.mu.val * r_q.G.val**2 - r_q.S.val) / r_q.phi.val * T_q**1.5   # (mu G^2 + eps^2 D) T^3/2/phi
     chi_b, T_b = equations.base_values(x)
     K_b = float(rheology(p.material, p.tan_theta, chi=np.array([chi_b])).K.val[0])
