@@ -26,13 +26,14 @@ from tqdm import tqdm
 from .errors import ConvergenceError, InvalidInputError, NoSteadyFlow
 from .io.export import FORMATS, ProfileData, export, read_profile_json, write_vtu
 from .io.jsonio import dumps, write_json
-from .io.plots import plot_existence_map, plot_hstop_curves, plot_profiles, point_label, save_figure
+from .io.plots import describe_scene, plot_existence_map, plot_hstop_curves, plot_profiles, point_label, save_figure
 from .io.scenefile import read_scene_file, write_scene_file
 from .physics.models import PARTICLE_MODELS
 from .physics.pair import PAIR_FUNCTIONS
 from .scene import Scene
 from .solvers.layer import bulk_for, solve
-from .sweep import HSTOP_METHODS, KINDS, grid, hstop_record, outcome_of, parse_axis, points_from_table, simplified_hstop_record, sweep
+from .sweep import (HSTOP_METHODS, KINDS, grid, hstop_curve, hstop_record, outcome_of, parse_axis, points_from_table,
+                    simplified_hstop_record, sweep)
 
 EXIT_OK, EXIT_UNEXPECTED, EXIT_INVALID, EXIT_NO_FLOW, EXIT_NOT_CONVERGED, EXIT_VALIDATION_FAILED = 0, 1, 2, 3, 4, 5
 
@@ -290,20 +291,29 @@ def sweep_executor(args):
         yield client.get_executor()
 
 
-def sweep_figures(result, kind: str, outdir: Path) -> list[Path]:
-    """h_stop curves (h_stop kinds); for solve, an existence map (2 or more parameters) and the
-    profiles of the flowing points (when there are at most MAX_PROFILE_CURVES)."""
+def sweep_figures(result, kind: str, outdir: Path, base: Scene) -> list[Path]:
+    """h_stop curves (h_stop kinds); for solve, an existence map (2 or more parameters, with the
+    h_stop boundary when one of them is h) and the profiles of the flowing points (when there are
+    at most MAX_PROFILE_CURVES). Titles name the material and the scene."""
     names = result.parameters
+    scene = base.to_dict()
     if kind != "solve":
-        title = "simplified equation (6.4)" if kind == "hstop-simplified" else "complete model"
+        title = ("$h_\\mathrm{stop}$ of the simplified equation (6.4)" if kind == "hstop-simplified" else
+                 "$h_\\mathrm{stop}$ of the complete model: " + describe_scene(scene, names, leave_out=("h",)))
         return save_figure(plot_hstop_curves(result.records, names[0], names[1:], title=title), outdir / "hstop")
     paths = []
+    title = describe_scene(scene, names)
     if len(names) >= 2:
-        paths += save_figure(plot_existence_map(result.records, names[0], names[1]), outdir / "existence")
+        x, y = names[0], names[1]
+        other = x if y == "h" else y if x == "h" else None
+        boundary = (hstop_curve(base, other, [r[other] for r in result.records if r.get(other) is not None])
+                    if other in KINDS["hstop"] else None)
+        paths += save_figure(plot_existence_map(result.records, x, y, title=title, hstop=boundary),
+                             outdir / "existence")
     flowing = [(r, s) for r, s in zip(result.records, result.solutions) if s is not None]
     if 0 < len(flowing) <= MAX_PROFILE_CURVES:
         labels = [point_label(r, names) for r, _ in flowing]
-        paths += save_figure(plot_profiles([ProfileData.from_solution(s) for _, s in flowing], labels),
+        paths += save_figure(plot_profiles([ProfileData.from_solution(s) for _, s in flowing], labels, title=title),
                              outdir / "profiles")
     return paths
 
@@ -328,7 +338,7 @@ def command_sweep(args) -> int:
         lines.append(f"  [{r['index']}] {where}: {r['status']} {shown}")
     if outdir is not None:
         files = [result.write_csv(outdir / "sweep.csv"), write_json(report, outdir / "sweep.json")]
-        files += sweep_figures(result, kind, outdir)
+        files += sweep_figures(result, kind, outdir, scene)
         report["output_files"] = [str(p) for p in files]
         lines.append(files_line(files))
     emit(args, report, lines)

@@ -160,6 +160,31 @@ def hstop_record(scene: Scene, method: str = "continuation") -> dict:
             "G_c": stop.G_c, **common}
 
 
+def hstop_curve(base: Scene, name: str, values: Iterable[float], n: int = 60) -> list[tuple[float, float | None]]:
+    """h_stop (in d) of the complete model's closed form along one scene parameter.
+
+    ``name`` is phi_o, theta_deg, e_n, e_t or beta; ``n`` points span the range of
+    ``values`` (geometrically when it is positive and spans a factor 4 or more).
+    Returns (value, h_stop) pairs, h_stop None where there is none (no bulk state,
+    no boundary layer, beta <= 0, ...): the boundary an existence map over (name, h)
+    draws.
+    """
+    if name not in KINDS["hstop"]:
+        raise InvalidInputError(f"h_stop depends on {', '.join(KINDS['hstop'])}, not on {name!r}")
+    v = np.asarray(list(values), dtype=float)
+    if not v.size:
+        raise InvalidInputError("hstop_curve needs at least one value")
+    lo, hi = float(v.min()), float(v.max())
+    grid = np.geomspace(lo, hi, n) if lo > 0 and hi / lo >= 4.0 else np.linspace(lo, hi, n)
+    out = []
+    for value in grid:
+        try:
+            out.append((float(value), hstop_record(base.with_changes(**{name: float(value)}), "closed-form")["h_stop"]))
+        except (NoSteadyFlow, InvalidInputError):
+            out.append((float(value), None))
+    return out
+
+
 def simplified_hstop_record(A_d2: float, beta: float, method: str = "continuation") -> dict:
     """h_stop (in d) of the simplified equation (6.4) for A d^2 and beta d, as a flat record."""
     if method not in HSTOP_METHODS:

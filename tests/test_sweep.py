@@ -114,3 +114,17 @@ def test_sweep_table_combines_points_with_axes():
     assert kind == "hstop" and len(points) == 4 and list(points[0]) == ["beta", "e_n", "e_t"]
     with pytest.raises(InvalidInputError, match="neither axes nor points"):
         points_from_table({"kind": "solve"})
+
+
+def test_hstop_curve_is_the_closed_form_along_a_parameter_with_gaps():
+    from fem_chute.physics.hstop import dense_limit_hstop
+    from fem_chute.solvers.layer import bulk_for
+    from fem_chute.sweep import hstop_curve
+    base = Scene(e_n=0.8)
+    curve = hstop_curve(base, "phi_o", [0.5, 0.63], n=5)
+    assert [p for p, _ in curve] == pytest.approx([0.5, 0.5325, 0.565, 0.5975, 0.63])
+    scene = base.with_changes(phi_o=0.63)
+    assert curve[-1][1] == pytest.approx(dense_limit_hstop(scene.material, bulk_for(scene), 1.0).h_stop, rel=1e-12)
+    assert hstop_curve(base, "beta", [-1.0, 1.0], n=3)[0] == (-1.0, None)     # no stop on an energising base
+    with pytest.raises(InvalidInputError):
+        hstop_curve(base, "h", [10.0, 20.0])

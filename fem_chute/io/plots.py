@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
+from matplotlib.ticker import FuncFormatter
 
 from .export import ProfileData
 
@@ -62,11 +63,66 @@ def label_for(name: str) -> str:
     return AXIS_LABELS.get(name, name)
 
 
-def use_log_scale_if_wide(ax, which: str, values) -> None:
-    """Log scale on ``which`` ('x' or 'y') when the values are positive and span two decades or more."""
+def is_log_spaced(values) -> bool:
+    """Do positive values call for a log axis: two decades or more, or a sweep grid
+    (three or more distinct values spanning a factor 4 or more) whose steps are more
+    even in log than in linear scale, such as h = 20, 30, 45, 70, 100, ... d?"""
     v = np.asarray([x for x in values if x is not None and np.isfinite(x)], dtype=float)
-    if v.size and np.all(v > 0) and v.max() / v.min() >= 100.0:
-        (ax.set_xscale if which == "x" else ax.set_yscale)("log")
+    if not v.size or np.any(v <= 0):
+        return False
+    if v.max() / v.min() >= 100.0:
+        return True
+    grid = np.unique(v)
+    if grid.size < 3 or grid[-1] / grid[0] < 4.0:
+        return False
+
+    def unevenness(steps):
+        return np.std(steps) / np.mean(steps)
+
+    return bool(unevenness(np.diff(np.log(grid))) < unevenness(np.diff(grid)))
+
+
+def use_log_scale_if_log_spaced(ax, which: str, values) -> None:
+    """Log scale on ``which`` ('x' or 'y') when :func:`is_log_spaced`; over less than three
+    decades the ticks are plain numbers (20, 30, 50, 100, ...)."""
+    if not is_log_spaced(values):
+        return
+    (ax.set_xscale if which == "x" else ax.set_yscale)("log")
+    v = np.asarray([x for x in values if x is not None and np.isfinite(x)], dtype=float)
+    span = v.max() / v.min()
+    if span < 1e3:
+        axis = ax.xaxis if which == "x" else ax.yaxis
+        shown = range(1, 10) if span <= 30.0 else (1, 2, 5)      # which mantissas are labelled
+
+        def plain(value, _):
+            mantissa = value / 10.0 ** np.floor(np.log10(value) + 1e-9)
+            return f"{value:g}" if round(mantissa) in shown and abs(mantissa - round(mantissa)) < 1e-6 else ""
+
+        axis.set_major_formatter(FuncFormatter(plain))
+        axis.set_minor_formatter(FuncFormatter(plain))
+
+
+MODEL_NAMES = {"partially-rough": "partially rough", "rough": "rough"}
+PAIR_NAMES = {"torquato": "Torquato", "carnahan-starling": "Carnahan-Starling"}
+#: the scene entries a title names, with their mathtext and units
+TITLE_ENTRIES = (("e_n", r"$e_n$", ""), ("e_t", r"$e_t$", ""), ("phi_o", r"$\phi_o$", ""),
+                 ("theta_deg", r"$\theta$", " deg"), ("h", r"$h$", " d"), ("beta", r"$\beta d$", ""))
+
+
+def describe_scene(scene: dict, varied: Sequence[str] = (), leave_out: Sequence[str] = ()) -> str:
+    """A title naming the material and the scene, e.g. 'partially rough spheres, Torquato' and on a
+    second line 'e_n = 0.8, e_t = 1, phi_o = 0.6, h = 40 d; beta d varied' (``scene`` as from
+    ``Scene.to_dict()``; ``varied``: the swept parameters; ``leave_out``: entries that do not matter)."""
+    model = scene.get("model", "partially-rough")
+    material = f"{MODEL_NAMES.get(model, model)} spheres, {PAIR_NAMES.get(scene.get('pair'), scene.get('pair'))}"
+    # the bulk state is given by phi_o or theta_deg: a swept one makes the other moot
+    moot = {"phi_o": "theta_deg", "theta_deg": "phi_o"}
+    leave_out = set(leave_out) | {moot[name] for name in varied if name in moot}
+    fixed = [f"{symbol} = {scene[name]:g}{unit}" for name, symbol, unit in TITLE_ENTRIES
+             if scene.get(name) is not None and name not in varied and name not in leave_out]
+    names = dict((name, symbol) for name, symbol, _ in TITLE_ENTRIES)
+    swept = [names.get(name, name) for name in varied]
+    return f"{material}\n{', '.join(fixed)}" + (f"; {', '.join(swept)} varied" if swept else "")
 
 
 def plot_profiles(items: Sequence[ProfileData], labels: Sequence[str] | None = None,
@@ -134,12 +190,18 @@ def plot_hstop_curves(records: Sequence[dict], x: str, group_by: Sequence[str] =
     """Curves of ``y`` (default h_stop) against parameter ``x``, one per value of ``group_by``.
 
     ``records`` are tidy sweep records (:mod:`fem_chute.sweep`); points without a
-    value (no steady flow, failures) are left out of the curves. ``x = 'tan_theta'``
-    plots against tan(theta) from the records' ``theta_deg`` (figure 20). Axes
-    spanning two decades or more are logarithmic (figures 18 and 19).
+    value (no steady flow, failures) are left out of the curves. ``x = 'tan_theta'``,
+    and ``x = 'theta_deg'``, plot against tan(theta) from the records' ``theta_deg``,
+    the paper's axis (figure 20), with the angle in degrees on the top axis.
+    Log-spaced axes are logarithmic (figures 18 and 19).
     """
     fig = new_figure(6.5, 4.8)
     ax = fig.subplots()
+    if x == "theta_deg":
+        x = "tan_theta"
+        top = ax.secondary_xaxis("top", functions=(lambda t: np.degrees(np.arctan(t)),
+                                                   lambda deg: np.tan(np.radians(deg))))
+        top.set_xlabel(label_for("theta_deg"))
     groups: dict[str, list[dict]] = {}
     for record in records:
         if record.get(y) is not None:
@@ -155,15 +217,15 @@ def plot_hstop_curves(records: Sequence[dict], x: str, group_by: Sequence[str] =
         ax.plot(xs, ys, "o-", ms=3, label=label or None)
         all_x += xs
         all_y += ys
-    use_log_scale_if_wide(ax, "x", all_x)
-    use_log_scale_if_wide(ax, "y", all_y)
+    use_log_scale_if_log_spaced(ax, "x", all_x)
+    use_log_scale_if_log_spaced(ax, "y", all_y)
     ax.set_xlabel(label_for(x))
     ax.set_ylabel(label_for(y))
     ax.grid(alpha=0.3, which="both")
     if group_by and groups:
-        ax.legend(fontsize="small")
+        ax.legend(fontsize="small", title="colour", title_fontsize="small")
     if title:
-        ax.set_title(title)
+        ax.set_title(title, fontsize="medium")
     return fig
 
 
@@ -174,14 +236,19 @@ def outcome(record: dict) -> str:
     return record["status"]
 
 
-def plot_existence_map(records: Sequence[dict], x: str, y: str, title: str | None = None) -> Figure:
+def plot_existence_map(records: Sequence[dict], x: str, y: str, title: str | None = None,
+                       hstop: Sequence[tuple[float, float | None]] | None = None) -> Figure:
     """Where a flowing state exists in the (x, y) plane of a sweep, and why not elsewhere.
 
     One marker per sweep point, coloured by its outcome: flowing, each
     no-steady-flow reason (below_h_stop, no_boundary_layer, ...) or failure
-    (not_converged, invalid_input, error).
+    (not_converged, invalid_input, error). Log-spaced axes are logarithmic.
+
+    ``hstop``: (value of the other parameter, h_stop in d) pairs, drawn as the
+    boundary h = h_stop when one of x and y is 'h' (e.g. from
+    :func:`fem_chute.sweep.hstop_curve`); None entries are gaps.
     """
-    fig = new_figure(6.5, 4.8)
+    fig = new_figure(8.0, 4.8)
     ax = fig.subplots()
     markers = {"flowing": ("o", "tab:blue")}
     spare = iter([("s", "tab:orange"), ("^", "tab:green"), ("v", "tab:purple"), ("D", "tab:brown"),
@@ -192,12 +259,17 @@ def plot_existence_map(records: Sequence[dict], x: str, y: str, title: str | Non
         marker, color = markers.get(kind) or next(spare, ("o", "k"))
         ax.scatter([r[x] for r in members], [r[y] for r in members], marker=marker, color=color, s=30,
                    label=kind)
-    use_log_scale_if_wide(ax, "x", [r[x] for r in records])
-    use_log_scale_if_wide(ax, "y", [r[y] for r in records])
+    if hstop is not None and "h" in (x, y):
+        other = np.array([p for p, _ in hstop], dtype=float)
+        h = np.array([np.nan if v is None else v for _, v in hstop], dtype=float)
+        xs, ys = (other, h) if y == "h" else (h, other)
+        ax.plot(xs, ys, "k-", lw=1.2, label=r"$h = h_\mathrm{stop}$ (complete model)", zorder=1)
+    use_log_scale_if_log_spaced(ax, "x", [r[x] for r in records])
+    use_log_scale_if_log_spaced(ax, "y", [r[y] for r in records])
     ax.set_xlabel(label_for(x))
     ax.set_ylabel(label_for(y))
     ax.grid(alpha=0.3, which="both")
-    ax.legend(fontsize="small", loc="best")
+    ax.legend(fontsize="small", loc="upper left", bbox_to_anchor=(1.01, 1.0), title="outcome", title_fontsize="small")
     if title:
-        ax.set_title(title)
+        ax.set_title(title, fontsize="medium")
     return fig
