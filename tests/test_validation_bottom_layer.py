@@ -10,8 +10,8 @@ from validation import bottom_layer  # noqa: E402
 
 
 @pytest.fixture(scope="module")
-def results():
-    return bottom_layer.compute(quick=True)
+def results(quick_validation):
+    return quick_validation("bottom_layer")
 
 
 def test_all_checks_pass(results):

@@ -10,8 +10,8 @@ from validation import bulk  # noqa: E402
 
 
 @pytest.fixture(scope="module")
-def results():
-    return bulk.compute(quick=True)
+def results(quick_validation):
+    return quick_validation("bulk")
 
 
 def test_all_checks_pass(results):
@@ -38,6 +38,25 @@ def test_paper_statements_of_section_3(results):
         assert abs(rows[key]["with_D_factor_1_plus_a_t_deg"] - rows[key]["paper_deg"]) < 0.01
         assert abs(rows[key]["difference_deg"]) > 0.9          # Table 1 as printed does not give them
     assert rows[("Fig. 4", 0.7, 0.7, 0.6)]["with_D_factor_1_plus_a_t_deg"] == pytest.approx(22.01, abs=0.01)
+
+
+def test_bulk_correction_diverges_at_0_15_and_0_21_not_0_1(results):
+    """Erratum 26: S'(phi_o) = 0 far from the 'close to 0.1' of the text, for every a_t."""
+    where = results["summary"]["divergence_phi"]
+    expected = {"rough/torquato": 0.1457, "rough/carnahan-starling": 0.1614,
+                "partially-rough/torquato": 0.2084, "partially-rough/carnahan-starling": 0.2199}
+    for key, value in where.items():
+        family = key.rsplit("/", 1)[0]
+        assert value == pytest.approx(expected[family], abs=4e-4), key
+    assert min(where.values()) > 0.14
+
+
+def test_figure_4_is_flat_only_with_the_rough_dissipation_factor(results):
+    """Erratum 18: Table 1's partially rough e_n = 0.9 is at its existence boundary; D (1 + a_t) is flat."""
+    f4 = results["figures"]["fig4"]
+    assert f4["partially-rough/e_n=0.9"]["mid_layer_correction"] == pytest.approx(0.978, abs=0.005)
+    assert abs(f4[f"{bulk.FIG4_MODELS[2]}/e_n=0.9"]["mid_layer_correction"]) < 0.01
+    assert all("no_bulk_state" in c for k, c in f4.items() if c["e_n"] == 0.5)       # erratum 6
 
 
 @pytest.mark.slow

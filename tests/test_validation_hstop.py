@@ -22,8 +22,8 @@ SOLVE = 1e-5
 
 
 @pytest.fixture(scope="module")
-def results():
-    return hstop.compute(quick=True)
+def results(quick_validation):
+    return quick_validation("hstop")
 
 
 def test_all_checks_pass(results):

@@ -10,8 +10,8 @@ from validation import top_layer  # noqa: E402
 
 
 @pytest.fixture(scope="module")
-def results():
-    return top_layer.compute(quick=True)
+def results(quick_validation):
+    return quick_validation("top_layer")
 
 
 def test_all_checks_pass(results):

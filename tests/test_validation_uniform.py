@@ -8,12 +8,15 @@ from pathlib import Path
 import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))   # the repository root holds validation/
+from fem_chute.errors import BeyondFold  # noqa: E402
+from fem_chute.scene import Scene  # noqa: E402
+from fem_chute.solvers.layer import solve  # noqa: E402
 from validation import run, uniform  # noqa: E402
 
 
 @pytest.fixture(scope="module")
-def results():
-    return uniform.compute(quick=True)
+def results(quick_validation):
+    return quick_validation("uniform")
 
 
 def test_all_checks_pass(results):
@@ -25,6 +28,28 @@ def test_paper_base_case_has_no_flow_but_the_simplified_tier_does(results):
     assert base["complete"]["reason"] == "below_h_stop"
     assert base["complete"]["h_stop"] == pytest.approx(42.38, abs=0.01)
     assert base["simplified_h_stop"] == pytest.approx(38.06, abs=0.01) and base["simplified"]["T_star_max"] > 0
+
+
+def test_figure_13_energising_cases_have_no_steady_state(results):
+    """Erratum 27: the paper's beta d = -0.3 curve; the branch folds at beta d = -0.274 (h = 40 d)."""
+    cases = {e["parameters"]["beta"]: e for e in results["summary"]["paper_scenes"] if e["figure"] == "Fig. 13"}
+    for beta in (-0.3, -1.0):
+        assert cases[beta]["complete"]["reason"] == "beyond_fold"
+        assert cases[beta]["complete"]["beta_fold"] == pytest.approx(-0.2740, abs=2e-4)
+    assert cases[-0.3]["simplified"]["T_star_base"] == pytest.approx(14.9, abs=0.1)    # (6.4) flows there
+    with pytest.raises(BeyondFold) as thick:                                           # and no height helps
+        solve(Scene(**{**uniform.PAPER, "h": 400.0, "beta": -0.3}))
+    assert thick.value.details["beta_fold"] == pytest.approx(-0.2780, abs=2e-4)
+
+
+def test_headline_scenes_are_drawn_at_the_nearest_flowing_height(results):
+    base = results["summary"]["paper_scenes"][0]
+    assert uniform.nearest_flowing_height(base["complete"]["h_stop"]) == 43.0
+    assert base["complete_nearest"]["h"] == 43.0 and 0 < base["complete_nearest"]["T_star_max"] < 0.05
+    same = base["complete_same_distance"]            # as far above h_stop as (6.4) at 40 d: the same T*_max
+    assert same["T_star_max"] == pytest.approx(base["simplified"]["T_star_max"], rel=0.05)
+    records = {r["fig"] for r in results["report"]["figures"]}
+    assert {10, 12, 13, 14, 15, 16} <= records
 
 
 def test_tier_differences(results):

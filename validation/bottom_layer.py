@@ -38,7 +38,8 @@ from fem_chute.physics.bulk import bulk_state
 from fem_chute.physics.material import Material
 from fem_chute.scene import Scene
 
-from .common import check, exponent_converges, local_exponents, main, solve_or_reason
+from .common import check, exponent_converges, local_exponents, main, quick_note, solve_or_reason, style_key
+from .report import figure, paper_value
 
 MATERIAL = dict(model="partially-rough", e_n=0.7, e_t=1.0, pair="torquato")
 SHAPE_C = 0.5
@@ -166,39 +167,84 @@ def compute(quick: bool = False) -> dict:
     summary = {"order_in_delta_over_h": by_h, "order_in_inverse_chi_o": by_chi, "complete_vs_dense": grid,
                "profiles": {k: {n: v for n, v in p.items() if np.ndim(v) == 0} for k, p in profiles.items()},
                "limit_error_times_chi_o": by_chi["rows"][-1]["error_times_chi_o"]}
-    return {"summary": summary, "checks": checks, "figures": {"profiles": profiles, "by_h": by_h, "by_chi": by_chi}}
+    return {"summary": summary, "checks": checks, "quick": quick,
+            "report": {"figures": figure_records(by_h, by_chi, profiles), "paper_values": paper_values(profiles)},
+            "figures": {"profiles": profiles, "by_h": by_h, "by_chi": by_chi}}
+
+
+def figure_records(by_h, by_chi, profiles) -> list[dict]:
+    return [
+        figure(None, "bottom_layer_profiles",
+               "chi/chi_o in the bottom layer of the complete model (partially rough, e_n = 0.7, phi_o = 0.6, "
+               f"h = 400 d; beta d = {', '.join(format(p['beta'], 'g') for p in profiles.values())}) with the inner "
+               "equation (4.5), the dense-limit (4.24) corrected (sqrt(2) alpha, erratum 9) and (4.24) as printed.",
+               title="The bottom layer of the complete model against (4.5) and (4.24)", section=4),
+        figure(None, "bottom_layer_orders",
+               "Max |psi - psi_approx| over the layer: complete vs inner equation first order in delta/h "
+               f"(local orders {', '.join(f'{o:.2f}' for o in by_h['orders'])}), inner vs dense limit first order "
+               f"in 1/chi_o (local orders {', '.join(f'{-o:.2f}' for o in by_chi['orders'])}).",
+               title="Orders of the bottom-layer approximations", section=4),
+    ]
+
+
+def paper_values(profiles) -> list[dict]:
+    p = profiles["beta=1"]
+    state = bulk_state(_material(), phi_o=0.6)
+    return [
+        paper_value(4, "(4.24): psi with exp(-alpha y_dagger); (4.28): 4 alpha c/(delta (1 - c^2)) = beta",
+                    "alpha y_dagger", "sqrt(2) alpha y_dagger", erratum=9,
+                    reason=f"at beta d = 1, h = 400 d: max |psi_complete - psi| = {p['complete_vs_dense']:.2g} "
+                           f"(corrected) against {p['complete_vs_printed']:.2g} (printed)"),
+        paper_value(4, "(4.29): sign of the root", "+ for beta > 0, - for beta < 0", "+ for both signs",
+                    erratum=20, reason="the root in (-1, 1) that the text requires"),
+        paper_value(4, "(4.26): prefactor 6 phi_o g cos/(pi p_c chi_o)", "p_c", "p_c - B_c G_c^2",
+                    erratum=11, reason=f"with p_c alone the composite misses the bulk by F_c/p_c = "
+                                       f"{state.dense.F_c / state.dense.p_c:.3f} (e_n = 0.7, phi_o = 0.6)"),
+        paper_value(4, "(4.13): decay exp(-(H(phi_o) y_dagger)^(1/2))", "sqrt(H y_dagger)", "sqrt(H) y_dagger",
+                    erratum=10, reason="the solution of (4.11)"),
+        paper_value(4, "(4.37): dP/dQ 'always positive'", "always", "on the principal root of (3.6) only",
+                    erratum=6, reason="strongly inelastic partially rough spheres balance only on the secondary root"),
+    ]
 
 
 def make_figures(results: dict, outdir) -> list:
     figs = results["figures"]
+    quick = results.get("quick", False)
     paths = []
     state = bulk_state(_material(), phi_o=0.6)
-    fig = new_figure(7.0, 4.0)
+    fig = new_figure(7.0, 4.4)
     ax = fig.add_subplot()
     for key, p in figs["profiles"].items():
         t = p["y"] / state.delta
-        line, = ax.plot(t, p["psi"] ** -2, "-", label=f"complete, {key}")
-        ax.plot(t, p["psi_inner"] ** -2, ":", color=line.get_color(), label="inner (4.5)")
-        ax.plot(t, p["psi_dense"] ** -2, "--", color=line.get_color(), label="dense (4.24) corrected")
-        ax.plot(t, p["psi_printed"] ** -2, "-.", color=line.get_color(), lw=0.8, label="(4.24) as printed")
-    ax.set(xlabel=r"height above the base $y/\delta$", ylabel=r"$\chi/\chi_o$", yscale="log",
-           title="bottom layer, partially rough e_n = 0.7, phi_o = 0.6, h = 400 d")
-    ax.legend(fontsize=5, ncol=2)
+        line, = ax.plot(t, p["psi"] ** -2, "-", label=f"$\\beta d$ = {p['beta']:g}")
+        ax.plot(t, p["psi_inner"] ** -2, ":", color=line.get_color())
+        ax.plot(t, p["psi_dense"] ** -2, "--", color=line.get_color())
+        ax.plot(t, p["psi_printed"] ** -2, "-.", color=line.get_color(), lw=0.8)
+    ax.set(xlabel=r"height above the base $y/\delta$", ylabel=r"$\chi/\chi_o$", yscale="log")
+    ax.set_title("bottom layer: partially rough, $e_n$ = 0.7, $\\phi_o$ = 0.6, $h$ = 400 d"
+                 + quick_note(quick, "one beta"), fontsize=9)
+    ax.legend(fontsize=7, loc="upper right", title="colour", title_fontsize=7)
+    style_key(ax, [("-", "complete model"), (":", "inner equation (4.5)"), ("--", "dense limit (4.24), corrected"),
+                   ("-.", "(4.24) as printed")], loc="lower left", fontsize=7)
     paths += save_figure(fig, f"{outdir}/bottom_layer_profiles")
-    fig = new_figure(7.0, 3.5)
+    fig = new_figure(8.0, 3.6)
     ax1, ax2 = fig.subplots(1, 2)
     rows = figs["by_h"]["rows"]
     x = [r["delta_over_h"] for r in rows]
-    for key in ("complete_vs_inner", "complete_vs_dense", "inner_vs_dense"):
-        ax1.loglog(x, [r[key] for r in rows], "o-", label=key.replace("_", " "))
+    names = {"complete_vs_inner": "complete vs inner (4.5)", "complete_vs_dense": "complete vs dense (4.24)",
+             "inner_vs_dense": "inner vs dense"}
+    for key, name in names.items():
+        ax1.loglog(x, [r[key] for r in rows], "o-", label=name)
     ax1.loglog(x, rows[-1]["complete_vs_inner"] * np.array(x) / x[-1], "k:", label="slope 1")
-    ax1.set(xlabel=r"$\delta/h$", ylabel=r"max $|\psi - \psi_{approx}|$", title=r"$\beta d$ = 1, $\chi_o$ = 21.3")
+    ax1.set(xlabel=r"$\delta/h$", ylabel=r"max $|\psi - \psi_\mathrm{approx}|$ over the layer")
+    ax1.set_title(f"$\\beta d$ = 1, $\\chi_o$ = 21.3{quick_note(quick, 'three h')}", fontsize=9)
     ax1.legend(fontsize=6)
     rows = figs["by_chi"]["rows"]
     x = [1.0 / r["chi_o"] for r in rows]
-    ax2.loglog(x, [r["inner_vs_dense"] for r in rows], "o-", label="inner vs dense")
+    ax2.loglog(x, [r["inner_vs_dense"] for r in rows], "o-", color="C2", label="inner vs dense")
     ax2.loglog(x, rows[-1]["inner_vs_dense"] * np.array(x) / x[-1], "k:", label="slope 1")
-    ax2.set(xlabel=r"$1/\chi_o$", title=f"fixed shape c = {SHAPE_C}")
+    ax2.set(xlabel=r"$1/\chi_o$")
+    ax2.set_title(f"fixed shape c = {SHAPE_C} of (4.24)", fontsize=9)
     ax2.legend(fontsize=6)
     for ax, ticks in ((ax1, [r["delta_over_h"] for r in figs["by_h"]["rows"]]), (ax2, x)):
         # a decade or less per axis: label the sampled values, not crowded minor ticks

@@ -118,6 +118,27 @@ def solve_or_reason(scene):
         return None, {"reason": exc.reason, "message": str(exc).split("\n")[0], **exc.details}
 
 
+#: line style of each tier, the same in every figure (the report's legend says so once)
+TIER_STYLES = {"complete": ("-", "complete model (3.1), (3.3)"), "simplified": ("--", "simplified (6.4)"),
+               "composite": (":", "composite (5.13), corrected")}
+
+
+def style_key(ax, styles, loc: str = "lower left", fontsize: float = 6, title: str | None = None) -> None:
+    """A legend of line styles [(linestyle, meaning)], in grey, added beside the axes' own legend
+    (whose colours tell the cases apart), before or after it."""
+    from matplotlib.legend import Legend
+    from matplotlib.lines import Line2D
+
+    legend = Legend(ax, [Line2D([], [], color="0.3", ls=ls) for ls, _ in styles], [name for _, name in styles],
+                    fontsize=fontsize, loc=loc, title=title, title_fontsize=fontsize)
+    ax.add_artist(legend)
+
+
+def quick_note(quick: bool, what: str = "coarser grids") -> str:
+    """Appended to a figure title in quick mode: what the quick run leaves out."""
+    return f" [quick: {what}]" if quick else ""
+
+
 def main(compute, make_figures, name: str) -> None:
     """Command line of a validation script: compute, write figures and a JSON summary."""
     parser = argparse.ArgumentParser(prog=f"python3 -m validation.{name}")

@@ -85,7 +85,8 @@ from fem_chute.solvers.hstop import complete_hstop, simplified_hstop_continuatio
 from fem_chute.solvers.layer import solve
 from fem_chute.solvers.simplified import solve_equation
 
-from .common import check, exponent_converges, local_exponents, main
+from .common import check, exponent_converges, local_exponents, main, quick_note, style_key
+from .report import figure, paper_value
 
 MODEL, PAIR = "partially-rough", "torquato"
 #: the (e_n, e_t) of Figs 14 and 20
@@ -599,8 +600,96 @@ def compute(quick: bool = False) -> dict:
                       for c in rule["cases"]],
         "fig10_scene": {k: f10[k] for k in ("scene", "theta_deg", "complete", "simplified_h_stop", "A", "at_h_40")},
     }
-    return {"summary": summary, "checks": checks,
+    return {"summary": summary, "checks": checks, "quick": quick,
+            "report": {"figures": figure_records(f17, f20, rule), "paper_values": paper_values(lim, f17, f20, slopes)},
             "figures": {"fig17": f17, "fig18_19": f1819, "fig20": f20, "fig10": f10, "flow_rule": rule}}
+
+
+# ----------------------------------------------------------------------------------------------
+# report records
+
+def figure_records(f17: dict, f20: dict, rule: dict) -> list[dict]:
+    complete = f17["panels"]["complete model, Fig. 10 scene (e_n = 0.8, phi_o = 0.6)"]
+    theta_c = ", ".join(f"{e['constants']['theta_c_deg_derived']:.2f}" for e in f20.values())
+    return [
+        figure(17, "fig17_temperature_profiles",
+               f"T* of (6.4) at beta d = 1 and the paper's six h/h_stop: left at A d^2 = 0.1, whose stop "
+               f"{f17['h_stop_A_0.1']:.4f} d is the printed 5.55 d; middle at the caption's A d^2 = 1, which stops at "
+               f"{f17['h_stop_printed_A']:.3f} d (erratum 21); right the complete model at the Fig. 10 scene at the "
+               f"same h/h_stop (h_stop = {complete['h_stop']:.2f} d), which has the same shape. In every panel the "
+               "temperature falls to zero everywhere as h -> h_stop, linearly in h - h_stop (checked)."),
+        figure(18, "fig18_hstop_vs_A",
+               "h_stop of (6.4) against A d^2 for the paper's five beta d: the Bessel relation J1(k)/J0(k) = "
+               "beta/(2 A^(1/2)) (lines) and continuation of the nonlinear (6.4) to its stop (markers), with the "
+               "T = 0 base j_01 A^(-1/2) = 2.4048 A^(-1/2) (7.3) and the paper's two slopes."),
+        figure(19, "fig19_hstop_vs_beta",
+               "h_stop of (6.4) against beta d for the paper's four A d^2, with (7.3) (dashed, large beta) and "
+               "(7.4) h_stop = beta/A (dotted, slope 1; the paper's 0.95 beta/A, erratum 22)."),
+        figure(20, "fig20_hstop_vs_tan",
+               "h_stop against tan(theta) for the paper's four materials at beta d = 0.1 and 10 by three routes: "
+               "(a) the paper's, (7.8) with the (7.7) constants (printed, dash-dot, or derived from Table 1, dotted) "
+               "and (6.4); (b) (6.4) with A of the exact bulk state (3.11), dashed; (c) the complete model's own "
+               "h_stop, solid, with continuation points. The routes agree as theta -> theta_c "
+               f"({theta_c} deg) and drift apart at lower density (erratum 23). The complete model ends at "
+               "tan_max, where the dense-limit stress ratio has no real root (erratum 25); (6.4) continues. Right: "
+               "(c) against tan - tan_c, every curve ending with slope -1/2 (erratum 24)."),
+        figure(None, "flow_rule",
+               "The Froude number of the complete model against h/h_stop, beside Pouliquen's Fr = 0.136 h/h_stop: "
+               "Fr ~ (h/h_stop - 1)^(1/2) at the stop, Fr -> b_m (h/h_stop - c) with c close to 1 for thick "
+               f"layers ({len(rule['cases'])} case{'s' if len(rule['cases']) > 1 else ''}).",
+               title="The flow rule Fr(h/h_stop)", section=7),
+    ]
+
+
+def paper_values(lim: dict, f17: dict, f20: dict, slopes: dict) -> list[dict]:
+    rows = [
+        paper_value(7, "(7.3): h_stop A^(1/2) for a T = 0 base", 2.4, lim["j01"], erratum=22,
+                    reason="the first zero j_01 of J0; the paper's 2.4 is it to two digits"),
+        paper_value(7, "(7.4): h_stop A/beta as beta -> 0", 0.95, lim["constant_74"], erratum=22,
+                    reason="exactly 1 in the limit; 0.95 is 1 - b^2/2 at b = beta/(2 A^(1/2)) = 0.32"),
+        paper_value(7, "Fig. 17: the stop of (6.4) at the caption's A d^2 = 1, beta d = 1", 5.55,
+                    f17["h_stop_printed_A"], unit="d", erratum=21,
+                    reason=f"5.55 d is the stop of A d^2 = {f17['A_for_printed_stop']:.4f}"),
+        paper_value(7, "Fig. 17: the stop of (6.4) at A d^2 = 0.1, beta d = 1", 5.55, f17["h_stop_A_0.1"], unit="d",
+                    erratum=21, reason="the A d^2 at which the figure was computed"),
+    ]
+    for label, e in f20.items():
+        c = e["constants"]
+        for name, key in (("tan(theta_c)", "tan_c"), ("C_1", "C1"), ("C_2", "C2")):
+            rows.append(paper_value(7, f"(7.7) {name}, {label}: printed against derived from Table 1",
+                                    c[f"{key}_printed"], c[f"{key}_derived"], erratum=5,
+                                    reason="the printed series does not converge to (3.11); the derived one does"))
+    theta_c = [e["constants"]["theta_c_deg_derived"] for e in f20.values()]
+    rows.append(paper_value(7, "Fig. 20: theta_c 'does not vary much' for e_n <= 0.8", "statement",
+                            "theta_c = " + ", ".join(f"{t:.2f}" for t in theta_c) + " deg (e_n = 0.85, 0.8, 0.7; "
+                            "0.8 with e_t = 0.8)",
+                            reason=f"a spread of {max(theta_c[1:]) - min(theta_c[1:]):.2f} deg over e_n <= 0.8, "
+                                   "from (7.7) printed or derived alike"))
+    e08 = f20["e_n = 0.8, e_t = 1"]
+    for r in e08["table"]:
+        if r["phi_o"] == 0.6:
+            rows.append(paper_value(7, f"Fig. 20 at phi_o = 0.6, e_n = 0.8, beta d = {r['beta']:g}: the paper's route "
+                                       "(7.8) + printed (7.7) + (6.4), against the complete model",
+                                    r["h_a_printed"], r["h_c"], unit="d", erratum=23,
+                                    reason="(7.8) is exact only as theta -> theta_c and gives the compacted "
+                                           f"thickness M_stop/phi_c = {r['h_c_compacted']:.4g} d, not h = M_stop/phi_o"))
+    nearest = [v["slope_nearest_t_c"] for v in slopes["slopes"].values()]
+    steepest_01 = [v["steepest_slope"] for k, v in slopes["slopes"].items() if k.endswith("0.1")]
+    rows += [
+        paper_value(7, "(7.9): slope of h_stop against tan - tan_c for beta d >> 1 (e_n = 0.8, beta d = 10, "
+                       "nearest theta_c)", -0.5, slopes["slopes"]["e_n = 0.8, e_t = 1, beta d = 10"]["slope_nearest_t_c"],
+                    erratum=24,
+                    reason="every curve, beta d = 0.1 included, ends with -1/2 at theta_c (range "
+                           f"{min(nearest):.2f} to {max(nearest):.2f} at the nearest angle); set by b = beta/(2 A^(1/2))"),
+        paper_value(7, "(7.10): slope -1 for beta d << 1", -1.0, min(steepest_01), erratum=24,
+                    reason="only at intermediate angles at beta d = 0.1 (steepest slope of each curve: "
+                           f"{', '.join(f'{x:.2f}' for x in steepest_01)})"),
+        paper_value(7, "Fig. 20: h_stop curves up to the largest angles shown", "statement",
+                    "the complete model ends at theta_max = " + ", ".join(
+                        f"{e['constants']['theta_max_deg']:.2f}" for e in f20.values()) + " deg",
+                    erratum=25, reason="beyond tan_max the dense-limit stress ratio has no real root; (6.4) continues"),
+    ]
+    return rows
 
 
 TABLE_COLUMNS = ("material", "scene", "beta", "phi_o", "theta_deg", "tan_theta", "chi_o", "h_a_printed", "h_a_derived",
@@ -637,54 +726,65 @@ def write_table(rows, path) -> Path:
 MARKERS = {"0.1": "o", "0.3": "v", "1": "^", "3": "x", "10": "+", "0.01": "o"}
 
 
+def _math_material(label: str) -> str:
+    """'e_n = 0.8, e_t = 1' in mathtext."""
+    return label.replace("e_n", "$e_n$").replace("e_t", "$e_t$")
+
+
 def _plot_fig17(results, outdir) -> list:
     f17 = results["figures"]["fig17"]
-    fig = new_figure(11.0, 3.6)
+    quick = results.get("quick", False)
+    fig = new_figure(12.0, 4.0)
     axes = fig.subplots(1, 3)
+    titles = {"(6.4), A d^2 = 0.1": r"(6.4), $A d^2$ = 0.1", "(6.4), A d^2 = 1 (caption)": r"(6.4), $A d^2$ = 1 (the caption's)"}
     for ax, (name, panel) in zip(axes, f17["panels"].items()):
         for i, c in enumerate(panel["curves"]):
             keep = c["y_over_h"] <= 1.0
             ax.plot(c["y_over_h"][keep], c["T_star"][keep], "-", color=f"C{i}",
-                    label=f"h = {c['h']:.3g} d (h/h_stop = {c['h_over_h_stop']:.3g})")
-        ax.plot([0, 1], [1, 0], "k--", lw=0.8, label="outer solution 1 - y/h")
-        ax.set(xlabel="y/h", ylabel="scaled temperature T* (7.1)", ylim=(0, 1.05))
-        ax.set_title(f"{name}:\nh_stop = {panel['h_stop']:.4g} d", fontsize=8)
-        ax.legend(fontsize=5.5)
-    fig.suptitle(f"Fig. 17, beta d = 1, at the paper's h/h_stop (h = h_paper h_stop/5.55): the printed stop 5.55 d is "
-                 f"(6.4) at A d^2 = 0.1 ({f17['h_stop_A_0.1']:.4f} d), not at the caption's A d^2 = 1", fontsize=8)
+                    label=f"$h$ = {c['h']:.3g} d ($h/h_{{stop}}$ = {c['h_over_h_stop']:.3g})")
+        ax.plot([0, 1], [1, 0], "k--", lw=0.8, label="outer solution $1 - y/h$")
+        ax.set(xlabel="height above the base $y/h$", ylabel=r"scaled temperature $T^*$ (7.1)", ylim=(0, 1.05))
+        shown = titles.get(name, "complete model, Fig. 10 scene ($e_n$ = 0.8, $\\phi_o$ = 0.6)")
+        ax.set_title(f"{shown}: $h_{{stop}}$ = {panel['h_stop']:.4g} d", fontsize=8)
+        ax.legend(fontsize=5.5, title="colour: the paper's h, as h/h_stop", title_fontsize=5.5)
+    fig.suptitle(r"Fig. 17, $\beta d$ = 1, at the paper's $h/h_{stop}$ ($h = h_{paper}\, h_{stop}/5.55$): the printed "
+                 f"stop 5.55 d is (6.4) at $A d^2$ = 0.1 ({f17['h_stop_A_0.1']:.4f} d), not at the caption's $A d^2$ = 1"
+                 + quick_note(quick, "two complete-model heights"), fontsize=9)
     return save_figure(fig, f"{outdir}/fig17_temperature_profiles")
 
 
 def _plot_fig18_19(results, outdir) -> list:
     f = results["figures"]["fig18_19"]
+    quick = results.get("quick", False)
+    note = quick_note(quick, "two continuation points")
     paths = []
-    fig = new_figure(5.2, 4.2)
+    fig = new_figure(5.6, 4.6)
     ax = fig.add_subplot()
     A = f["A_grid"]
     for i, (beta, h) in enumerate(f["fig18"].items()):
-        ax.loglog(A, h, "-", color=f"C{i}", label=f"beta d = {beta}")
+        ax.loglog(A, h, "-", color=f"C{i}", label=rf"$\beta d$ = {beta}")
         pts = [p for p in f["points"] if f"{p['beta']:g}" == beta and p["A"] in (1e-3, 1e-1, 10.0)]
         ax.loglog([p["A"] for p in pts], [p["h_stop"] for p in pts], MARKERS.get(beta, "s"), color=f"C{i}", mfc="none")
-    ax.loglog(A, f["dirichlet"], "k--", label="T = 0 base: j_01 A^(-1/2) (7.3)")
-    ax.loglog(A, 0.3 * f["dirichlet"][0] * (A / A[0]) ** -0.5, "k:", lw=0.8, label="slopes -1/2 and -1")
+    ax.loglog(A, f["dirichlet"], "k--", label=r"$T = 0$ base: $j_{01} A^{-1/2}$ (7.3)")
+    ax.loglog(A, 0.3 * f["dirichlet"][0] * (A / A[0]) ** -0.5, "k:", lw=0.8, label="slopes $-1/2$ and $-1$")
     ax.loglog(A, 0.3 * f["fig18"]["0.1"][0] * (A / A[0]) ** -1.0, "k:", lw=0.8)
-    ax.set(xlabel="A d^2 of (6.4)", ylabel="minimum flowing height h_stop/d",
-           title="Fig. 18: lines closed form, markers continuation")
-    ax.legend(fontsize=6)
+    ax.set(xlabel=r"$A d^2$ of (6.4)", ylabel=r"minimum flowing height $h_{stop}/d$")
+    ax.set_title("Fig. 18: (6.4)" + note + "\nlines closed form, markers continuation", fontsize=9)
+    ax.legend(fontsize=6, title="colour", title_fontsize=6)
     paths += save_figure(fig, f"{outdir}/fig18_hstop_vs_A")
-    fig = new_figure(5.2, 4.2)
+    fig = new_figure(5.6, 4.6)
     ax = fig.add_subplot()
     B = f["beta_grid"]
     for i, (A_value, h) in enumerate(f["fig19"].items()):
-        ax.loglog(B, h, "-", color=f"C{i}", label=f"A d^2 = {A_value}")
+        ax.loglog(B, h, "-", color=f"C{i}", label=f"$A d^2$ = {A_value}")
         pts = [p for p in f["points"] if f"{p['A']:g}" == A_value and p["beta"] in (1e-2, 1.0, 1e2)]
         ax.loglog([p["beta"] for p in pts], [p["h_stop"] for p in pts], "os^x"[i], color=f"C{i}", mfc="none")
         ax.axhline(J01 / np.sqrt(float(A_value)), color=f"C{i}", ls="--", lw=0.6)
         ax.loglog(B, B / float(A_value), ":", color=f"C{i}", lw=0.8)
-    ax.set(xlabel="base dissipation beta d", ylabel="minimum flowing height h_stop/d", ylim=(1e-4, 1e3))
-    ax.set_title("Fig. 19: lines closed form, markers continuation;\n-- (7.3) j_01 A^(-1/2), : (7.4) beta/A (slope 1)",
-                 fontsize=9)
-    ax.legend(fontsize=6)
+    ax.set(xlabel=r"base dissipation $\beta d$", ylabel=r"minimum flowing height $h_{stop}/d$", ylim=(1e-4, 1e3))
+    ax.set_title("Fig. 19: (6.4)" + note + "; lines closed form, markers continuation"
+                 + "\n" + r"dashed (7.3) $j_{01} A^{-1/2}$, dotted (7.4) $\beta/A$ (slope 1)", fontsize=9)
+    ax.legend(fontsize=6, title="colour", title_fontsize=6)
     paths += save_figure(fig, f"{outdir}/fig19_hstop_vs_beta")
     return paths
 
@@ -695,7 +795,8 @@ ROUTE_STYLES = {"h_c": ("-", "(c) complete model"), "h_b": ("--", "(b) (6.4), ex
 
 def _plot_fig20(results, outdir) -> list:
     f20 = results["figures"]["fig20"]
-    fig = new_figure(11.5, 4.2)
+    quick = results.get("quick", False)
+    fig = new_figure(12.5, 4.6)
     axes = fig.subplots(1, 3)
     for col, beta in enumerate(f"{b:g}" for b in FIG20_BETAS):
         ax = axes[col]
@@ -703,43 +804,53 @@ def _plot_fig20(results, outdir) -> list:
             curve = entry["curves"][beta]
             t = [r["tan_theta"] for r in curve]
             for key, (style, name) in ROUTE_STYLES.items():
-                ax.semilogy(t, [r[key] for r in curve], style, color=f"C{i}", lw=1.0,
-                            label=name if i == 0 else None)
+                ax.semilogy(t, [r[key] for r in curve], style, color=f"C{i}", lw=1.0)
             cont = [p for p in entry["continuation"] if p["beta"] == float(beta) and p["kind"] == "stop"]
-            ax.semilogy([p["tan_theta"] for p in cont], [p["h_stop"] for p in cont], "o", color=f"C{i}", mfc="none",
-                        label="(c) continuation" if i == 0 else None)
+            ax.semilogy([p["tan_theta"] for p in cont], [p["h_stop"] for p in cont], "o", color=f"C{i}", mfc="none")
             ends = [p for p in entry["ends"] if p["beta"] == float(beta)]
             ax.semilogy([p["tan_theta"] for p in ends if p["kind"] == "branch_ends"],
-                        [p["h_end"] for p in ends if p["kind"] == "branch_ends"], "x", color=f"C{i}", ms=7,
-                        label="(c) branch ends abruptly (h_end)" if i == 0 else None)
+                        [p["h_end"] for p in ends if p["kind"] == "branch_ends"], "x", color=f"C{i}", ms=7)
             none = [p["tan_theta"] for p in ends if p["kind"] == "no_flow_at_any_h"]
-            ax.semilogy(none, [0.6] * len(none), "v", color=f"C{i}", ms=5,
-                        label="(c) no flowing state at any h" if i == 0 else None)
+            ax.semilogy(none, [0.6] * len(none), "v", color=f"C{i}", ms=5)
             if entry["constants"]["tan_max"] < max(t):
                 ax.axvline(entry["constants"]["tan_max"], color=f"C{i}", ls=(0, (1, 3)), lw=0.8)
-            ax.plot([], [], "s", color=f"C{i}", label=label)
-        ax.set(xlabel="tan(theta)", ylabel="minimum flowing height h_stop/d", ylim=(0.5, 2e3))
-        ax.set_title(f"Fig. 20, beta d = {beta}\n(dotted verticals: tan_max, where (c) ends)", fontsize=8)
-        ax.legend(fontsize=5)
+            ax.plot([], [], "s", color=f"C{i}", label=_math_material(label))
+        ax.set(xlabel=r"$\tan\theta$", ylabel=r"minimum flowing height $h_{stop}/d$", ylim=(0.5, 2e3))
+        ax.set_title(rf"Fig. 20, $\beta d$ = {beta}" + "\n(dotted verticals: $\\tan\\theta_{max}$, where (c) ends)",
+                     fontsize=8)
+        ax.legend(fontsize=6, loc="upper right", title="colour", title_fontsize=6)
+        from matplotlib.lines import Line2D
+        from matplotlib.legend import Legend
+        marks = [Line2D([], [], color="0.3", ls="", marker="o", mfc="none"), Line2D([], [], color="0.3", ls="", marker="x"),
+                 Line2D([], [], color="0.3", ls="", marker="v")]
+        ax.add_artist(Legend(ax, [Line2D([], [], color="0.3", ls=st) for st, _ in ROUTE_STYLES.values()] + marks,
+                             [n for _, n in ROUTE_STYLES.values()] + ["(c) continuation", "(c) branch ends abruptly ($h_{end}$)",
+                                                                      "(c) no flowing state at any $h$"],
+                             fontsize=5.5, loc="lower left"))
     ax = axes[2]
     for i, (label, entry) in enumerate(f20.items()):
         t_c = entry["constants"]["tan_c_derived"]
         for beta, style in (("0.1", "-"), ("10", "--")):
             have = [r for r in entry["curves"][beta] if np.isfinite(r["h_c"])]
             ax.loglog([r["tan_theta"] - t_c for r in have], [r["h_c"] for r in have], style, color=f"C{i}",
-                      label=f"{label}, beta d = {beta}")
+                      label=_math_material(label) if beta == "0.1" else None)
     x = np.geomspace(1e-6, 1e-1, 10)
-    ax.loglog(x, 0.3 * x**-0.5, "k:", lw=0.8, label="slope -1/2 (7.9)")
-    ax.loglog(x, 2e-4 * x**-1.0, "k-.", lw=0.8, label="slope -1 (7.10)")
-    ax.set(xlabel="tan(theta) - tan(theta_c)", ylabel="h_stop/d of the complete model", ylim=(0.1, 1e4))
-    ax.set_title("(7.9)-(7.10) for (c): every curve ends with slope -1/2", fontsize=8)
-    ax.legend(fontsize=5)
+    ax.loglog(x, 0.3 * x**-0.5, "k:", lw=0.8, label="slope $-1/2$ (7.9)")
+    ax.loglog(x, 2e-4 * x**-1.0, "k-.", lw=0.8, label="slope $-1$ (7.10)")
+    ax.set(xlabel=r"$\tan\theta - \tan\theta_c$", ylabel=r"$h_{stop}/d$ of the complete model", ylim=(0.1, 1e4))
+    ax.set_title("(7.9)-(7.10) for (c): every curve ends with slope $-1/2$", fontsize=8)
+    n_angles = len(next(iter(f20.values()))["curves"]["0.1"])
+    fig.suptitle("Fig. 20: partially rough spheres, Torquato, four materials"
+                 + quick_note(quick, f"{n_angles} angles, no continuation points"), fontsize=9)
+    ax.legend(fontsize=6, loc="upper right", title="colour", title_fontsize=6)
+    style_key(ax, [("-", r"$\beta d$ = 0.1"), ("--", r"$\beta d$ = 10")], loc="lower left")
     return save_figure(fig, f"{outdir}/fig20_hstop_vs_tan")
 
 
 def _plot_flow_rule(results, outdir) -> list:
     rule = results["figures"]["flow_rule"]
-    fig = new_figure(11.5, 4.0)
+    quick = results.get("quick", False)
+    fig = new_figure(12.5, 4.4)
     axes = fig.subplots(1, 3)
     styles = {0.62: "-", 0.6: "--", 0.57: ":"}
     materials = list(dict.fromkeys((c["e_n"], c["e_t"], c["beta"]) for c in rule["cases"]))
@@ -749,30 +860,34 @@ def _plot_flow_rule(results, outdir) -> list:
         pts = [p for p in c["points"] if np.isfinite(p["froude"])]
         r = np.array([p["h_over_h_stop"] for p in pts])
         fr = np.array([p["froude"] for p in pts])
-        label = (f"{_label(c['e_n'], c['e_t'])}, beta d = {c['beta']:g}" if c["phi_o"] == FLOW_RULE_DENSITIES[0]
-                 or len(rule["cases"]) == 1 else None)
+        label = (f"{_math_material(_label(c['e_n'], c['e_t']))}, $\\beta d$ = {c['beta']:g}"
+                 if c["phi_o"] == FLOW_RULE_DENSITIES[0] or len(rule["cases"]) == 1 else None)
         style = styles.get(c["phi_o"], "-")
         shown_max = max(shown_max, float(fr[r <= 10.0].max()))
         axes[0].plot(r, fr, style, marker=".", color=f"C{i}", label=label)
-        axes[1].plot(r, fr / c["b_model"], style, marker=".", color=f"C{i}", label=label)
-        axes[2].loglog(r - 1.0, fr / c["b_model"], style, marker=".", color=f"C{i}", label=label)
+        axes[1].plot(r, fr / c["b_model"], style, marker=".", color=f"C{i}")
+        axes[2].loglog(r - 1.0, fr / c["b_model"], style, marker=".", color=f"C{i}")
     x = np.linspace(0, 10, 50)
-    axes[0].plot(x, POULIQUEN_B * x, "k-", lw=2, label=f"Pouliquen (1999): Fr = {POULIQUEN_B} h/h_stop")
-    axes[0].set(xlabel="h/h_stop", ylabel="Froude number u_mean/(g h cos theta)^(1/2)", xlim=(0, 10),
+    axes[0].plot(x, POULIQUEN_B * x, "k-", lw=2, label=f"Pouliquen (1999): Fr = {POULIQUEN_B} $h/h_{{stop}}$")
+    axes[0].set(xlabel=r"$h/h_{stop}$", ylabel=r"Froude number $u_{mean}/(g h \cos\theta)^{1/2}$", xlim=(0, 10),
                 ylim=(0, 1.05 * shown_max))
-    axes[0].set_title("complete model; - -- : phi_o = 0.62, 0.6, 0.57", fontsize=8)
-    axes[1].plot(x, x, "k-", lw=2, label="Pouliquen's shape: Fr/b = h/h_stop")
-    axes[1].plot(x, x - 1.0, "k:", lw=1, label="Fr/b_m = h/h_stop - 1")
-    axes[1].set(xlabel="h/h_stop", ylabel="Fr / b_m,  b_m = kappa h_stop (Bagnold slope)", xlim=(0, 10), ylim=(0, 10))
+    axes[0].set_title("complete model, partially rough, Torquato" + quick_note(quick, "one case, four heights"),
+                      fontsize=8)
+    axes[1].plot(x, x, "k-", lw=2, label=r"Pouliquen's shape: $Fr/b = h/h_{stop}$")
+    axes[1].plot(x, x - 1.0, "k:", lw=1, label=r"$Fr/b_m = h/h_{stop} - 1$")
+    axes[1].set(xlabel=r"$h/h_{stop}$", ylabel=r"$Fr/b_m$,  $b_m = \kappa\, h_{stop}$ (Bagnold slope)", xlim=(0, 10),
+                ylim=(0, 10))
     axes[1].set_title("shape: each curve over its own asymptotic slope", fontsize=8)
     e = np.geomspace(1e-3, 20, 30)
-    axes[2].loglog(e, 1.0 + e, "k-", lw=2, label="Pouliquen: 1 + (h/h_stop - 1)")
+    axes[2].loglog(e, 1.0 + e, "k-", lw=2, label=r"Pouliquen: $1 + (h/h_{stop} - 1)$")
     axes[2].loglog(e, 0.5 * e**0.5, "k--", lw=0.8, label="slope 1/2")
     axes[2].loglog(e, e, "k:", lw=0.8, label="slope 1")
-    axes[2].set(xlabel="h/h_stop - 1", ylabel="Fr / b_m")
-    axes[2].set_title("near the stop Fr ~ (h/h_stop - 1)^(1/2)", fontsize=8)
-    for ax in axes:
-        ax.legend(fontsize=5)
+    axes[2].set(xlabel=r"$h/h_{stop} - 1$", ylabel=r"$Fr/b_m$")
+    axes[2].set_title(r"near the stop $Fr \sim (h/h_{stop} - 1)^{1/2}$", fontsize=8)
+    axes[0].legend(fontsize=5.5, title="colour", title_fontsize=5.5)
+    style_key(axes[0], [(st, rf"$\phi_o$ = {p:g}") for p, st in styles.items()], loc="center right")
+    for ax in axes[1:]:
+        ax.legend(fontsize=5.5)
     return save_figure(fig, f"{outdir}/flow_rule")
 
 

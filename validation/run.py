@@ -1,9 +1,14 @@
-"""Run every validation script: figures per section and one JSON summary (``fem-chute validate``).
+"""Run every validation script: figures per section, one JSON summary and the report (``fem-chute validate``).
 
 ``run_all(quick, outdir)`` imports the section modules (bulk, bottom_layer, top_layer, uniform
-and, when present, hstop), calls ``compute(quick)`` and ``make_figures(results, outdir/<name>)``
-for each, and writes ``outdir/validation_summary.json`` with every section's summary, checks and
-wall time. ``passed`` is True when every check of every section passed.
+and, when present, hstop and fixed_top), calls ``compute(quick)`` and
+``make_figures(results, outdir/<name>)`` for each, and writes ``outdir/validation_summary.json``
+with every section's summary, checks, report records and wall time, and from it
+``outdir/report.md`` (``validation.report``: the paper's figures, values and checks beside ours).
+``passed`` is True when every check of every section passed.
+
+``python3 -m validation.run [--quick] --output DIR`` does the same from the command line; the
+committed full report is ``python3 -m validation.run --output validation/results/report``.
 """
 
 from __future__ import annotations
@@ -15,8 +20,10 @@ from pathlib import Path
 
 from fem_chute.io.jsonio import write_json
 
-SECTIONS = ("bulk", "bottom_layer", "top_layer", "uniform", "hstop")
-OPTIONAL = ("hstop",)   # the h_stop script (issue 4) is run when it exists
+from .report import write_report
+
+SECTIONS = ("bulk", "bottom_layer", "top_layer", "uniform", "hstop", "fixed_top")
+OPTIONAL = ("hstop", "fixed_top")   # run when they exist (fixed_top: the paper's top condition, issue 14)
 
 
 def _section(name: str):
@@ -38,10 +45,8 @@ def run_all(quick: bool = False, outdir="validation/output") -> dict:
         t0 = time.perf_counter()
         results = module.compute(quick=quick)
         figures = module.make_figures(results, outdir / name)
+        summary["sections"][name] = section_summary(results, figures, time.perf_counter() - t0)
         checks = results["checks"]
-        summary["sections"][name] = {
-            "passed": all(c["passed"] for c in checks), "seconds": time.perf_counter() - t0,
-            "checks": checks, "summary": results["summary"], "figures": [str(p) for p in figures or []]}
         print(f"{name}: {sum(c['passed'] for c in checks)}/{len(checks)} checks passed "
               f"({time.perf_counter() - t0:.1f} s)")
     sections = [s for s in summary["sections"].values() if "passed" in s]
@@ -50,7 +55,16 @@ def run_all(quick: bool = False, outdir="validation/output") -> dict:
                                 for c in s.get("checks", []) if not c["passed"]]
     summary["seconds"] = time.perf_counter() - start
     write_json(summary, outdir / "validation_summary.json")
+    summary["report"] = str(write_report(summary, outdir))
     return summary
+
+
+def section_summary(results: dict, figures, seconds: float) -> dict:
+    """One section's entry of the summary: pass/fail, checks, summary, report records, figure files."""
+    checks = results["checks"]
+    return {"passed": all(c["passed"] for c in checks), "seconds": seconds, "checks": checks,
+            "summary": results["summary"], "report": results.get("report", {}),
+            "figures": [str(p) for p in figures or []]}
 
 
 if __name__ == "__main__":
@@ -61,4 +75,5 @@ if __name__ == "__main__":
     parser.add_argument("--output", default="validation/output")
     args = parser.parse_args()
     result = run_all(args.quick, args.output)
-    print(f"passed: {result['passed']} in {result['seconds']:.1f} s; summary in {args.output}/validation_summary.json")
+    print(f"passed: {result['passed']} in {result['seconds']:.1f} s; summary in {args.output}/validation_summary.json, "
+          f"report in {result['report']}")

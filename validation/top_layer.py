@@ -44,7 +44,9 @@ from fem_chute.physics.material import Material
 from fem_chute.scene import Scene
 from fem_chute.solvers.top_layer import convergence_study, top_layer
 
-from .common import chi_at, check, fitted_exponent, height_at, local_exponents, main, solve_or_reason
+from .common import (chi_at, check, fitted_exponent, height_at, local_exponents, main, quick_note, solve_or_reason,
+                     style_key)
+from .report import figure, paper_value
 
 PAPER_C = 0.744
 
@@ -189,63 +191,121 @@ def compute(quick: bool = False) -> dict:
               all(0.7 <= -p <= 1.1 for p in top["chi_orders"]), orders=top["chi_orders"]),
         check("Fig. 11: the local slope of l_chi/l_phi against phi_c - phi_o tends to -1 (paper: -1)",
               all(a > b for a, b in zip(f11["local_ratio_slopes"], f11["local_ratio_slopes"][1:]))
-              and abs(f11["local_ratio_slopes"][-1] + 1.0) < 0.1, local_slopes=f11["local_ratio_slopes"]),
+              and abs(f11["local_ratio_slopes"][-1] + 1.0) < 0.1, local_slopes=f11["local_ratio_slopes"], section=7),
         check("Fig. 11: l_phi and l_chi approach their dense-limit values as phi_o -> phi_c",
               all(abs(r[f"l_{n}"] / r[f"l_{n}_dense"] - 1.0) < 0.02 for n in ("phi", "chi")
-                  for r in f11["rows"][-1:]), last=f11["rows"][-1]),
-    ]
-    paper_vs_ours = [
-        {"quantity": "C of (5.6)", "paper": {"text": PAPER_C, "fit (5.10)": 0.742498}, "ours": C,
-         "difference": {"text": PAPER_C - C, "fit": 0.742498 - C},
-         "note": "0.742498 is the paper's shooting without the C^3 s^(1/2) term of (5.6)"},
-        {"quantity": "error of (5.10) on [0, 5]", "paper": "+-0.5 %", "ours": poly["max_relative_error"],
-         "note": f"largest at s = {poly['at_s']:.3f}; {poly['max_beyond_s1']:.1e} beyond s = 1"},
-        {"quantity": "Fig. 11 slope of l_chi/l_phi", "paper": -1.0, "ours": f11["slopes"]["ratio"],
-         "dense_limit": f11["slopes"]["ratio_dense"]},
+                  for r in f11["rows"][-1:]), last=f11["rows"][-1], section=7),
     ]
     summary = {"C": C, "convergence": {k: v for k, v in study.items()}, "polynomial": {k: v for k, v in poly.items()
                                                                                   if np.ndim(v) == 0},
                "shooting": {"paper_start": paper_shot, "regular_start": regular_shot},
                "complete_top_region": {"rows": [{k: v for k, v in r.items() if np.ndim(v) == 0} for r in top["rows"]],
                                        "orders": top["chi_orders"]},
-               "fig11": f11, "paper_vs_ours": paper_vs_ours}
-    return {"summary": summary, "checks": checks, "figures": {"poly": poly, "top": top, "fig11": f11}}
+               "fig11": f11}
+    return {"summary": summary, "checks": checks, "quick": quick,
+            "report": {"figures": figure_records(C, poly, top, f11),
+                       "paper_values": paper_values(C, poly, paper_shot, regular_shot, f11)},
+            "figures": {"poly": poly, "top": top, "fig11": f11}}
+
+
+def figure_records(C, poly, top, f11) -> list[dict]:
+    last = f11["local_ratio_slopes"][-1] if f11["local_ratio_slopes"] else float("nan")
+    return [
+        figure(9, "fig9_top_layer",
+               f"Psi of (5.5), the regular solution w = s^(1/2) Psi by Chebyshev collocation (C = {C:.12f}, converged "
+               "in degree and length), and the printed fit (5.10) (dashed, on [0, 5] where it is given); right: the "
+               f"fit's relative error, at most {poly['max_relative_error']:.1e} (at alpha Y = {poly['at_s']:.2f}; "
+               "claimed 0.5 %)."),
+        figure(11, "fig11_top_lengths",
+               "l_phi, l_chi and their ratio for partially rough e_n = 0.8, beta d = 1, as the paper's, but at "
+               "h = max(200 d, 25 delta/alpha): at h = 40 d there is no flow (erratum 19) and the top layer does not "
+               "depend on h once the layer is thick. The free surface has no sharp top, so depths are measured from "
+               "the level where phi = phi_o/2. Dotted: the dense-limit values from (5.5), which the complete model "
+               f"approaches as phi_o -> phi_c. The local slope of l_chi/l_phi tends to -1 ({last:.3f} at the last "
+               "pair), l_chi ~ (phi_c - phi_o)^(-1/2) and l_phi ~ (phi_c - phi_o)^(1/2)."),
+        figure(None, "top_layer_complete_vs_dense",
+               "chi/chi_o of the complete model (h = 400 d, partially rough e_n = 0.7) against the dense top "
+               "layer (5.5) in s = alpha Y/delta: the difference falls like 1/chi_o "
+               f"(local orders {', '.join(f'{-o:.2f}' for o in top['chi_orders'])}).",
+               title="The top layer of the complete model against (5.5)", section=5),
+    ]
+
+
+def paper_values(C, poly, paper_shot, regular_shot, f11) -> list[dict]:
+    slopes = f11["slopes"]
+    local = f11["local_ratio_slopes"]
+    return [
+        paper_value(5, "C of (5.6) (text)", PAPER_C, C, erratum=14,
+                    reason="0.744 is neither the regular solution of (5.5) nor the paper's own shooting"),
+        paper_value(5, "leading coefficient of the fit (5.10)", 0.742498, C, erratum=14,
+                    reason=f"the described shooting without the C^3 s^(1/2) term of (5.6) gives {paper_shot:.7f}"),
+        paper_value(5, "C by the paper's shooting: Psi = C s^(-1/2), Psi' = -C/(2 s^(3/2)) at s = 1e-4, to s = 10",
+                    0.742498, paper_shot, erratum=14,
+                    reason=f"reproduced; with the regular start (5.6) the same shooting gives {regular_shot:.7f}"),
+        paper_value(5, "accuracy of (5.10) on 0 <= alpha Y <= 5", "+-0.5 %",
+                    f"{100 * poly['max_relative_error']:.3f} % (largest at alpha Y = {poly['at_s']:.2f})",
+                    reason="within the claim"),
+        paper_value(5, "(5.8): psi_3 = +-(1/(2 alpha Y) + alpha Y/3 + ...)", "+ alpha Y/3", "- alpha Y/3",
+                    erratum=13, reason="substitution in (5.5)"),
+        paper_value(5, "(5.12), (5.13): T proportional to (h - y)/Psi^2", "divides by Psi^2", "multiplies by Psi^2",
+                    erratum=8, reason="the momentum balance (5.1)-(5.2) with chi = chi_o/Psi^2"),
+        paper_value(7, "Fig. 11: slope of l_chi/l_phi against phi_c - phi_o", -1.0, local[-1] if local else None,
+                    reason=f"-1 is the limit phi_o -> phi_c; the local slope tends to it (check), the fit over "
+                           f"the whole range gives {slopes['ratio']:.3f} (dense limit {slopes['ratio_dense']:.3f})"),
+        paper_value(7, "Fig. 11: l_phi decreases and l_chi increases as phi_o -> phi_c", "statement",
+                    f"slopes {slopes['l_phi']:+.3f} and {slopes['l_chi']:+.3f} (dense limit "
+                    f"{slopes['l_phi_dense']:+.3f}, {slopes['l_chi_dense']:+.3f}; theory +1/2, -1/2)",
+                    reason="agrees"),
+    ]
 
 
 def make_figures(results: dict, outdir) -> list:
     figs = results["figures"]
+    quick = results.get("quick", False)
     paths = []
     sol = top_layer()
     s = np.linspace(0.05, 10.0, 400)
-    fig = new_figure(7.0, 3.5)
+    fig = new_figure(8.0, 3.6)
     ax1, ax2 = fig.subplots(1, 2)
-    ax1.plot(s, sol.psi(s), label="(5.5), Chebyshev")
-    ax1.plot(s[s <= 5], paper_top_polynomial(s[s <= 5]) / np.sqrt(s[s <= 5]), "--", label="(5.10)")
-    ax1.set(xlabel="alpha Y_dagger", ylabel="Psi", ylim=(0.8, 4), title="Fig. 9")
+    ax1.plot(s, sol.psi(s), "k-", label=f"(5.5), Chebyshev collocation: C = {sol.C:.6f}")
+    ax1.plot(s[s <= 5], paper_top_polynomial(s[s <= 5]) / np.sqrt(s[s <= 5]), "C1--", label="printed fit (5.10)")
+    ax1.axhline(1.0, color="0.6", lw=0.6)
+    ax1.set(xlabel=r"$\alpha Y^\dagger$", ylabel=r"$\Psi(\alpha Y^\dagger) = (\chi/\chi_o)^{-1/2}$", ylim=(0.8, 4))
+    ax1.set_title("Fig. 9: the top boundary layer", fontsize=9)
     ax1.legend(fontsize=7)
-    ax2.plot(figs["poly"]["s"], figs["poly"]["relative_error"])
-    ax2.set(xlabel="alpha Y_dagger", ylabel="(5.10)/exact - 1", title="error of the printed fit")
+    ax2.plot(figs["poly"]["s"], figs["poly"]["relative_error"], "C1-")
+    ax2.set(xlabel=r"$\alpha Y^\dagger$", ylabel="(5.10) / (5.5) - 1")
+    ax2.set_title("relative error of the printed fit (claimed $\\pm$0.5 %)", fontsize=9)
     paths += save_figure(fig, f"{outdir}/fig9_top_layer")
-    fig = new_figure(6.0, 4.0)
+    fig = new_figure(6.4, 4.2)
     ax = fig.add_subplot()
     for r in figs["top"]["rows"]:
-        line, = ax.plot(r["s"], r["chi_ratio"], "-", label=f"complete, chi_o = {r['chi_o']:.0f}")
-        ax.plot(r["s"], r["chi_ratio_dense"], "--", color=line.get_color())
-    ax.set(xlabel="s = alpha m/(phi_o delta)", ylabel="chi/chi_o", title="top layer: complete (-) vs dense (5.5) (--)")
-    ax.legend(fontsize=7)
+        line, = ax.plot(r["s"], r["chi_ratio"], "-", label=f"$\\phi_o$ = {r['phi_o']:g} ($\\chi_o$ = {r['chi_o']:.0f})")
+        ax.plot(r["s"], r["chi_ratio_dense"], ":", color=line.get_color())
+    ax.set(xlabel=r"$s = \alpha m/(\phi_o \delta)$ (depth below the surface)", ylabel=r"$\chi/\chi_o$")
+    ax.set_title("complete model vs dense top layer (5.5): partially rough, $e_n$ = 0.7, $h$ = 400 d"
+                 + quick_note(quick, "two densities"), fontsize=9)
+    ax.legend(fontsize=7, loc="lower right", title="colour", title_fontsize=7)
+    style_key(ax, [("-", "complete model"), (":", "dense top layer (5.5)")], loc="upper left", fontsize=7)
     paths += save_figure(fig, f"{outdir}/top_layer_complete_vs_dense")
     rows = [r for r in figs["fig11"]["rows"] if "l_phi" in r]
-    fig = new_figure(6.0, 4.0)
+    fig = new_figure(6.4, 4.4)
     ax = fig.add_subplot()
     gap = [r["phi_c_minus_phi_o"] for r in rows]
-    for name, mark in (("l_phi", "^"), ("l_chi", "o"), ("ratio", "v")):
-        ax.loglog(gap, [r[name] for r in rows], mark + "-", label=name if name != "ratio" else "l_chi/l_phi")
-    ax.loglog(gap, [r["l_chi_dense"] for r in rows], "o:", label="l_chi dense limit")
-    ax.loglog(gap, [r["l_phi_dense"] for r in rows], "^:", label="l_phi dense limit")
+    labels = {"l_phi": r"$l_\phi/d$", "l_chi": r"$l_\chi/d$", "ratio": r"$l_\chi/l_\phi$"}
+    for i, (name, mark) in enumerate((("l_phi", "^"), ("l_chi", "o"), ("ratio", "v"))):
+        ax.loglog(gap, [r[name] for r in rows], mark + "-", color=f"C{i}", mfc="none", label=labels[name])
+    ax.loglog(gap, [r["l_phi_dense"] for r in rows], ":", color="C0")
+    ax.loglog(gap, [r["l_chi_dense"] for r in rows], ":", color="C1")
+    ax.loglog(gap, [r["l_chi_dense"] / r["l_phi_dense"] for r in rows], ":", color="C2")
     g = np.array(gap)
-    ax.loglog(g, rows[0]["ratio"] * (g / g[0]) ** -1, "k--", lw=0.8, label="slope -1")
-    ax.set(xlabel="phi_c - phi_o", ylabel="length / d", title="Fig. 11 (depths from the phi_o/2 level)")
-    ax.legend(fontsize=7)
+    ax.loglog(g, rows[0]["ratio"] * (g / g[0]) ** -1, "k--", lw=0.8, label="slope $-1$")
+    ax.set(xlabel=r"$\phi_c - \phi_o$  ($\phi_c$ = 0.64)", ylabel="length")
+    ax.set_title("Fig. 11: partially rough, $e_n$ = 0.8, $\\beta d$ = 1, $h$ = max(200 d, 25 $\\delta/\\alpha$)"
+                 + quick_note(quick, "three densities") + "\ndepths below the level where $\\phi = \\phi_o/2$",
+                 fontsize=9)
+    ax.legend(fontsize=7, loc="upper left", title="colour", title_fontsize=7)
+    style_key(ax, [("-", "complete model"), (":", "dense limit (5.5)")], loc="lower left", fontsize=7)
     paths += save_figure(fig, f"{outdir}/fig11_top_lengths")
     return paths
 
