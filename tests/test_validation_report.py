@@ -101,3 +101,15 @@ def test_paper_value_differences_and_explanations():
     assert report.explained(report.paper_value(7, "y", 0.95, 1.0, erratum=22))
     statement = report.paper_value(4, "z", "about 0.75", "0.64-0.85")
     assert statement["difference"] is None and not report.explained(statement)
+
+
+@pytest.mark.slow
+def test_quick_run_draws_every_figure_its_report_names(tmp_path):
+    summary = run.run_all(quick=True, outdir=tmp_path)
+    assert summary["passed"] and report.unexplained(summary) == []
+    for name, s in summary["sections"].items():
+        if "skipped" in s:
+            continue
+        written = {Path(p).stem for p in s["figures"] if Path(p).suffix == ".png"}
+        assert {f["stem"] for f in s["report"]["figures"]} <= written, name
+    assert "Not drawn in this run" not in (tmp_path / "report.md").read_text(encoding="utf-8")

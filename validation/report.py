@@ -146,13 +146,16 @@ def _collect(summary: dict) -> dict[int, _Section]:
         if records is None:     # a section without report records: every PNG it wrote
             records = [figure(None, Path(p).stem, "", title=Path(p).stem.replace("_", " "), section=home)
                        for p in s.get("figures", []) if Path(p).suffix == ".png"]
+        def at(section):          # a record's section of the paper, or the module's when it names none of 3-7
+            return out.get(section) or out[home]
+
         for record in records:
-            where = out[record.get("section") or home]
+            where = at(record.get("section"))
             (where.fixed_top if name == FIXED_TOP else where.figures).append((name, record, _png_of(s, record["stem"])))
         for row in report.get("paper_values", []):
-            out[row["section"]].values.append((name, row))
+            at(row.get("section")).values.append((name, row))
         for c in s.get("checks", []):
-            out[c.get("section", home)].checks.append((name, c))
+            at(c.get("section")).checks.append((name, c))
     return out
 
 

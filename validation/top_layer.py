@@ -212,7 +212,7 @@ def figure_records(C, poly, top, f11) -> list[dict]:
     last = f11["local_ratio_slopes"][-1] if f11["local_ratio_slopes"] else float("nan")
     return [
         figure(9, "fig9_top_layer",
-               f"Psi of (5.5), the regular solution w = s^(1/2) Psi by Chebyshev collocation (C = {C:.12f}, converged "
+               f"Psi of (5.5), the regular solution w = s^(1/2) Psi by Chebyshev collocation (C = {C:.10f}, converged "
                "in degree and length), and the printed fit (5.10) (dashed, on [0, 5] where it is given); right: the "
                f"fit's relative error, at most {poly['max_relative_error']:.1e} (at alpha Y = {poly['at_s']:.2f}; "
                "claimed 0.5 %)."),
