@@ -249,7 +249,7 @@ def make_figures(results: dict, outdir) -> list:
     for ax, ticks in ((ax1, [r["delta_over_h"] for r in figs["by_h"]["rows"]]), (ax2, x)):
         # a decade or less per axis: label the sampled values, not crowded minor ticks
         ax.xaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())
-        ax.set_xticks(ticks, [f"{t:.2g}" for t in ticks])
+        ax.set_xticks(ticks, [f"{t:.2g}" for t in ticks], rotation=35, fontsize=7)
     paths += save_figure(fig, f"{outdir}/bottom_layer_orders")
     return paths
 

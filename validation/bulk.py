@@ -36,6 +36,7 @@ erratum 6) have no bulk state here and are left out of the curves.
 from __future__ import annotations
 
 import numpy as np
+from matplotlib.lines import Line2D
 
 from fem_chute.errors import NoSteadyFlow
 from fem_chute.io.plots import new_figure, save_figure
@@ -372,6 +373,10 @@ def paper_values(f23, f4, f78, angles) -> list[dict]:
         label = f"{r['figure']}: theta at e_n = {r['e_n']:g}, e_t = {r['e_t']:g}, phi_o = {r['phi_o']:g}"
         rows.append(paper_value(section, label, r["paper_deg"], r["table_1_deg"], unit="deg", erratum=erratum,
                                 reason=reason))
+    fig15 = {r["phi_o"]: r["table_1_deg"] for r in angles if r["figure"] == "Fig. 15"}
+    rows.append(paper_value(7, "Fig. 15 (section 8): theta changes by 'about 0.2 deg' from phi_o = 0.52 to 0.62",
+                            0.2, fig15[0.52] - fig15[0.62], unit="deg",
+                            reason="'about'; Table 1 gives 20.088 - 19.883 deg"))
     crit = {model: [e for k, v in f78.items() if v["model"] == model and v["a_t"] in (0.2, 1.0)
                     for p, e in zip(v["phi_o"], v["critical_e_n"]) if 0.5 <= p <= 0.62] for model in ("rough", "partially-rough")}
     for model, printed in (("rough", "about 0.75"), ("partially-rough", "close to 0.9")):
@@ -389,7 +394,7 @@ def paper_values(f23, f4, f78, angles) -> list[dict]:
 
 A_T_MARKERS = {0.0: "o", 0.2: "^", 1.0: "v", 5.0: "D"}
 PAIR_NAMES = {"torquato": "high-density (2.7), Torquato", "carnahan-starling": "Carnahan-Starling (2.6)"}
-MODEL_NAMES = {"rough": "rough", "partially-rough": "partially rough", FIG4_MODELS[2]: "D with (1 + a_t)"}
+MODEL_NAMES = {"rough": "rough", "partially-rough": "partially rough", FIG4_MODELS[2]: r"$D_\phi$ with $(1 + a_t)$"}
 
 
 def _curve_colours(keys) -> dict:
@@ -475,9 +480,12 @@ def make_figures(results: dict, outdir) -> list:
         ax.set(xlabel=r"bulk volume fraction $\phi_o$", ylabel=r"$e_n$ at which $H(\phi_o) = 0$",
                title=f"Fig. {number}: {MODEL_NAMES[model]} spheres{note}\na bottom layer exists below each line")
         ax.title.set_fontsize(9)
-        ax.legend(fontsize=7, loc="lower left", title="colour", title_fontsize=7)
+        # one legend outside the axes (the lines fill the plot): colours are a_t, grey styles the pair function
+        handles, labels = ax.get_legend_handles_labels()
         pairs = sorted({c["pair"] for c in figs["fig7_8"].values()}, reverse=True)
-        style_key(ax, [("-" if p == "torquato" else "--", PAIR_NAMES[p]) for p in pairs], loc="upper right", fontsize=7)
+        handles += [Line2D([], [], color="0.3", ls="-" if p == "torquato" else "--") for p in pairs]
+        labels += [PAIR_NAMES[p].replace(", ", ",\n") for p in pairs]
+        ax.legend(handles, labels, fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
         paths += save_figure(fig, f"{outdir}/fig{number}_existence")
     exps = figs["exponents"]
     fig = new_figure(6.4, 4.4)
@@ -488,8 +496,12 @@ def make_figures(results: dict, outdir) -> list:
         ax.loglog(h, np.abs([r[key] for r in exps["rows"]]), "o-", label=label)
     ax.loglog(h, abs(exps["rows"][0]["predicted"]) * (h / h[0]) ** -2, "k:", lw=0.8, label="slope -2")
     ax.loglog(h, abs(exps["rows"][1]["remainder"]) * (h / h[1]) ** -4, "k--", lw=0.8, label="slope -4")
-    ax.set(xlabel=r"layer height $h/d$", ylabel="absolute value at mid-layer",
-           title=f"(3.17) against the complete model: partially rough, $e_n$ = 0.7, $\\phi_o$ = 0.6{note}")
+    # the tails fall exponentially (to 1e-88 at h = 2000 d): show them only down to the smallest remainder
+    smallest = min(abs(r[k]) for r in exps["rows"] for k in ("difference", "remainder", "remainder_in_y"))
+    ax.set_ylim(bottom=0.01 * smallest)
+    ax.set(xlabel=r"layer height $h/d$", ylabel="absolute value at mid-layer")
+    ax.set_title(f"(3.17) against the complete model: partially rough, $e_n$ = 0.7, $\\phi_o$ = 0.6{note}",
+                 fontsize=9)
     ax.legend(fontsize=7)
     paths += save_figure(fig, f"{outdir}/bulk_correction_exponents")
     return paths

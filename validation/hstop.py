@@ -745,9 +745,9 @@ def _plot_fig17(results, outdir) -> list:
         ax.plot([0, 1], [1, 0], "k--", lw=0.8, label="outer solution $1 - y/h$")
         ax.set(xlabel="height above the base $y/h$", ylabel=r"scaled temperature $T^*$ (7.1)", ylim=(0, 1.05))
         shown = titles.get(name, "complete model, Fig. 10 scene ($e_n$ = 0.8, $\\phi_o$ = 0.6)")
-        ax.set_title(f"{shown}: $h_{{stop}}$ = {panel['h_stop']:.4g} d", fontsize=8)
+        ax.set_title(f"{shown}:\n$h_{{stop}}$ = {panel['h_stop']:.4g} d", fontsize=8)
         ax.legend(fontsize=5.5, title="colour: the paper's h, as h/h_stop", title_fontsize=5.5)
-    fig.suptitle(r"Fig. 17, $\beta d$ = 1, at the paper's $h/h_{stop}$ ($h = h_{paper}\, h_{stop}/5.55$): the printed "
+    fig.suptitle(r"Fig. 17, $\beta d$ = 1, at the paper's $h/h_{stop}$ ($h = h_{paper}\, h_{stop}/5.55$):" + "\nthe printed "
                  f"stop 5.55 d is (6.4) at $A d^2$ = 0.1 ({f17['h_stop_A_0.1']:.4f} d), not at the caption's $A d^2$ = 1"
                  + quick_note(quick, "two complete-model heights"), fontsize=9)
     return save_figure(fig, f"{outdir}/fig17_temperature_profiles")
