@@ -94,14 +94,6 @@ class InclinationSeries:
     def tan_theta(self, X):
         return self.tan_theta_c + self.C1 / X + self.C2 / X**2
 
-    def inverse_X(self, tan_theta: float) -> float:
-        """The X = phi_o chi_o at which the two-term series gives tan_theta (largest root)."""
-        # C2 z^2 + C1 z + (tan_c - t) = 0 in z = 1/X; take the smallest positive z
-        roots = np.roots([self.C2, self.C1, self.tan_theta_c - tan_theta])
-        z = [r.real for r in roots if abs(r.imag) < 1e-14 and r.real > 0]
-        if not z:
-            raise NoBulkState(f"the series (7.5) has no positive root X at tan(theta) = {tan_theta:g}")
-        return 1.0 / min(z)
 
 
 def _series_mul(a, b):

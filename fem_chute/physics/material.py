@@ -7,7 +7,7 @@ from functools import cached_property
 
 import numpy as np
 
-from ..errors import InvalidInputError, check_range
+from ..errors import check_range
 from .models import LaurentCoefficient, ParticleModel, particle_model
 from .pair import PHI_RCP, PairFunction, pair_function
 
@@ -83,17 +83,3 @@ class Material:
         """Plain-data description (for JSON and TOML)."""
         return {"model": self.model.name, "e_n": self.e_n, "e_t": self.e_t, "pair": self.pair.name}
 
-
-def material_from(obj) -> Material:
-    """A Material from itself or from a mapping with keys model, e_n, e_t, pair."""
-    if isinstance(obj, Material):
-        return obj
-    if isinstance(obj, dict):
-        unknown = set(obj) - {"model", "e_n", "e_t", "pair"}
-        if unknown:
-            raise InvalidInputError(f"unknown material key(s) {sorted(unknown)}; valid: model, e_n, e_t, pair")
-        missing = {"model", "e_n", "e_t"} - set(obj)
-        if missing:
-            raise InvalidInputError(f"material lacks required key(s) {sorted(missing)}")
-        return Material(**obj)
-    raise InvalidInputError(f"expected a Material or a dict, got {type(obj).__name__}")

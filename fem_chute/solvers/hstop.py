@@ -33,7 +33,7 @@ import scipy.linalg
 from scipy.optimize import brentq
 from skfem import BilinearForm
 
-from ..errors import BelowHStop, ConvergenceError, InvalidInputError, NoBoundaryLayer, StressRatioUnattainable, check_range
+from ..errors import ConvergenceError, InvalidInputError, NoBoundaryLayer, StressRatioUnattainable, check_range
 from ..fem.condensed import CondensedLayerEquations
 from ..fem.mesh import layer_mesh
 from ..fem.space import LayerSpace
@@ -313,8 +313,3 @@ def simplified_hstop_continuation(A: float, beta: float, *, order: int = 4, deca
         closed_form=closed, eigenproblem=eigen, parameters={"A_d2": A, "beta": beta},
         branch=[{"h": p.p, "mean_v": p.tau, "x": p.x} for p in points], seconds=time.perf_counter() - started)
 
-
-def check_below(h: float, result: HStopResult) -> None:
-    """Raise BelowHStop if h is not above the computed h_stop."""
-    if h <= result.h_stop:
-        raise BelowHStop(f"h = {h:.6g} d is below h_stop = {result.h_stop:.6g} d", h=h, h_stop=result.h_stop)

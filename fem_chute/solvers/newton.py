@@ -56,8 +56,8 @@ def time_limit(seconds: float | None):
     """Bound the wall time of every Newton iteration started inside the block.
 
     ``seconds=None`` leaves any enclosing bound in place. Past the bound, the
-    next Newton iteration raises :class:`SolveTimeout` naming ``what`` and the
-    Yields the absolute deadline (a ``time.perf_counter()`` value) or None.
+    next Newton iteration raises :class:`SolveTimeout`. Yields the absolute
+    deadline (a ``time.perf_counter()`` value) or None.
     """
     if seconds is None:
         yield _DEADLINE.get()
@@ -74,20 +74,6 @@ def time_limit(seconds: float | None):
         yield deadline
     finally:
         _DEADLINE.reset(token)
-
-
-def current_deadline() -> float | None:
-    """The deadline of the innermost :func:`time_limit` block, or None."""
-    return _DEADLINE.get()
-
-
-def check_deadline(deadline: float | None = None, *, parameters: dict | None = None, last_iterate=None) -> None:
-    """Raise :class:`SolveTimeout` if ``deadline`` or the enclosing :func:`time_limit` has passed."""
-    now = time.perf_counter()
-    for limit in (deadline, _DEADLINE.get()):
-        if limit is not None and now > limit:
-            raise SolveTimeout("the wall-time bound was exceeded", parameters=parameters,
-                               last_iterate=last_iterate)
 
 
 @dataclass

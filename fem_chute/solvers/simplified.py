@@ -53,9 +53,8 @@ class SimplifiedSolution:
     """A converged solution of (6.4).
 
     ``Y_star`` (from the base, Y* = 1, to the free surface, Y* = 0), ``v`` and
-    ``dv`` (= dv/dY*) at sample points; ``T_star`` = v^2, ``strain_rate_star`` = v,
-    ``chi_ratio`` = chi/chi_o = Y*/v^2. Scalars v(0), v(1), max v, and the
-    Richardson error estimate of each. ``profiles`` holds the physical fields
+    ``dv`` (= dv/dY*) at sample points; ``T_star`` = v^2, ``strain_rate_star`` = v.
+    Scalars v(0), v(1), max v, and the Richardson error estimate of each. ``profiles`` holds the physical fields
     when solved for a scene (else None).
     """
 
@@ -84,10 +83,6 @@ class SimplifiedSolution:
     @property
     def strain_rate_star(self) -> np.ndarray:
         return self.v
-
-    @property
-    def chi_ratio(self) -> np.ndarray:
-        return self.Y_star / self.v**2
 
     def v_at(self, Y_star) -> np.ndarray:
         """v at depths Y* in [0, 1] (the finite element function itself). Values within 1e-12

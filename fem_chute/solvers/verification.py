@@ -161,10 +161,6 @@ def verify(equations, x) -> dict:
     return checks
 
 
-SCALAR_NAMES = ("theta_deg", "phi_o", "chi_o", "h", "M", "T_base", "T_top", "T_max", "phi_base", "chi_base",
-                "flow_rate", "mean_velocity", "surface_velocity", "froude")
-
-
 def verify_outputs(scalars: dict, profiles: dict, *, phi_c: float, mass: float, x=None) -> dict:
     """Check the derived scalars and profiles of a solution; raise ConvergenceError if any fails.
 
