@@ -30,8 +30,8 @@ from .io.plots import plot_existence_map, plot_hstop_curves, plot_profiles, poin
 from .io.scenefile import read_scene_file, write_scene_file
 from .physics.models import PARTICLE_MODELS
 from .physics.pair import PAIR_FUNCTIONS
-from .scene import Scene
-from .solvers.layer import bulk_for, solve
+from .scene import Scene, bulk_for
+from .solvers.layer import solve
 from .sweep import HSTOP_METHODS, KINDS, grid, hstop_record, outcome_of, parse_axis, points_from_table, simplified_hstop_record, sweep
 
 EXIT_OK, EXIT_UNEXPECTED, EXIT_INVALID, EXIT_NO_FLOW, EXIT_NOT_CONVERGED, EXIT_VALIDATION_FAILED = 0, 1, 2, 3, 4, 5

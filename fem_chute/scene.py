@@ -12,6 +12,7 @@ from functools import cached_property
 import numpy as np
 
 from .errors import InvalidInputError, check_range
+from .physics.bulk import BulkState, bulk_of
 from .physics.material import Material
 
 QUANTITIES = ("T_base", "T_max", "chi_base", "flow_rate")
@@ -126,3 +127,8 @@ class Scene:
         if changes.get("phi_o") is not None:
             changes.setdefault("theta_deg", None)
         return replace(self, **changes)
+
+
+def bulk_for(scene: Scene) -> BulkState:
+    """The bulk state of the scene: from phi_o, or from theta_deg by (3.11) (``physics.bulk.bulk_of``)."""
+    return bulk_of(scene.material, scene.phi_o, scene.theta_deg)

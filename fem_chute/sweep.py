@@ -51,8 +51,8 @@ from .errors import ConvergenceError, InvalidInputError, NoSteadyFlow
 from .physics.hstop import dense_limit_hstop, simplified_hstop
 from .solvers.hstop import complete_hstop, simplified_hstop_continuation
 from .results import LayerSolution
-from .scene import Scene
-from .solvers.layer import bulk_for, solve
+from .scene import Scene, bulk_for
+from .solvers.layer import solve
 
 SCENE_PARAMETERS = ("phi_o", "theta_deg", "e_n", "e_t", "h", "beta")
 KINDS = {

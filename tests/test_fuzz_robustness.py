@@ -9,8 +9,8 @@ import pytest
 from fem_chute.errors import (BelowHStop, BeyondFold, BranchEndsBeforeTarget, ConvergenceError, InvalidInputError,
                               SolveTimeout, StressRatioUnattainable)
 from fem_chute.fem.space import LayerSpace
-from fem_chute.scene import Scene
-from fem_chute.solvers.layer import energy_bound, bulk_for, initial_mesh, setup, solve, solve_on
+from fem_chute.scene import Scene, bulk_for
+from fem_chute.solvers.layer import energy_bound, initial_mesh, setup, solve, solve_on
 from fem_chute.solvers.newton import time_limit
 from fem_chute.solvers.verification import verify, verify_outputs
 

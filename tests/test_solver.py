@@ -183,7 +183,8 @@ def test_bulk_state_is_computed_once_per_material_and_inclination():
     search (nothing cached), are computed afresh."""
     from fem_chute.errors import NoBulkState
     from fem_chute.physics.bulk import bulk_state
-    from fem_chute.solvers.layer import bulk_for, bulk_of
+    from fem_chute.physics.bulk import bulk_of
+    from fem_chute.scene import bulk_for
 
     scene = Scene(e_n=0.7, phi_o=0.6, h=100.0, beta=1.0)
     first = bulk_for(scene)

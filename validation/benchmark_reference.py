@@ -30,6 +30,7 @@ from fem_chute.fem.mesh import refine_elements
 from fem_chute.fem.space import LayerSpace
 from fem_chute.io.jsonio import write_json
 from fem_chute.physics.hstop import dense_limit_hstop
+from fem_chute.scene import bulk_for
 from fem_chute.solvers import layer, simplified
 from fem_chute.solvers.hstop import linear_limit_length
 
@@ -67,7 +68,7 @@ def complete_reference(bench: BenchmarkScene) -> dict:
               "method": "degree 6 on the halved final mesh of the rtol = 1e-12 condensed run; bound: spread of the "
                         "condensed, mixed and refined runs", "command": COMMAND}
     if scene.beta > 0:
-        state = layer.bulk_for(scene)
+        state = bulk_for(scene)
         stop = dense_limit_hstop(scene.material, state, scene.beta)
         eigen = linear_limit_length(stop.lam, scene.beta / (2.0 * scene.material.pair.phi_c), order=8,
                                     elements=32) / state.phi_o

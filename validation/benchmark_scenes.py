@@ -28,8 +28,7 @@ from pathlib import Path
 
 from fem_chute.fem.simplified import SimplifiedParameters
 from fem_chute.physics.hstop import dense_limit_hstop
-from fem_chute.scene import Scene
-from fem_chute.solvers.layer import bulk_for
+from fem_chute.scene import Scene, bulk_for
 
 REFERENCE_DIR = Path(__file__).resolve().parent / "reference"
 COMPLETE_QUANTITIES = ("T_base", "T_max", "chi_base", "flow_rate")

@@ -57,6 +57,7 @@ from fem_chute.fem.space import LayerSpace  # noqa: E402
 from fem_chute.io.jsonio import write_json  # noqa: E402
 from fem_chute.io.plots import new_figure  # noqa: E402
 from fem_chute.physics.hstop import dense_limit_hstop  # noqa: E402
+from fem_chute.scene import bulk_for  # noqa: E402
 from fem_chute.solvers import layer, simplified, tiers  # noqa: E402
 from fem_chute.solvers.hstop import complete_hstop, linear_limit_length  # noqa: E402
 
@@ -145,14 +146,14 @@ def fe_simplified_adaptive(parameters, order: int):
 # -- h_stop ----------------------------------------------------------------------------------------------
 def hstop_closed_form(scene):
     def run(_, quantities) -> PeerResult:
-        s = layer.bulk_for(scene)
+        s = bulk_for(scene)
         return PeerResult({"h_stop": dense_limit_hstop(scene.material, s, scene.beta).h_stop})
     return run
 
 
 def hstop_eigenproblem(scene, order: int):
     def run(elements, quantities) -> PeerResult:
-        state = layer.bulk_for(scene)
+        state = bulk_for(scene)
         lam = dense_limit_hstop(scene.material, state, scene.beta).lam
         M = linear_limit_length(lam, scene.beta / (2.0 * scene.material.pair.phi_c), order=order, elements=elements)
         return PeerResult({"h_stop": M / state.phi_o}, size=int(elements * order + 1))

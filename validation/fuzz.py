@@ -117,7 +117,7 @@ def check_solution(solution) -> tuple[bool, str]:
     if not abs(solution.M - solution.h * solution.phi_o) <= 1e-12 * solution.M:
         problems.append("M != h phi_o")
     if solution.beta > 0:      # a flowing state can never lie below the energy bound on h_stop
-        from fem_chute.solvers.layer import bulk_for
+        from fem_chute.scene import bulk_for
 
         scene = solution.scene
         M_min = energy_bound_check(scene.material, bulk_for(scene), scene.beta)

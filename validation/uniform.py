@@ -33,9 +33,8 @@ from fem_chute.io.plots import new_figure, save_figure
 from fem_chute.physics.asymptotics import (bottom_layer_constant, composite_scaled_temperature,
                                            paper_bottom_layer_psi, paper_top_polynomial, top_layer_length)
 from fem_chute.physics.hstop import simplified_hstop
-from fem_chute.scene import Scene
+from fem_chute.scene import Scene, bulk_for
 from fem_chute.solvers import simplified
-from fem_chute.solvers.layer import bulk_for
 from fem_chute.solvers.top_layer import top_layer_w
 
 from .common import check, exponent_converges, local_exponents, main, solve_or_reason

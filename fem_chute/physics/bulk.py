@@ -28,6 +28,7 @@ iff phi_o decreases as theta increases).
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass
+from functools import lru_cache
 
 import numpy as np
 from scipy.optimize import brentq
@@ -56,31 +57,83 @@ def inclination(material: Material, phi_o) -> float:
 def density_for_inclination(material: Material, theta: float) -> float:
     """Bulk volume fraction phi_o at inclination theta (radians), by a bracketed root of (3.11).
 
-    tan(theta(phi)) need not be monotone; every sign change on a grid dense near
-    close packing is bracketed. Of the roots, the densest one on a branch where
-    phi_o decreases with theta is returned (by Theorem 1 the only kind with a
-    bottom boundary layer, hence a flowing layer); failing that, the densest root.
-    Raises :class:`NoBulkState` if theta is outside the attainable range.
+    tan(theta(phi)) need not be monotone; every sign change on a grid of [1e-3, phi_max)
+    uniform in ln(phi_max - phi) (dense near close packing) is bracketed, and the root is
+    chosen by ``_bulk_root``. Raises :class:`NoBulkState` if theta is outside the range
+    attained on that grid (``bulk_of`` then searches a finer, wider one).
     """
     theta = check_range("theta", theta, 0.0, np.pi / 2, unit="rad")
-    t = np.tan(theta)
     phi_max = material.phi_max
-    # grid uniform in log(phi_max - phi) so that the dense end is resolved
-    gap = np.geomspace(phi_max - 1e-3, phi_max * 1e-12, 600)
-    grid = phi_max - gap
-    f = value(tan_inclination(material, grid)) - t
-    crossings = np.nonzero(np.sign(f[:-1]) * np.sign(f[1:]) <= 0)[0]
-    if crossings.size == 0:
-        lo, hi = float(np.min(f + t)), float(np.max(f + t))
+    grid = phi_max - np.geomspace(phi_max - 1e-3, phi_max * 1e-12, 600)
+    phi = _bulk_root(material, np.tan(theta), grid)
+    if phi is None:
+        lo, hi = _inclination_range(material, grid)
         raise NoBulkState(
             f"no bulk density balances production and dissipation (3.11) at theta = "
             f"{np.degrees(theta):.6g} deg; attainable range for phi in [1e-3, {phi_max:g}) is "
-            f"{np.degrees(np.arctan(lo)):.6g} .. {np.degrees(np.arctan(hi)):.6g} deg",
-            theta_deg=float(np.degrees(theta)))
-    g = lambda phi: float(value(tan_inclination(material, phi))) - t
-    roots = [brentq(g, grid[i], grid[i + 1], xtol=1e-15, rtol=8.9e-16, maxiter=200) for i in crossings]
+            f"{lo:.6g} .. {hi:.6g} deg", theta_deg=float(np.degrees(theta)))
+    return phi
+
+
+def _bulk_root(material: Material, tan_theta: float, grid) -> float | None:
+    """The bulk density at tan(theta) among the roots of (3.11) bracketed on ``grid`` (None if
+    there is none): the densest on a branch where phi_o decreases with theta (by Theorem 1 the
+    only kind with a bottom boundary layer, hence a flowing layer), failing that the densest."""
+    with np.errstate(all="ignore"):
+        f = np.asarray(value(tan_inclination(material, grid)), dtype=float) - tan_theta
+    finite = np.isfinite(f)
+    crossings = [i for i in np.nonzero(np.sign(f[:-1]) * np.sign(f[1:]) <= 0)[0] if finite[i] and finite[i + 1]]
+    if not crossings:
+        return None
+    g = lambda phi: float(value(tan_inclination(material, phi))) - tan_theta
+    roots = [brentq(g, grid[i], grid[i + 1], xtol=1e-300, rtol=8.9e-16, maxiter=200) for i in crossings]
     decreasing = [r for r in roots if tan_inclination(material, r).der < 0]
     return max(decreasing or roots)
+
+
+def _inclination_range(material: Material, grid) -> tuple[float, float]:
+    """(min, max) in degrees of the bulk inclination (3.11) over the densities of ``grid``."""
+    with np.errstate(all="ignore"):
+        angles = np.degrees(np.arctan(np.asarray(value(tan_inclination(material, grid)), dtype=float)))
+    angles = angles[np.isfinite(angles)]
+    return float(angles.min()), float(angles.max())
+
+
+#: the lowest density ``bulk_of`` searches for a bulk state
+DILUTE_SEARCH = 1e-12
+
+
+def _fine_density_grid(phi_max: float) -> np.ndarray:
+    """phi on [1e-12, phi_max): log-spaced below 1e-3, cells below 2e-4 above, log-spaced towards phi_max."""
+    return np.unique(np.concatenate([np.geomspace(DILUTE_SEARCH, 1e-3, 400), np.linspace(1e-3, phi_max, 4000)[:-1],
+                                     phi_max - np.geomspace(1e-3 * phi_max, 1e-12 * phi_max, 400)]))
+
+
+@lru_cache(maxsize=256)
+def bulk_of(material: Material, phi_o: float | None, theta_deg: float | None) -> "BulkState":
+    """The bulk state of a material at phi_o, or else at theta_deg (degrees), cached: a sweep over
+    h, beta, rtol or the mesh solves (3.11) and its root search once per material and inclination.
+
+    Where ``density_for_inclination`` finds no density on its grid (cells about 0.03 wide at the
+    dilute end, none below 1e-3), a grid of [1e-12, phi_max) with cells below 2e-4 is searched
+    by the same rule: some inclinations are attained only below phi = 1e-3, or only inside one
+    coarse cell near a maximum of theta(phi) (docs/errors.md).
+    """
+    if phi_o is not None:
+        return bulk_state(material, phi_o=phi_o)
+    theta = float(np.radians(theta_deg))
+    try:
+        return bulk_state(material, theta=theta)
+    except NoBulkState as exc:
+        grid = _fine_density_grid(material.phi_max)
+        phi = _bulk_root(material, np.tan(theta), grid)
+        if phi is None:
+            lo, hi = _inclination_range(material, grid)
+            raise NoBulkState(
+                f"no bulk density balances production and dissipation (3.11) at theta = {theta_deg:.6g} deg; "
+                f"attainable range for phi in [{DILUTE_SEARCH:g}, {material.phi_max:g}) is {lo:.6g} .. {hi:.6g} deg",
+                theta_deg=theta_deg, theta_min_deg=lo, theta_max_deg=hi) from exc
+        return bulk_state(material, phi_o=phi)
 
 
 @dataclass(frozen=True)

@@ -43,12 +43,12 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, replace
-from functools import cached_property, lru_cache
+from functools import cached_property
 
 import numpy as np
 
 from ..errors import (BelowHStop, BeyondFold, BranchEndsBeforeTarget, ConvergenceError, FemChuteError,
-                      InvalidInputError, NoBoundaryLayer, NoBulkState, NoSteadyFlow, SolveTimeout,
+                      InvalidInputError, NoBoundaryLayer, NoSteadyFlow, SolveTimeout,
                       StressRatioUnattainable, check_range)
 from ..fem.condensed import CondensedLayerEquations
 from ..fem.equations import LayerEquations, LayerParameters
@@ -56,12 +56,12 @@ from ..fem.mesh import LayerScales, graded_nodes, layer_mesh, read_mesh, subdivi
 from ..fem.outputs import Evaluator
 from ..fem.space import LayerSpace
 from ..physics.asymptotics import composite_temperature
-from ..physics.bulk import BulkState, bulk_state
+from ..physics.bulk import BulkState
 from ..physics.constitutive import chi_for_normal_stress, rheology, stress_ratio_discriminant
 from ..physics.hstop import dense_limit_hstop
 from ..physics.normal_stress import density_for_normal_stress
 from ..results import ErrorEstimate, LayerSolution, Profiles
-from ..scene import Scene
+from ..scene import Scene, bulk_for
 from .bordered import FoldReached, ZeroAmplitudeReached, reach
 from .newton import newton, time_limit
 from .verification import verify, verify_outputs
@@ -101,85 +101,6 @@ class LayerSetup:
         bulk = float(stress_ratio_discriminant(self.scene.material, self.state.tan_theta,
                                                np.array([self.state.chi_o]))[0])
         return min(STRESS_RATIO_MARGIN, 0.1 * bulk)
-
-
-#: the lowest density searched for a bulk state (``physics.bulk`` searches [1e-3, phi_max))
-DILUTE_SEARCH = 1e-12
-
-
-def bulk_for(scene: Scene) -> BulkState:
-    """The bulk state of the scene: from phi_o, or from theta_deg by (3.11) (see ``bulk_of``)."""
-    return bulk_of(scene.material, scene.phi_o, scene.theta_deg)
-
-
-@lru_cache(maxsize=256)
-def bulk_of(material, phi_o: float | None, theta_deg: float | None) -> BulkState:
-    """The bulk state of a material at phi_o, or else at theta_deg, cached: a sweep over h,
-    beta, rtol or the mesh solves (3.11) and its root search once per material and inclination.
-
-    ``physics.bulk.density_for_inclination`` looks for phi_o in [1e-3, phi_max) on a
-    grid uniform in ln(phi_max - phi), whose cells are about 0.03 wide at the dilute end.
-    Where it finds none, ``bulk_density_search`` looks again on [1e-12, phi_max) with
-    cells below 2e-4 wide: the fuzz run found inclinations attained only below
-    phi = 1e-3 (rough spheres, Carnahan-Starling, e_n = 0.68, e_t = 0.94, theta =
-    39.514 deg: phi_o = 5.5e-4) and only inside one coarse cell, near a maximum of
-    theta(phi) (partially rough, Torquato, e_n = 0.69, e_t = 0.35, theta = 42.668 deg).
-    The same rule picks the root: the densest where phi_o decreases with theta, else
-    the densest.
-    """
-    if phi_o is not None:
-        return bulk_state(material, phi_o=phi_o)
-    theta = float(np.radians(theta_deg))
-    try:
-        return bulk_state(material, theta=theta)
-    except NoBulkState as exc:
-        phi = bulk_density_search(material, theta)
-        if phi is None:
-            lo, hi = _attainable_range(material)
-            raise NoBulkState(
-                f"no bulk density balances production and dissipation (3.11) at theta = {theta_deg:.6g} deg; "
-                f"attainable range for phi in [{DILUTE_SEARCH:g}, {material.phi_max:g}) is {lo:.6g} .. {hi:.6g} deg",
-                theta_deg=theta_deg, theta_min_deg=lo, theta_max_deg=hi) from exc
-        return bulk_state(material, phi_o=phi)
-
-
-def _density_grid(phi_max: float) -> np.ndarray:
-    """phi on [1e-12, phi_max): log-spaced below 1e-3, cells below 2e-4 above, log-spaced towards phi_max."""
-    return np.unique(np.concatenate([np.geomspace(DILUTE_SEARCH, 1e-3, 400), np.linspace(1e-3, phi_max, 4000)[:-1],
-                                     phi_max - np.geomspace(1e-3 * phi_max, 1e-12 * phi_max, 400)]))
-
-
-def bulk_density_search(material, theta: float) -> float | None:
-    """phi_o with tan(theta(phi_o)) = tan(theta) (3.11) on the fine grid ``_density_grid``, or None."""
-    from scipy.optimize import brentq
-
-    from ..physics.bulk import tan_inclination
-    from ..physics.dual import value
-
-    t = np.tan(theta)
-    grid = _density_grid(material.phi_max)
-    with np.errstate(all="ignore"):
-        f = np.asarray(value(tan_inclination(material, grid)), dtype=float) - t
-    ok = np.isfinite(f)
-    crossings = [i for i in np.nonzero(np.sign(f[:-1]) * np.sign(f[1:]) <= 0)[0] if ok[i] and ok[i + 1]]
-    if not crossings:
-        return None
-    g = lambda phi: float(value(tan_inclination(material, phi))) - t
-    roots = [brentq(g, grid[i], grid[i + 1], xtol=1e-300, rtol=8.9e-16, maxiter=200) for i in crossings]
-    decreasing = [r for r in roots if tan_inclination(material, r).der < 0]
-    return max(decreasing or roots)
-
-
-def _attainable_range(material) -> tuple[float, float]:
-    """(min, max) of the bulk inclination (3.11) in degrees for phi in [1e-12, phi_max)."""
-    from ..physics.bulk import tan_inclination
-    from ..physics.dual import value
-
-    grid = _density_grid(material.phi_max)
-    with np.errstate(all="ignore"):
-        angles = np.degrees(np.arctan(np.asarray(value(tan_inclination(material, grid)), dtype=float)))
-    angles = angles[np.isfinite(angles)]
-    return float(angles.min()), float(angles.max())
 
 
 #: the energy bound classifies a layer as static only below this fraction of the computed bound

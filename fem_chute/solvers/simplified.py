@@ -36,9 +36,8 @@ from ..fem.space import LayerSpace
 from ..physics.asymptotics import composite_scaled_temperature, robin_constant
 from ..physics.hstop import simplified_hstop
 from ..results import ErrorEstimate, Profiles
-from ..scene import Scene
+from ..scene import Scene, bulk_for
 from .continuation import natural_continuation
-from .layer import bulk_for
 from .newton import newton
 from .top_layer import top_layer_w
 

@@ -38,7 +38,7 @@ from fem_chute.fem.simplified import SimplifiedParameters
 from fem_chute.physics.asymptotics import composite_scaled_temperature, composite_temperature, robin_constant
 from fem_chute.physics.hstop import J01, dense_limit_hstop
 from fem_chute.physics.normal_stress import density_for_normal_stress
-from fem_chute.scene import Scene
+from fem_chute.scene import Scene, bulk_for
 from fem_chute.solvers import layer
 from fem_chute.solvers.simplified import mesh_for
 from fem_chute.solvers.top_layer import top_layer_w
@@ -180,7 +180,7 @@ def solve_simplified(parameters: SimplifiedParameters, tol: float, *, max_nodes:
 
 def hstop_complete(scene: Scene, tol: float, *, max_nodes: int = MAX_NODES) -> PeerResult:
     """h_stop of the complete model from its linear limit, M an unknown parameter of solve_bvp."""
-    state = layer.bulk_for(scene)
+    state = bulk_for(scene)
     lam = dense_limit_hstop(scene.material, state, scene.beta).lam          # lambda only
     b = scene.beta / (2.0 * scene.material.pair.phi_c)
 

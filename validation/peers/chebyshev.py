@@ -39,7 +39,7 @@ from fem_chute.fem.simplified import SimplifiedParameters
 from fem_chute.physics.asymptotics import composite_scaled_temperature, composite_temperature, robin_constant
 from fem_chute.physics.hstop import J01, dense_limit_hstop
 from fem_chute.physics.normal_stress import density_for_normal_stress
-from fem_chute.scene import Scene
+from fem_chute.scene import Scene, bulk_for
 from fem_chute.solvers import layer
 from fem_chute.solvers.top_layer import chebyshev, top_layer_w
 
@@ -197,7 +197,7 @@ def lowest_eigenvalue(N: int, robin: float) -> float:
 
 def hstop_complete(scene: Scene, N: int) -> PeerResult:
     """h_stop of the complete model from its linear limit on N + 1 Chebyshev points."""
-    state = layer.bulk_for(scene)
+    state = bulk_for(scene)
     stop = dense_limit_hstop(scene.material, state, scene.beta)         # for lambda only
     b = scene.beta / (2.0 * scene.material.pair.phi_c)
     lam = stop.lam
