@@ -9,9 +9,10 @@ import pytest
 from fem_chute.errors import (BelowHStop, BeyondFold, FemChuteError, InvalidInputError, NoSteadyFlow, SolveTimeout,
                               StressRatioUnattainable)
 from fem_chute.io.scenefile import read_scene_file
+from fem_chute.physics.existence import energy_bound
 from fem_chute.physics.hstop import dense_limit_hstop
 from fem_chute.scene import Scene, bulk_for
-from fem_chute.solvers.layer import energy_bound, solve
+from fem_chute.solvers.layer import solve
 from fem_chute.solvers.newton import time_limit
 
 BASE = dict(model="partially-rough", e_n=0.7, e_t=1.0, phi_o=0.6, h=100.0, beta=1.0)

@@ -9,8 +9,9 @@ import pytest
 from fem_chute.errors import (BelowHStop, BeyondFold, BranchEndsBeforeTarget, ConvergenceError, InvalidInputError,
                               SolveTimeout, StressRatioUnattainable)
 from fem_chute.fem.space import LayerSpace
+from fem_chute.physics.existence import energy_bound
 from fem_chute.scene import Scene, bulk_for
-from fem_chute.solvers.layer import energy_bound, initial_mesh, setup, solve, solve_on
+from fem_chute.solvers.layer import initial_mesh, setup, solve, solve_on
 from fem_chute.solvers.newton import time_limit
 from fem_chute.solvers.verification import verify, verify_outputs
 
@@ -259,12 +260,12 @@ def test_stress_ratio_end_at_an_interval_end_is_no_false_no_flow():
 
 
 def test_an_unclassified_stress_ratio_failure_is_internal(monkeypatch):
-    from fem_chute.solvers import layer
+    from fem_chute.physics import existence
 
     def raw(*args, **kwargs):
         raise StressRatioUnattainable("the stress ratio has no real root G", discriminant=0.0)
 
-    monkeypatch.setattr(layer, "energy_bound", raw)
+    monkeypatch.setattr(existence, "energy_bound", raw)
     with pytest.raises(ConvergenceError, match="unclassified StressRatioUnattainable") as info:
         solve(DEFAULT.with_changes(phi_o=0.5))      # closed form unavailable there: the bound is evaluated
     assert isinstance(info.value.__cause__, StressRatioUnattainable)

@@ -42,7 +42,7 @@ from ..physics.hstop import J01, dense_limit_hstop, simplified_hstop
 from ..physics.material import Material
 from ..scene import Scene
 from .bordered import BranchPoint, FoldReached, branch_point, follow_amplitude, reach
-from .layer import STRESS_RATIO_MARGIN, asymptotic_guess, initial_mesh, setup, solve_on
+from .layer import asymptotic_guess, initial_mesh, setup, solve_on
 from .newton import newton
 
 
@@ -256,7 +256,7 @@ def _end_of_branch(material: Material, state, beta: float, limit, started: float
     equations, x, *_ = solve_on(space, s)
     family = lambda M: equations.with_parameters(mass=M)
     ell = equations.amplitude_functional("mean_temperature")
-    at_limit = lambda x: equations.stress_ratio_margin(x) < STRESS_RATIO_MARGIN
+    at_limit = lambda x: equations.stress_ratio_margin(x) < s.stress_margin
     common = {"material": material.describe(), "phi_o": state.phi_o, "theta_deg": state.theta_deg, "beta": beta,
               "Q_c": limit.Q_c, "dense_discriminant": limit.discriminant}
     try:
