@@ -8,10 +8,11 @@ import pytest
 
 from fem_chute.errors import (BelowHStop, BeyondFold, BranchEndsBeforeTarget, ConvergenceError, InvalidInputError,
                               SolveTimeout, StressRatioUnattainable)
+from fem_chute.fem.mesh import initial_mesh
 from fem_chute.fem.space import LayerSpace
 from fem_chute.physics.existence import energy_bound
 from fem_chute.scene import Scene, bulk_for
-from fem_chute.solvers.layer import initial_mesh, setup, solve, solve_on
+from fem_chute.solvers.layer import setup, solve, solve_on
 from fem_chute.solvers.newton import time_limit
 from fem_chute.solvers.verification import verify, verify_outputs
 
@@ -38,7 +39,7 @@ def test_a_thick_layer_gets_a_bounded_mesh():
     everywhere); the elements now grow geometrically beyond a dozen layer thicknesses."""
     scene = Scene(model="partially-rough", pair="carnahan-starling", e_n=0.935764239564941,
                   e_t=-0.3814466684772353, phi_o=0.30552307508603294, h=7087.136442597253, beta=-1.123917028675282)
-    assert initial_mesh(setup(scene)).t.shape[1] < 400
+    assert initial_mesh(setup(scene).scales).t.shape[1] < 400
     with pytest.raises(BeyondFold) as info:
         solve(scene, max_seconds=60)
     assert scene.beta < info.value.details["beta_fold"] < 0
@@ -150,7 +151,7 @@ def test_a_nearby_solution_must_share_material_and_inclination():
 
 def test_verification_refuses_a_perturbed_iterate():
     s = setup(DEFAULT)
-    eq, x, *_ = solve_on(LayerSpace(initial_mesh(s), 3), s)
+    eq, x, *_ = solve_on(LayerSpace(initial_mesh(s.scales, s.scene.mesh), 3), s)
     assert verify(eq, x)["passed"]
     wrong = x.copy()
     wrong[eq.T_slice] *= 1.0 + 1e-5
@@ -175,7 +176,7 @@ def test_energy_balance_is_measured_against_the_energy_turnover():
 
 def test_verification_refuses_an_energy_imbalance():
     s = setup(DEFAULT)
-    eq, x, *_ = solve_on(LayerSpace(initial_mesh(s), 3), s)
+    eq, x, *_ = solve_on(LayerSpace(initial_mesh(s.scales, s.scene.mesh), 3), s)
     wrong = x.copy()
     wrong[eq.T_slice.start + eq.space.base_dof] *= 1.0 + 1e-4       # more heat lost through the base
     with pytest.raises(ConvergenceError, match="failed verification: .*energy_balance"):

@@ -5,10 +5,10 @@ import pytest
 
 from fem_chute.errors import BelowHStop, BeyondFold, NoBoundaryLayer, StressRatioUnattainable
 from fem_chute.fem.equations import LayerEquations
-from fem_chute.fem.mesh import refine_elements
+from fem_chute.fem.mesh import initial_mesh, refine_elements
 from fem_chute.fem.space import LayerSpace
 from fem_chute.scene import Scene
-from fem_chute.solvers.layer import asymptotic_guess, initial_mesh, scalars, setup, solve, solve_on
+from fem_chute.solvers.layer import asymptotic_guess, scalars, setup, solve, solve_on
 from fem_chute.solvers.newton import newton
 
 SCENE = Scene(model="partially-rough", e_n=0.7, e_t=1.0, phi_o=0.6, h=100, beta=1.0)
@@ -19,7 +19,7 @@ QUANTITIES = ("T_base", "T_max", "chi_base", "flow_rate")
 def reference():
     """P5 on the initial mesh refined twice: errors below 1e-11 (see the convergence test)."""
     s = setup(SCENE)
-    mesh = initial_mesh(s)
+    mesh = initial_mesh(s.scales, s.scene.mesh)
     for _ in range(2):
         mesh = refine_elements(mesh, np.arange(mesh.t.shape[1]))
     eq, x, *_ = solve_on(LayerSpace(mesh, 5), s)
@@ -28,7 +28,7 @@ def reference():
 
 def test_newton_converges_quadratically_from_the_asymptotic_guess():
     s = setup(SCENE)
-    equations = LayerEquations(LayerSpace(initial_mesh(s), 3), s.parameters)
+    equations = LayerEquations(LayerSpace(initial_mesh(s.scales, s.scene.mesh), 3), s.parameters)
     result = newton(equations, asymptotic_guess(equations, s, s.mass))
     rho = np.array(result.residual_norms) / result.residual_norms[0]
     above_roundoff = rho[1:] > 1e-12
@@ -42,7 +42,7 @@ def test_newton_converges_quadratically_from_the_asymptotic_guess():
 @pytest.mark.parametrize("order", [2, 3])
 def test_mesh_convergence_at_the_expected_order(order, reference):
     s = setup(SCENE)
-    mesh = initial_mesh(s)
+    mesh = initial_mesh(s.scales, s.scene.mesh)
     values = []
     for _ in range(4):
         eq, x, *_ = solve_on(LayerSpace(mesh, order), s)
@@ -143,7 +143,7 @@ def test_condensed_nodal_values_superconverge_at_order_2p(order, reference):
     """With the momentum balance exact at the quadrature points, T and chi at the base converge
     at 2p (the mixed form's L2-projected chi limits them to p + 1)."""
     s = setup(SCENE.with_changes(formulation="condensed"))
-    mesh = initial_mesh(s)
+    mesh = initial_mesh(s.scales, s.scene.mesh)
     errors = []
     for _ in range(5 - order):    # stay well above the reference's own error (~1e-13)
         eq, x, *_ = solve_on(LayerSpace(mesh, order), s)
@@ -170,7 +170,7 @@ def test_results_do_not_depend_on_how_the_free_surface_is_resolved():
     from fem_chute.fem.mesh import layer_mesh, nodes_of
 
     s = setup(SCENE.with_changes(formulation="condensed"))
-    nodes = nodes_of(initial_mesh(s))
+    nodes = nodes_of(initial_mesh(s.scales, s.scene.mesh))
     plain = solve_on(LayerSpace(layer_mesh(nodes), 4), s)
     deep = solve_on(LayerSpace(layer_mesh(np.concatenate([nodes, nodes[1] * 0.1 ** np.arange(1, 11)])), 4), s)
     q_plain, q_deep = scalars(*plain[:2], QUANTITIES), scalars(*deep[:2], QUANTITIES)

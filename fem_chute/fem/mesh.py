@@ -62,17 +62,77 @@ def graded_nodes(scales: LayerScales, *, resolution: float = 1.0, growth: float 
     h_top = min(scales.top_drop / 8.0 / resolution, h_bulk)
     h_base = min(min(scales.bottom_layer, scales.base) / 8.0 / resolution, h_bulk)
 
-    def size(m):
-        return min(h_bulk, h_top + g * m, h_base + g * (M - m))
+    return _march(lambda m: min(h_bulk, h_top + g * m, h_base + g * (M - m)), M)
 
+
+def _march(size, M: float) -> np.ndarray:
+    """Nodes from 0 with spacing size(m), stretched so that the last lands on M without a sliver element."""
     nodes = [0.0]
     while nodes[-1] < M:
         nodes.append(nodes[-1] + size(nodes[-1]))
     nodes = np.array(nodes)
-    # stretch so that the last node lands on M without a sliver element
     if len(nodes) > 2 and (nodes[-1] - M) > 0.5 * (nodes[-1] - nodes[-2]):
         nodes = nodes[:-1]
     return nodes * (M / nodes[-1])
+
+
+#: above this many elements the default grading's bulk size cap gives way to geometric growth
+MAX_INITIAL_ELEMENTS = 1000
+#: boundary-layer e-folding lengths resolved at the layer's element size before the bulk grows
+LAYER_SPAN = 12.0
+
+
+def initial_nodes(scales: LayerScales) -> np.ndarray:
+    """Nodes on [0, M]: ``graded_nodes`` unless that needs more than MAX_INITIAL_ELEMENTS
+    elements (a hold-up many layer thicknesses deep).
+
+    Then the same sizes near the ends, but the bulk cap min(top, bottom layer)/2 holds only
+    within LAYER_SPAN e-folding lengths of each layer (the layers decay exponentially; the
+    bulk correction (3.17) algebraically, which the geometric growth g = 0.25 per element
+    follows), beyond which the elements grow geometrically to the middle.
+    """
+    nodes = graded_nodes(scales)
+    if nodes.size - 1 <= MAX_INITIAL_ELEMENTS:
+        return nodes
+    M = scales.mass
+    g = 0.25
+    top_cap = min(scales.top_layer, M / 4.0) / 2.0
+    base_cap = min(scales.bottom_layer, M / 4.0) / 2.0
+    h_top = min(scales.top_drop / 8.0, top_cap)
+    h_base = min(min(scales.bottom_layer, scales.base) / 8.0, base_cap)
+    top_span, base_span = LAYER_SPAN * scales.top_layer, LAYER_SPAN * scales.bottom_layer
+
+    def size(m):
+        cap = min(max(top_cap, g * (m - top_span)), max(base_cap, g * (M - m - base_span)))
+        return min(cap, h_top + g * m, h_base + g * (M - m))
+
+    return _march(size, M)
+
+
+def initial_mesh(scales: LayerScales, mesh_file: str | Path | None = None) -> MeshLine:
+    """The first mesh of a layer in xi = m/M: ``initial_nodes`` of its scales, or the nodes of
+    ``mesh_file`` scaled onto [0, 1]."""
+    if mesh_file is not None:
+        return read_mesh(mesh_file, mass=1.0)
+    return layer_mesh(initial_nodes(scales) / scales.mass)
+
+
+def union_mesh(*node_sets, merge: float = 0.2) -> MeshLine:
+    """A mesh of [0, 1] on the union of node sets (in xi), merging nodes closer than
+    ``merge`` times the smaller of their neighbouring gaps (no slivers)."""
+    nodes = np.unique(np.concatenate([np.asarray(n, dtype=float) for n in node_sets]))
+    nodes = nodes[(nodes >= 0.0) & (nodes <= 1.0)]
+    keep = [nodes[0]]
+    for k in range(1, nodes.size - 1):
+        gap_left = nodes[k] - keep[-1]
+        gap_right = nodes[k + 1] - nodes[k]
+        if gap_left > merge * min(gap_right, gap_left if len(keep) < 2 else keep[-1] - keep[-2]):
+            keep.append(nodes[k])
+    if nodes[-1] - keep[-1] < merge * (keep[-1] - keep[-2] if len(keep) > 1 else 1.0) and len(keep) > 1:
+        keep[-1] = nodes[-1]
+    else:
+        keep.append(nodes[-1])
+    return layer_mesh(np.array(keep))
 
 
 def layer_mesh(nodes) -> MeshLine:

@@ -35,14 +35,14 @@ from skfem import BilinearForm
 
 from ..errors import ConvergenceError, InvalidInputError, NoBoundaryLayer, StressRatioUnattainable, check_range
 from ..fem.condensed import CondensedLayerEquations
-from ..fem.mesh import layer_mesh
+from ..fem.mesh import initial_mesh, layer_mesh
 from ..fem.space import LayerSpace
 from ..physics.bulk import bulk_state, dense_limit
 from ..physics.hstop import J01, dense_limit_hstop, simplified_hstop
 from ..physics.material import Material
 from ..scene import Scene
 from .bordered import BranchPoint, FoldReached, branch_point, follow_amplitude, reach
-from .layer import asymptotic_guess, initial_mesh, setup, solve_on
+from .layer import asymptotic_guess, setup, solve_on
 from .newton import newton
 
 
@@ -213,7 +213,7 @@ def complete_hstop(material: Material, *, phi_o: float | None = None, theta: flo
     scene = Scene(model=material.model.name, e_n=material.e_n, e_t=material.e_t, pair=material.pair.name,
                   phi_o=state.phi_o, h=2.0 * stop.h_stop, beta=beta, formulation="condensed", order=order)
     s = setup(scene)
-    space = LayerSpace(initial_mesh(s), order)
+    space = LayerSpace(initial_mesh(s.scales, s.scene.mesh), order)
     equations = CondensedLayerEquations(space, s.parameters)
     x = newton(equations, asymptotic_guess(equations, s, s.mass)).x
     ell = equations.amplitude_functional("mean_temperature")
@@ -252,7 +252,7 @@ def _end_of_branch(material: Material, state, beta: float, limit, started: float
     scene = Scene(model=material.model.name, e_n=material.e_n, e_t=material.e_t, pair=material.pair.name,
                   phi_o=state.phi_o, h=thick_h, beta=beta, order=3)
     s = setup(scene)
-    space = LayerSpace(initial_mesh(s), scene.order)
+    space = LayerSpace(initial_mesh(s.scales, s.scene.mesh), scene.order)
     equations, x, *_ = solve_on(space, s)
     family = lambda M: equations.with_parameters(mass=M)
     ell = equations.amplitude_functional("mean_temperature")

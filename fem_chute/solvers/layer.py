@@ -52,7 +52,7 @@ from ..errors import (BelowHStop, BeyondFold, BranchEndsBeforeTarget, Convergenc
                       StressRatioUnattainable, check_range)
 from ..fem.condensed import CondensedLayerEquations
 from ..fem.equations import LayerEquations, LayerParameters
-from ..fem.mesh import LayerScales, graded_nodes, layer_mesh, read_mesh, subdivide
+from ..fem.mesh import LayerScales, initial_mesh, initial_nodes, subdivide, union_mesh
 from ..fem.outputs import Evaluator
 from ..fem.space import LayerSpace
 from ..physics.asymptotics import composite_temperature
@@ -67,10 +67,6 @@ from .newton import newton, time_limit
 from .verification import verify, verify_outputs
 
 MAX_CYCLES = 14
-#: above this many elements the default grading's bulk size cap gives way to geometric growth
-MAX_INITIAL_ELEMENTS = 1000
-#: boundary-layer e-folding lengths resolved at the layer's element size before the bulk grows
-LAYER_SPAN = 12.0
 #: mesh refinements tried where Newton stalls (``_refined_where_stalled``)
 STALL_REFINEMENTS = 2
 
@@ -106,64 +102,6 @@ def setup(scene: Scene) -> LayerSetup:
                          bottom_layer=phi * state.bottom_layer_thickness,
                          base=phi / abs(scene.beta) if scene.beta else np.inf, mass=mass)
     return LayerSetup(scene, state, mass, scales, h_stop)
-
-
-def initial_nodes(scales: LayerScales) -> np.ndarray:
-    """Nodes on [0, M]: ``fem.mesh.graded_nodes`` unless that needs more than
-    MAX_INITIAL_ELEMENTS elements (a hold-up many layer thicknesses deep).
-
-    Then the same sizes near the ends, but the bulk cap min(top, bottom layer)/2
-    holds only within LAYER_SPAN e-folding lengths of each layer (the layers
-    decay exponentially; the bulk correction (3.17) algebraically, which the
-    geometric growth g = 0.25 per element follows), beyond which the elements
-    grow geometrically to the middle.
-    """
-    nodes = graded_nodes(scales)
-    if nodes.size - 1 <= MAX_INITIAL_ELEMENTS:
-        return nodes
-    M = scales.mass
-    g = 0.25
-    top_cap = min(scales.top_layer, M / 4.0) / 2.0
-    base_cap = min(scales.bottom_layer, M / 4.0) / 2.0
-    h_top = min(scales.top_drop / 8.0, top_cap)
-    h_base = min(min(scales.bottom_layer, scales.base) / 8.0, base_cap)
-    top_span, base_span = LAYER_SPAN * scales.top_layer, LAYER_SPAN * scales.bottom_layer
-
-    def size(m):
-        cap = min(max(top_cap, g * (m - top_span)), max(base_cap, g * (M - m - base_span)))
-        return min(cap, h_top + g * m, h_base + g * (M - m))
-
-    out = [0.0]
-    while out[-1] < M:
-        out.append(out[-1] + size(out[-1]))
-    out = np.array(out)
-    if len(out) > 2 and (out[-1] - M) > 0.5 * (out[-1] - out[-2]):
-        out = out[:-1]
-    return out * (M / out[-1])
-
-
-def initial_mesh(s: LayerSetup):
-    if s.scene.mesh is not None:
-        return read_mesh(s.scene.mesh, mass=1.0)
-    return layer_mesh(initial_nodes(s.scales) / s.mass)
-
-
-def union_mesh(*node_sets, merge: float = 0.2):
-    """A mesh of [0, 1] on the union of node sets (in xi), merging nodes closer than
-    ``merge`` times the smaller of their neighbouring gaps (no slivers)."""
-    nodes = np.unique(np.concatenate([np.asarray(n, dtype=float) for n in node_sets]))
-    nodes = nodes[(nodes >= 0.0) & (nodes <= 1.0)]
-    keep = [nodes[0]]
-    for k in range(1, nodes.size - 1):
-        gap_left = nodes[k] - keep[-1]
-        gap_right = nodes[k + 1] - nodes[k]
-        if gap_left > merge * min(gap_right, gap_left if len(keep) < 2 else keep[-1] - keep[-2]):
-            keep.append(nodes[k])
-    if nodes[-1] - keep[-1] < merge * (keep[-1] - keep[-2] if len(keep) > 1 else 1.0) and len(keep) > 1:
-        keep[-1] = nodes[-1]
-    else:
-        keep.append(nodes[-1])
-    return layer_mesh(np.array(keep))
 
 
 def equations_for(space: LayerSpace, s: LayerSetup):
@@ -756,7 +694,7 @@ def _solve(scene: Scene, progress, start=None) -> LayerSolution:
     if start is not None:
         check_start(start, scene, s.state)
     order, names = scene.order, scene.quantities
-    eq, x, its, history = solve_on(LayerSpace(initial_mesh(s), order), s, start=start)
+    eq, x, its, history = solve_on(LayerSpace(initial_mesh(s.scales, s.scene.mesh), order), s, start=start)
     space = eq.space
     refinement_history = []
     for cycle in range(MAX_CYCLES):
