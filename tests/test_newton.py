@@ -72,3 +72,55 @@ def test_the_finishing_simplified_correction_leaves_the_error_of_a_further_newto
     r, J = equations.linearize(result.x)
     dx = sp.linalg.spsolve(J.tocsc(), -r)
     assert np.max(np.abs(dx) / equations.scale(result.x)) < 1e-13    # the unknowns' own scale, as Newton's
+
+
+class _Slow:
+    """x^2 = 2 with a residual that takes 10 ms: Newton's deadline check runs between iterations."""
+
+    def admissible(self, x):
+        return bool(np.all(x > 0))
+
+    def residual(self, x):
+        import time
+        time.sleep(0.01)
+        return x**2 - 2.0
+
+    def linearize(self, x):
+        return self.residual(x), sp.csc_matrix(np.diag(2.0 * x))
+
+
+def test_a_passed_deadline_is_no_numerical_failure_inside_its_block():
+    """Inside a time_limit block, handlers of ConvergenceError (a continuation halving its step, a
+    route trying the next) never see the bound: the block itself raises SolveTimeout as it ends."""
+    from fem_chute.errors import SolveTimeout
+    from fem_chute.solvers.newton import time_limit
+
+    swallowed = []
+    with pytest.raises(SolveTimeout, match="wall-time bound") as info:
+        with time_limit(1e-3):
+            try:
+                newton(_Slow(), np.array([1e3]), xtol=1e-300, max_iterations=100)
+            except ConvergenceError as exc:
+                swallowed.append(exc)
+    assert not swallowed and isinstance(info.value, ConvergenceError) and info.value.residual_history
+
+
+def test_the_block_whose_bound_passed_reports_it():
+    """An inner block's own, earlier bound is a SolveTimeout for its caller (who may handle it); an
+    inner block that inherited the outer, earlier bound lets it pass to the outer block."""
+    from fem_chute.errors import SolveTimeout
+    from fem_chute.solvers.newton import time_limit
+
+    with time_limit(100.0):
+        with pytest.raises(SolveTimeout):
+            with time_limit(1e-3):
+                newton(_Slow(), np.array([1e3]), xtol=1e-300, max_iterations=100)
+    reached_outer_code = []
+    with pytest.raises(SolveTimeout):
+        with time_limit(1e-3):
+            try:
+                with time_limit(100.0):
+                    newton(_Slow(), np.array([1e3]), xtol=1e-300, max_iterations=100)
+            except ConvergenceError:
+                reached_outer_code.append(True)
+    assert not reached_outer_code

@@ -26,7 +26,7 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 from scipy.optimize import brentq
 
-from ..errors import ConvergenceError, InvalidInputError, SolveTimeout
+from ..errors import ConvergenceError, InvalidInputError
 from .newton import newton
 
 
@@ -147,8 +147,6 @@ def follow_amplitude(family, name: str, ell, start: BranchPoint, tau_end: float,
             try:
                 point = branch_point(family, name, ell, tau, guess_x, guess_p, **newton_options)
                 break
-            except SolveTimeout:
-                raise
             except ConvergenceError:
                 step *= 0.5
         else:
@@ -217,8 +215,6 @@ def reach(family, name: str, ell, x_start, p_start: float, p_target: float, *, s
     try:
         return natural_continuation(family, x_start, p_start, p_target, terminal=terminal,
                                     newton_options=options).x
-    except SolveTimeout:
-        raise
     except ConvergenceError as stall:
         x_end = stall.last_iterate
         p_end = stall.parameters["parameter"]

@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..errors import ConvergenceError, SolveTimeout
+from ..errors import ConvergenceError
 from .newton import NewtonResult, newton
 
 
@@ -67,8 +67,6 @@ def natural_continuation(family, x0, p0: float, p_target: float, *, initial_step
                 guess = predicted
         try:
             result: NewtonResult = newton(equations, guess, **options)
-        except SolveTimeout:
-            raise
         except ConvergenceError:
             step *= 0.5
             near_end = terminal is not None and step < 1e-3 * abs(span) and terminal(path.x)

@@ -152,7 +152,7 @@ def _context(s: LayerSetup, space: LayerSpace) -> dict:
             "n_elements": space.n_elements, "order": space.order}
 
 
-def solve_on(space: LayerSpace, s: LayerSetup, guess=None, deadline=None, start=None):
+def solve_on(space: LayerSpace, s: LayerSetup, guess=None, start=None):
     """Solve on one space: Newton from ``guess``, or else from the asymptotics with fallbacks.
 
     Without a guess, the routes of the module docstring in turn (for beta < 0 the
@@ -169,7 +169,7 @@ def solve_on(space: LayerSpace, s: LayerSetup, guess=None, deadline=None, start=
     equations may live on a different (refined or union) space than ``space``.
     """
     equations = equations_for(space, s)
-    options = {"parameters": _context(s, space), "deadline": deadline}
+    options = {"parameters": _context(s, space)}
     if guess is not None:
         result = newton(equations, guess, **options)
         return equations, result.x, [result.iterations], [result.residual_norms]
@@ -180,15 +180,11 @@ def solve_on(space: LayerSpace, s: LayerSetup, guess=None, deadline=None, start=
             eq, x = _from_solution(equations, s, options, start)
             result = newton(eq, x, **{**options, "parameters": _context(s, eq.space)})
             return eq, result.x, [result.iterations], [result.residual_norms]
-        except SolveTimeout:
-            raise
         except (ConvergenceError, FoldReached, ZeroAmplitudeReached) as exc:
             failures.append(f"continuation from the given nearby solution: {str(exc).splitlines()[0]}")
     try:
         result = newton(equations, asymptotic_guess(equations, s, s.mass), **options)
         return equations, result.x, [result.iterations], [result.residual_norms]
-    except SolveTimeout:
-        raise
     except ConvergenceError as exc:
         failures.append(f"Newton from the composite asymptotics: {exc.args[0].splitlines()[0]}")
         stalled = exc.last_iterate
@@ -206,8 +202,6 @@ def solve_on(space: LayerSpace, s: LayerSetup, guess=None, deadline=None, start=
             eq, x = route(equations, s, options, stalled=stalled)
             result = newton(eq, x, **{**options, "parameters": _context(s, eq.space)})
             return eq, result.x, [result.iterations], [result.residual_norms]
-        except SolveTimeout:
-            raise
         except ConvergenceError as exc:
             line = f"{route.__doc__.strip().splitlines()[0]}: {exc.args[0].splitlines()[0]}"
             failures.append(line)
@@ -289,8 +283,6 @@ def _refined_where_stalled(equations, s: LayerSetup, options, stalled=None):
         try:
             result = newton(eq, asymptotic_guess(eq, s, s.mass), **{**options, "parameters": _context(s, eq.space)})
             return eq, result.x
-        except SolveTimeout:
-            raise
         except ConvergenceError as exc:
             x, last = exc.last_iterate, exc
     raise last
@@ -316,8 +308,6 @@ def _thick_start(equations, s: LayerSetup, options, beta: float):
         at_thick = target.with_parameters(mass=thick, beta=beta)
         try:
             return thick, target, newton(at_thick, asymptotic_guess(at_thick, at_beta, thick), **options).x
-        except SolveTimeout:
-            raise
         except ConvergenceError as exc:
             failures.append(f"h = {thick / s.state.phi_o:.4g} d: {exc.args[0].splitlines()[0]}")
     raise ConvergenceError("no thick-layer start converged (" + "; ".join(failures) + ")",
@@ -348,8 +338,6 @@ def _continue_in_mass(target, s: LayerSetup, start, thick: float, options) -> np
             h=s.scene.h, h_stop=h_fold, M_stop=fold.point.p, kind="fold", beta=s.scene.beta) from None
     except ZeroAmplitudeReached as end:
         raise _zero_amplitude_stop(end, s, target.space) from None
-    except SolveTimeout:
-        raise
     except ConvergenceError as exc:
         _raise_if_stress_limit(exc, target, s)
         raise
@@ -398,8 +386,6 @@ def _from_adiabatic_base(equations, s: LayerSetup, options, stalled=None):
     start_eq = equations.with_parameters(beta=0.0)
     try:
         start = newton(start_eq, asymptotic_guess(start_eq, adiabatic, s.mass), **options).x
-    except SolveTimeout:
-        raise
     except ConvergenceError:
         try:
             start_eq, start = _from_thick_layer(start_eq, adiabatic, options)
@@ -442,8 +428,6 @@ def _continue_in_beta(target, s: LayerSetup, start, beta_from: float, options, o
             f"{beta_fold:.8g} (h = {s.scene.h:g} d; base temperature {fold.point.tau:.6g} at the fold): "
             f"no steady state for beta d {'<' if beta_fold < beta_from else '>'} {beta_fold:.6g}",
             beta_fold=beta_fold, T_base_fold=fold.point.tau, kind="fold", **where) from None
-    except SolveTimeout:
-        raise
     except ConvergenceError as exc:
         if not _ended_at_stress_limit(exc, target, s):
             raise
@@ -474,8 +458,6 @@ def _from_thick_layer_via_beta(equations, s: LayerSetup, options, stalled=None):
         raise _PathEnded(f"on the thick layer (h = {thick / s.state.phi_o:.4g} d) the base temperature falls to "
                          f"zero at beta d = {end.p_zero:.6g}, before {beta:g}",
                          parameters=options.get("parameters")) from None
-    except SolveTimeout:
-        raise
     except ConvergenceError as exc:
         if _ended_at_stress_limit(exc, target, s):
             beta_end = exc.parameters.get("parameter")
@@ -514,8 +496,6 @@ def _down_at_beta(target, s: LayerSetup, start, thick: float, beta_mid: float, o
         x = reach(lambda b: target.with_parameters(mass=thick, beta=b), "beta",
                   target.amplitude_functional("base_temperature"), start, 0.0, beta_mid, newton_options=options)
         return _continue_in_mass(target.with_parameters(beta=beta_mid), at_mid, x, thick, options)
-    except SolveTimeout:
-        raise
     except (NoSteadyFlow, ConvergenceError, FoldReached, ZeroAmplitudeReached) as exc:
         why = f"{exc.reason}: " if isinstance(exc, NoSteadyFlow) else ""
         raise _PathEnded(f"from beta d = {beta_mid:.4g} on the thick layer, the continuation in h ends ({why}"
@@ -535,8 +515,6 @@ def _energised_end(target, start, thick: float, options) -> float:
         return fold.point.p
     except ZeroAmplitudeReached as end:
         return end.p_zero
-    except SolveTimeout:
-        raise
     except ConvergenceError as exc:
         raise _PathEnded(f"the thick layer's energised branch stalls ({str(exc).splitlines()[0]})",
                          parameters=options.get("parameters")) from None
@@ -579,8 +557,6 @@ def _from_thick_layer_diagonally(equations, s: LayerSetup, options, stalled=None
         raise _PathEnded(f"the straight path from the thick adiabatic layer {what} at t = {t:.4g} (h = "
                          f"{thick * np.exp(t * log_ratio) / s.state.phi_o:.4g} d, beta d = {t * beta:.4g})",
                          parameters=options.get("parameters")) from None
-    except SolveTimeout:
-        raise
     except ConvergenceError as exc:
         if _ended_at_stress_limit(exc, target, s):
             t = exc.parameters.get("parameter")
@@ -734,8 +710,6 @@ def _resolve(space: LayerSpace, s: LayerSetup, guess):
     Newton's reach of the coarse solution where a layer is barely resolved)."""
     try:
         return solve_on(space, s, guess=guess)
-    except SolveTimeout:
-        raise
     except ConvergenceError:
         eq, x, its, hist = solve_on(space, s)
         if eq.space is not space:     # a route moved to another mesh: come back to this one

@@ -16,15 +16,16 @@ factorising once more, or not at all when it is rounding noise); the step is app
 is about xtol^2.
 
 Failure (iteration cap, damping below ``lambda_min``, singular or non-finite
-linear solves, wall-time bound) raises :class:`ConvergenceError` with the
-residual and step histories, the parameters and the last iterate.
+linear solves) raises :class:`ConvergenceError` with the residual and step
+histories, the parameters and the last iterate.
 
-Wall time: a ``deadline`` argument bounds one call; :func:`time_limit` bounds
-every Newton iteration started inside a ``with`` block (nested blocks keep the
-earliest deadline), so callers can bound code that calls Newton indirectly
-(continuation, h_stop, fallbacks) without threading a deadline through it.
-Either raises :class:`SolveTimeout`, which continuation drivers re-raise
-instead of treating it as a failed step.
+Wall time: :func:`time_limit` bounds every Newton iteration started inside a
+``with`` block (nested blocks keep the earliest deadline), so callers bound code
+that calls Newton indirectly (continuation, h_stop, fallbacks) without threading
+a deadline through it. Past the bound Newton raises a private signal that is not
+an ``Exception``: no handler of numerical failures inside the block (a
+continuation halving its step, a route trying the next) can take it for one. The
+block that set the bound turns it into :class:`SolveTimeout` as it ends.
 """
 
 from __future__ import annotations
@@ -51,13 +52,22 @@ ROUNDING_LEVEL = 1e-13
 _DEADLINE: contextvars.ContextVar[float | None] = contextvars.ContextVar("fem_chute_newton_deadline", default=None)
 
 
+class _OutOfTime(BaseException):
+    """Newton passed the deadline of the enclosing :func:`time_limit` block; carries the
+    :class:`SolveTimeout` that the block raises."""
+
+    def __init__(self, timeout: SolveTimeout):
+        super().__init__(str(timeout))
+        self.timeout = timeout
+
+
 @contextlib.contextmanager
 def time_limit(seconds: float | None):
     """Bound the wall time of every Newton iteration started inside the block.
 
-    ``seconds=None`` leaves any enclosing bound in place. Past the bound, the
-    next Newton iteration raises :class:`SolveTimeout`. Yields the absolute
-    deadline (a ``time.perf_counter()`` value) or None.
+    ``seconds=None`` leaves any enclosing bound in place. Past the bound, the block
+    raises :class:`SolveTimeout` (the enclosing block does, where the bound is
+    its deadline). Yields the absolute deadline (a ``time.perf_counter()`` value) or None.
     """
     if seconds is None:
         yield _DEADLINE.get()
@@ -66,12 +76,15 @@ def time_limit(seconds: float | None):
 
     seconds = check_range("max_seconds", seconds, 0.0, float("inf"), unit="s")
     outer = _DEADLINE.get()
-    deadline = time.perf_counter() + seconds
-    if outer is not None:
-        deadline = min(deadline, outer)
+    own = time.perf_counter() + seconds
+    deadline = own if outer is None else min(own, outer)
     token = _DEADLINE.set(deadline)
     try:
         yield deadline
+    except _OutOfTime as signal:
+        if outer is not None and outer <= own:
+            raise
+        raise signal.timeout from None
     finally:
         _DEADLINE.reset(token)
 
@@ -124,30 +137,31 @@ def _solve(J, r, scale):
 
 
 def newton(problem, x0, *, xtol: float = 1e-10, max_iterations: int = 40, lambda_min: float = 1e-6,
-           floor: np.ndarray | float = 1e-300, parameters: dict | None = None,
-           deadline: float | None = None) -> NewtonResult:
+           floor: np.ndarray | float = 1e-300, parameters: dict | None = None) -> NewtonResult:
     """Solve problem.residual(x) = 0 from x0 (which is not modified).
 
     ``floor`` bounds the scaling s = max(|x|, floor) from below (an array sets
-    one floor per unknown). ``deadline`` is a ``time.perf_counter()`` value
-    after which :class:`SolveTimeout` is raised.
+    one floor per unknown). The deadline is that of the enclosing :func:`time_limit`.
     """
     x = np.array(x0, dtype=float, copy=True)
     result = NewtonResult(x=x, iterations=0)
     params = dict(parameters or {})
-    context_deadline = _DEADLINE.get()
-    if context_deadline is not None:
-        deadline = context_deadline if deadline is None else min(deadline, context_deadline)
+    deadline = _DEADLINE.get()
 
-    def fail(message, cls=ConvergenceError):
-        raise cls(message, residual_history=result.residual_norms, parameters=params, last_iterate=x.copy())
+    def fail(message):
+        raise ConvergenceError(message, residual_history=result.residual_norms, parameters=params,
+                               last_iterate=x.copy())
+
+    def check_time(message):
+        if deadline is not None and time.perf_counter() > deadline:
+            raise _OutOfTime(SolveTimeout(message, residual_history=result.residual_norms, parameters=params,
+                                          last_iterate=x.copy()))
 
     if not problem.admissible(x):
         fail("the initial guess is not admissible (non-positive temperature, density out of range or "
              "unattainable stress ratio)")
     for k in range(1, max_iterations + 1):
-        if deadline is not None and time.perf_counter() > deadline:
-            fail(f"Newton exceeded its wall-time bound after {k - 1} iterations", SolveTimeout)
+        check_time(f"Newton exceeded its wall-time bound after {k - 1} iterations")
         r, J = problem.linearize(x)
         result.residual_norms.append(float(np.linalg.norm(r)))
         scale = np.maximum(problem.scale(x) if hasattr(problem, "scale") else np.abs(x), floor)
@@ -177,8 +191,7 @@ def newton(problem, x0, *, xtol: float = 1e-10, max_iterations: int = 40, lambda
                 if lam == 1.0 and step < ROUNDING_REGIME and np.linalg.norm(trial_residual) < result.residual_norms[-1]:
                     break
             lam *= 0.5
-            if deadline is not None and time.perf_counter() > deadline:
-                fail(f"Newton exceeded its wall-time bound at iteration {k}", SolveTimeout)
+            check_time(f"Newton exceeded its wall-time bound at iteration {k}")
             if lam < lambda_min:
                 fail(f"Newton damping fell below {lambda_min:g} at iteration {k} (step norm {step:.3e}): "
                      "no admissible decrease along the Newton direction")
