@@ -14,7 +14,7 @@ import numpy as np
 
 from fem_chute.fem.mesh import graded_nodes
 from fem_chute.scene import Scene
-from fem_chute.solvers.layer import setup
+from fem_chute.solvers.layer_setup import setup
 
 HERE = Path(__file__).resolve().parent
 

@@ -12,7 +12,9 @@ from fem_chute.fem.mesh import initial_mesh
 from fem_chute.fem.space import LayerSpace
 from fem_chute.physics.existence import energy_bound
 from fem_chute.scene import Scene, bulk_for
-from fem_chute.solvers.layer import setup, solve, solve_on
+from fem_chute.solvers.layer import solve
+from fem_chute.solvers.layer_setup import setup
+from fem_chute.solvers.routes import solve_on
 from fem_chute.solvers.newton import time_limit
 from fem_chute.solvers.verification import verify, verify_outputs
 

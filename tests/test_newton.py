@@ -9,15 +9,15 @@ from fem_chute.fem.mesh import graded_nodes, layer_mesh
 from fem_chute.fem.simplified import SimplifiedEquations, SimplifiedParameters
 from fem_chute.fem.space import LayerSpace
 from fem_chute.scene import Scene
-from fem_chute.solvers import layer, newton as newton_module, simplified
+from fem_chute.solvers import layer_setup, newton as newton_module, simplified
 from fem_chute.solvers.newton import newton
 
 
 def _thick_condensed():
-    s = layer.setup(Scene(formulation="condensed"))
+    s = layer_setup.setup(Scene(formulation="condensed"))
     space = LayerSpace(layer_mesh(graded_nodes(s.scales, resolution=0.25) / s.mass), 4)
-    equations = layer.equations_for(space, s)
-    return equations, layer.asymptotic_guess(equations, s, s.mass)
+    equations = layer_setup.equations_for(space, s)
+    return equations, layer_setup.asymptotic_guess(equations, s, s.mass)
 
 
 def _simplified():

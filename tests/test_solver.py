@@ -8,7 +8,9 @@ from fem_chute.fem.equations import LayerEquations
 from fem_chute.fem.mesh import initial_mesh, refine_elements
 from fem_chute.fem.space import LayerSpace
 from fem_chute.scene import Scene
-from fem_chute.solvers.layer import asymptotic_guess, scalars, setup, solve, solve_on
+from fem_chute.solvers.layer import scalars, solve
+from fem_chute.solvers.layer_setup import asymptotic_guess, setup
+from fem_chute.solvers.routes import solve_on
 from fem_chute.solvers.newton import newton
 
 SCENE = Scene(model="partially-rough", e_n=0.7, e_t=1.0, phi_o=0.6, h=100, beta=1.0)

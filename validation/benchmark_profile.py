@@ -43,7 +43,7 @@ from scipy.linalg import lapack
 from fem_chute.fem.mesh import graded_nodes, layer_mesh
 from fem_chute.fem.space import LayerSpace
 from fem_chute.io.jsonio import write_json
-from fem_chute.solvers import layer
+from fem_chute.solvers import layer_setup
 from fem_chute.solvers.newton import newton
 
 from .benchmark_scenes import SCENES
@@ -137,16 +137,16 @@ def _prepare(space, n_fields: int) -> float:
 
 
 def profile_case(scene, formulation: str, order: int, resolution: float, repeats: int = 15) -> dict:
-    s = layer.setup(scene.with_changes(formulation=formulation))
+    s = layer_setup.setup(scene.with_changes(formulation=formulation))
     mesh = layer_mesh(graded_nodes(s.scales, resolution=resolution) / s.mass)
     n_fields = 2 if formulation == "mixed" else 1
-    guess = layer.asymptotic_guess(layer.equations_for(LayerSpace(mesh, order), s), s, s.mass)
+    guess = layer_setup.asymptotic_guess(layer_setup.equations_for(LayerSpace(mesh, order), s), s, s.mass)
     per_step, parts, setup_seconds, iterations = [], defaultdict(list), [], None
     for _ in range(repeats):
         space = LayerSpace(mesh, order)          # fresh: no coefficients remembered from the last run
         setup_seconds.append(_prepare(space, n_fields))
         timers = Timers()
-        equations = _instrumented(layer.equations_for(space, s), timers)
+        equations = _instrumented(layer_setup.equations_for(space, s), timers)
         restore = _patch(timers)
         try:
             start = time.perf_counter()
@@ -162,7 +162,7 @@ def profile_case(scene, formulation: str, order: int, resolution: float, repeats
         parts["newton_other"].append((total - accounted) / iterations)
         calls = {name: count / iterations for name, count in timers.calls.items()}
     start_guess = time.perf_counter()
-    layer.asymptotic_guess(layer.equations_for(LayerSpace(mesh, order), s), s, s.mass)
+    layer_setup.asymptotic_guess(layer_setup.equations_for(LayerSpace(mesh, order), s), s, s.mass)
     guess_seconds = time.perf_counter() - start_guess
     return {"formulation": formulation, "order": order, "resolution": resolution,
             "n_elements": int(mesh.t.shape[1]), "unknowns": int(guess.size), "newton_iterations": iterations,

@@ -42,8 +42,9 @@ from ..physics.hstop import J01, dense_limit_hstop, simplified_hstop
 from ..physics.material import Material
 from ..scene import Scene
 from .bordered import BranchPoint, FoldReached, branch_point, follow_amplitude, reach
-from .layer import asymptotic_guess, setup, solve_on
+from .layer_setup import asymptotic_guess, setup
 from .newton import newton
+from .routes import solve_on
 
 
 @dataclass(frozen=True)

@@ -1,608 +1,54 @@
-"""Mesh-adaptive solution of the complete model for one scene.
+"""Mesh-adaptive solution of the complete model for one scene, in the stages of :func:`solve`.
 
-1. Bulk state and existence checks: no bulk state, R_c <= 0 (no bottom layer),
-   and, for a dissipative base, h below the h_stop of the linear limit
-   (``physics.hstop``) each raise their own :class:`NoSteadyFlow`.
-2. A mesh graded from the scene's scales (free-surface density drop, top and
-   bottom conduction layers, base length 1/beta), or the scene's mesh file.
-   Where the layers are thin compared with the hold-up, the elements grow
-   geometrically through the bulk beyond a dozen layer thicknesses
-   (``initial_nodes``), so that a thick layer does not need 10^4 elements.
-3. Routes to a first solution, in order (``solve_on``): Newton from the
-   corrected composite asymptotics (4.24)-(5.13), with the guess's temperature
-   raised where it would put the density beyond the last real root of the
-   stress ratio (3.6); the same on a mesh refined where that Newton stalled
-   (``_refined_where_stalled``); natural continuation in h from a thick layer
-   where the asymptotics are accurate (on the union of the thick layer's and the
-   target's meshes, so both are resolved all along the way); continuation in
-   beta from an adiabatic base. The continuations classify where their branch
-   ends: a fold in h (``BelowHStop``, kind 'fold'), a fold in beta
-   (``BeyondFold``), or a density at which the stress ratio loses its root
-   (``StressRatioUnattainable``). :func:`solve` can also start from a nearby
-   solved scene (``start=``): continuation in h and beta from it.
-4. Adaptivity: each cycle solves with degree p and, on the same mesh, with
-   degree p + 1. Their difference is, per reported scalar q, the estimate
-   |q_(p+1) - q_p| of the degree-p error (the p+1 error is smaller by a factor
-   of order h); unlike a two-level Richardson estimate in h it also follows the
-   pointwise error of T_max, whose sign and size oscillate with the position of
-   the maximum inside its element. Per element, the indicator
-   max |dT|/T + |dchi|/chi; each element is cut in as many pieces as its
-   indicator predicts are needed (observed order p + 1, ``refinement_pieces``),
-   until every requested scalar meets the tolerance. The degree-p solution is
-   returned with its estimates.
-5. ``verification.verify`` on the returned solution (residuals recomputed,
-   positivity, density range, energy and mass balance, finiteness of every
-   scalar and profile); a failure raises ConvergenceError, never an answer.
+1. Validate and set up (``layer_setup.setup``): the bulk state; the no-flow results that it
+   alone decides (no bulk state, R_c <= 0, h below the h_stop of the linear limit or of the
+   energy bound: ``physics.existence``); the m-lengths the mesh must resolve.
+2. Start: a mesh graded from those scales (``fem.mesh.initial_mesh``: free-surface density
+   drop, top and bottom conduction layers, base length; elements growing geometrically
+   through the bulk of a thick layer), or the scene's mesh file, and the first of the routes
+   of ``routes`` that converges: Newton from the corrected composite asymptotics (4.24)-(5.13),
+   or a continuation from a state Newton reaches. A continuation whose branch ends before the
+   scene's h or beta raises the NoSteadyFlow that end shows.
+3. Newton (``newton``) on every further space, from the last solution carried to it; where
+   that fails, the routes again on the new space (``_resolve``).
+4. Estimate: each cycle solves with degree p and, on the same mesh, degree p + 1. Their
+   difference is, per reported scalar q, the estimate |q_(p+1) - q_p| of the degree-p error
+   (the p+1 error is smaller by a factor of order h); unlike a two-level Richardson estimate in
+   h it also follows the pointwise error of T_max, whose sign and size oscillate with the
+   position of the maximum inside its element.
+5. Adapt: per element, the indicator max |dT|/T + |dchi|/chi; each element is cut in as many
+   pieces as its indicator predicts are needed (observed order p + 1, ``refinement_pieces``),
+   until every requested scalar meets the tolerance.
+6. Verify (``verification.verify``): residuals recomputed, positivity, density range, energy
+   and mass balance; a failure raises ConvergenceError, never an answer.
+7. Package (``package``): the degree-p solution's profiles and scalars with their estimates,
+   themselves checked (``verification.verify_outputs``).
 
-Wall time: ``max_seconds`` bounds everything inside :func:`solve` (every Newton
-iteration of every route and continuation checks it, through
-``newton.time_limit``) and raises :class:`SolveTimeout`.
+Wall time: ``max_seconds`` bounds everything inside :func:`solve` (every Newton iteration of
+every route, continuation and adaptive cycle, through ``newton.time_limit``) and raises
+:class:`SolveTimeout`.
 """
 
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, replace
-from functools import cached_property
 
 import numpy as np
 
-from ..errors import (BelowHStop, BeyondFold, BranchEndsBeforeTarget, ConvergenceError, FemChuteError,
-                      InvalidInputError, NoSteadyFlow, SolveTimeout,
-                      StressRatioUnattainable, check_range)
-from ..fem.condensed import CondensedLayerEquations
-from ..fem.equations import LayerEquations, LayerParameters
-from ..fem.mesh import LayerScales, initial_mesh, initial_nodes, subdivide, union_mesh
+from ..errors import ConvergenceError, FemChuteError, InvalidInputError, SolveTimeout, StressRatioUnattainable, check_range
+from ..fem.equations import LayerEquations
+from ..fem.mesh import initial_mesh, subdivide
 from ..fem.outputs import Evaluator
 from ..fem.space import LayerSpace
-from ..physics.asymptotics import composite_temperature
 from ..physics.bulk import BulkState
-from ..physics.constitutive import chi_for_normal_stress, rheology
-from ..physics.existence import check_existence, stress_limit, stress_margin
-from ..physics.normal_stress import density_for_normal_stress
 from ..results import ErrorEstimate, LayerSolution, Profiles
-from ..scene import Scene, bulk_for
-from .bordered import FoldReached, ZeroAmplitudeReached, reach
-from .newton import newton, time_limit
+from ..scene import Scene
+from .layer_setup import LayerSetup, setup
+from .newton import time_limit
+from .routes import solve_on
 from .verification import verify, verify_outputs
 
 MAX_CYCLES = 14
-#: mesh refinements tried where Newton stalls (``_refined_where_stalled``)
-STALL_REFINEMENTS = 2
-
-
-@dataclass(frozen=True)
-class LayerSetup:
-    """Everything known about a scene before the finite element solve."""
-
-    scene: Scene
-    state: BulkState
-    mass: float
-    scales: LayerScales
-    h_stop: float | None
-
-    @property
-    def parameters(self) -> LayerParameters:
-        return LayerParameters(self.scene.material, self.state.tan_theta, self.mass, self.scene.beta)
-
-    @cached_property
-    def stress_margin(self) -> float:
-        """The relative discriminant of (3.6) below which a stalled branch has reached the end of
-        the principal root (``physics.existence.stress_margin``)."""
-        return stress_margin(self.scene.material, self.state)
-
-
-def setup(scene: Scene) -> LayerSetup:
-    """Bulk state, existence checks and mesh scales; raises NoSteadyFlow where no flow exists."""
-    state = bulk_for(scene)
-    h_stop = check_existence(scene.material, state, scene.beta, scene.h)
-    mass = scene.h * state.phi_o
-    phi = state.phi_o
-    scales = LayerScales(top_drop=phi * state.delta / state.chi_o, top_layer=phi * state.delta / state.alpha,
-                         bottom_layer=phi * state.bottom_layer_thickness,
-                         base=phi / abs(scene.beta) if scene.beta else np.inf, mass=mass)
-    return LayerSetup(scene, state, mass, scales, h_stop)
-
-
-def equations_for(space: LayerSpace, s: LayerSetup):
-    """The discrete equations of the scene's formulation on ``space``."""
-    if s.scene.formulation == "condensed":
-        return CondensedLayerEquations(space, s.parameters)
-    return LayerEquations(space, s.parameters)
-
-
-def asymptotic_guess(equations, s: LayerSetup, mass: float) -> np.ndarray:
-    """Unknowns from the corrected composite (5.13), chi from the momentum balance F(chi) T = c m.
-
-    Where the composite temperature is so low that F(chi) T = c m would need a density
-    beyond the last real root of the stress ratio (3.6) (a cold, dense base), T is
-    raised to the temperature at which chi stays just below that density: an
-    admissible start that Newton then corrects (or that shows, by failing, that no
-    state exists there).
-    """
-    p = s.parameters
-    material, tan_theta = s.scene.material, s.state.tan_theta
-    chi_lim = stress_limit(material, tan_theta, s.state.chi_o, s.stress_margin)
-    try:
-        F_lim = None if chi_lim is None else float(rheology(material, tan_theta, chi=np.array([chi_lim])).F.val[0])
-    except StressRatioUnattainable:     # a margin so small that the discriminant rounds to zero there
-        F_lim = None
-
-    def T(xi):
-        T_c = np.maximum(composite_temperature(s.state, s.scene.beta, mass, xi * mass), 1e-8 * p.c * mass / s.state.F)
-        if F_lim is not None:
-            T_c = np.maximum(T_c, 1.01 * p.c * mass * np.asarray(xi) / F_lim)
-        return T_c
-
-    def chi(xi):
-        target = p.c * mass * np.asarray(xi, dtype=float) / T(xi)
-        inside = target > 0                      # the free surface xi = 0 has phi = 0: chi = chi_0
-        values = np.full(target.shape, material.pair.chi_0 * (1.0 + 1e-12))
-        try:
-            values[inside] = density_for_normal_stress(material, tan_theta, target[inside]).chi
-        except StressRatioUnattainable:          # F_lim unknown (see above): bisection, clipped at the limit
-            values = chi_for_normal_stress(material, tan_theta, target)
-        return values
-
-    return equations.from_fields(chi, T)
-
-
-def _context(s: LayerSetup, space: LayerSpace) -> dict:
-    return {"h": s.scene.h, "beta": s.scene.beta, "phi_o": s.state.phi_o, "theta_deg": s.state.theta_deg,
-            "n_elements": space.n_elements, "order": space.order}
-
-
-def solve_on(space: LayerSpace, s: LayerSetup, guess=None, start=None):
-    """Solve on one space: Newton from ``guess``, or else from the asymptotics with fallbacks.
-
-    Without a guess, the routes of the module docstring in turn (for beta < 0 the
-    continuation in h is skipped: an energising base has two steady branches for
-    beta_fold < beta < 0, a dense one connected to beta = 0 and one with a dilute,
-    hot base; a thick-layer start can land on the second, so only the continuation
-    from beta = 0 identifies the dense branch). A route that finds where its branch
-    ends raises the NoSteadyFlow of that end (BelowHStop at a fold in h, BeyondFold at a
-    fold in beta, StressRatioUnattainable at the end of the principal root).
-    ``start``, a :class:`LayerSolution` of the same material and inclination, is tried
-    first: continuation in h and then in beta from it (``_from_solution``); where that
-    path ends or fails, the usual routes follow.
-    Returns (equations, x, newton iteration counts, residual histories); the
-    equations may live on a different (refined or union) space than ``space``.
-    """
-    equations = equations_for(space, s)
-    options = {"parameters": _context(s, space)}
-    if guess is not None:
-        result = newton(equations, guess, **options)
-        return equations, result.x, [result.iterations], [result.residual_norms]
-    failures = []
-    stalled = None
-    if start is not None:
-        try:
-            eq, x = _from_solution(equations, s, options, start)
-            result = newton(eq, x, **{**options, "parameters": _context(s, eq.space)})
-            return eq, result.x, [result.iterations], [result.residual_norms]
-        except (ConvergenceError, FoldReached, ZeroAmplitudeReached) as exc:
-            failures.append(f"continuation from the given nearby solution: {str(exc).splitlines()[0]}")
-    try:
-        result = newton(equations, asymptotic_guess(equations, s, s.mass), **options)
-        return equations, result.x, [result.iterations], [result.residual_norms]
-    except ConvergenceError as exc:
-        failures.append(f"Newton from the composite asymptotics: {exc.args[0].splitlines()[0]}")
-        stalled = exc.last_iterate
-    routes = [_refined_where_stalled]
-    if s.scene.beta >= 0:
-        routes.append(_from_thick_layer)
-    if s.scene.beta != 0:
-        routes.append(_from_adiabatic_base)
-    if s.scene.beta != 0:
-        routes.append(_from_thick_layer_via_beta)
-        routes.append(_from_thick_layer_diagonally)
-    path_ends = []
-    for route in routes:
-        try:
-            eq, x = route(equations, s, options, stalled=stalled)
-            result = newton(eq, x, **{**options, "parameters": _context(s, eq.space)})
-            return eq, result.x, [result.iterations], [result.residual_norms]
-        except ConvergenceError as exc:
-            line = f"{route.__doc__.strip().splitlines()[0]}: {exc.args[0].splitlines()[0]}"
-            failures.append(line)
-            if isinstance(exc, _PathEnded):
-                path_ends.append(line)
-    message = "no converged flowing state; tried\n    " + "\n    ".join(failures)
-    if path_ends:
-        raise BranchEndsBeforeTarget(
-            message + f"\n  every continuation from a flowing state that could be followed ended at a no-flow "
-            f"boundary before h = {s.scene.h:g} d, beta d = {s.scene.beta:g} ({len(path_ends)} of them)",
-            path_ends=path_ends, parameters=options["parameters"], last_iterate=stalled)
-    raise ConvergenceError(message, parameters=options["parameters"], last_iterate=stalled)
-
-
-class _PathEnded(ConvergenceError):
-    """Internal: a route's continuation ended at a located no-flow boundary (fold, stress-ratio
-    limit, T = 0) that does not decide the scene itself (it lies on another path)."""
-
-
-def check_start(start, scene: Scene, state: BulkState) -> None:
-    """A nearby solution must be a LayerSolution of the same material and inclination."""
-    if not isinstance(start, LayerSolution):
-        raise InvalidInputError(f"start must be a LayerSolution (a solved nearby scene), got {type(start).__name__}")
-    if start.scene.material != scene.material:
-        raise InvalidInputError(f"start is a solution for another material ({start.scene.material.describe()}); "
-                                f"continuation from it varies only h and beta of {scene.material.describe()}")
-    if not abs(start.theta_deg - state.theta_deg) <= 1e-9 * state.theta_deg:
-        raise InvalidInputError(f"start is at theta = {start.theta_deg:.10g} deg, this scene at "
-                                f"{state.theta_deg:.10g} deg: continuation from it varies only h and beta")
-
-
-def _from_solution(equations, s: LayerSetup, options, start):
-    """continuation from the given nearby solution"""
-    xi_start = np.sort(start.mesh_nodes) / start.M
-    space = LayerSpace(union_mesh(xi_start, equations.space.nodes), equations.space.order)
-    target = equations_for(space, s)
-    P = start.profiles
-    xi_p, order = P.m / start.M, np.argsort(P.m)
-    xi_p, chi_p, T_p = xi_p[order], P.chi[order], P.T[order]
-    chi_0 = s.scene.material.pair.chi_0
-    at_start = target.with_parameters(mass=start.M, beta=start.beta)
-    guess = at_start.from_fields(lambda xi: np.interp(xi, np.append(0.0, xi_p), np.append(chi_0 * (1 + 1e-9), chi_p)),
-                                 lambda xi: np.interp(xi, xi_p, T_p))
-    x = newton(at_start, guess, **options).x
-    x = reach(lambda mass: target.with_parameters(mass=mass, beta=start.beta), "mass",
-              target.amplitude_functional("mean_temperature"), x, start.M, s.mass, newton_options=options)
-    x = reach(lambda b: target.with_parameters(beta=b), "beta", target.amplitude_functional("base_temperature"),
-              x, start.beta, s.scene.beta, newton_options=options)
-    return target, x
-
-
-def _residual_indicator(equations, x) -> np.ndarray | None:
-    """Per element (sorted order), the largest |residual| of the DOFs it touches, or None."""
-    if x is None or np.size(x) != equations.n_unknowns or not np.all(np.isfinite(x)):
-        return None
-    try:
-        r = np.abs(equations.residual(x))
-    except (ArithmeticError, ValueError, NoSteadyFlow):
-        return None
-    N = equations.space.N
-    per_dof = r.reshape(-1, N).max(axis=0) if r.size % N == 0 else r[:N]
-    return per_dof[equations.space.basis.element_dofs].max(axis=0)
-
-
-def _refined_where_stalled(equations, s: LayerSetup, options, stalled=None):
-    """Newton from the asymptotics on a mesh refined where Newton stalled"""
-    eq, x = equations, stalled
-    last = None
-    for _ in range(STALL_REFINEMENTS):
-        eta = _residual_indicator(eq, x)
-        pieces = np.ones(eq.space.n_elements, dtype=int)
-        if eta is None or not np.any(eta > 0):
-            pieces[:] = 2
-        else:
-            pieces[eta >= 0.05 * eta.max()] = 4
-            # the boundary layers: the elements at either end are always split
-            pieces[[0, -1]] = 4
-        eq = equations_for(LayerSpace(subdivide(eq.space.mesh, pieces), eq.space.order), s)
-        try:
-            result = newton(eq, asymptotic_guess(eq, s, s.mass), **{**options, "parameters": _context(s, eq.space)})
-            return eq, result.x
-        except ConvergenceError as exc:
-            x, last = exc.last_iterate, exc
-    raise last
-
-
-def _thick_space(equations, s: LayerSetup, thick: float) -> LayerSpace:
-    """The union of the thick layer's graded mesh and the target's, in xi = m/M."""
-    thick_nodes = initial_nodes(replace(s.scales, mass=thick)) / thick
-    return LayerSpace(union_mesh(thick_nodes, equations.space.nodes), equations.space.order)
-
-
-def _thick_start(equations, s: LayerSetup, options, beta: float):
-    """A solved thick layer at beta d = ``beta`` (the scene's, or 0 for an adiabatic start):
-    (thick mass, the scene's equations on the union of the thick and target meshes, solution).
-    Tried at M + 40 layer thicknesses (at least 4 M), then 16 times thicker: a thin adiabatic
-    layer's branch can end (at the stress-ratio limit) above the first."""
-    M = s.mass
-    first = max(4.0 * M, M + 40.0 * (s.scales.top_layer + s.scales.bottom_layer))
-    at_beta = s if beta == s.scene.beta else replace(s, scene=s.scene.with_changes(beta=beta))
-    failures = []
-    for thick in (first, 16.0 * first):
-        target = equations_for(_thick_space(equations, s, thick), s)
-        at_thick = target.with_parameters(mass=thick, beta=beta)
-        try:
-            return thick, target, newton(at_thick, asymptotic_guess(at_thick, at_beta, thick), **options).x
-        except ConvergenceError as exc:
-            failures.append(f"h = {thick / s.state.phi_o:.4g} d: {exc.args[0].splitlines()[0]}")
-    raise ConvergenceError("no thick-layer start converged (" + "; ".join(failures) + ")",
-                           parameters=options.get("parameters"))
-
-
-def _from_thick_layer(equations, s: LayerSetup, options, stalled=None):
-    """continuation in h from a thick layer"""
-    thick, target, start = _thick_start(equations, s, options, s.scene.beta)
-    return target, _continue_in_mass(target, s, start, thick, options)
-
-
-def _continue_in_mass(target, s: LayerSetup, start, thick: float, options) -> np.ndarray:
-    """From a solution ``start`` of ``target``'s equations at mass ``thick``, the solution at the
-    scene's mass; the branch's end before it raises the NoSteadyFlow it shows (BelowHStop at a
-    fold or at T = 0, StressRatioUnattainable at the end of the principal root of (3.6))."""
-    family = lambda mass: target.with_parameters(mass=mass)
-    at_limit = lambda x: target.stress_ratio_margin(x) < s.stress_margin
-    try:
-        return reach(family, "mass", target.amplitude_functional("mean_temperature"), start, thick, s.mass,
-                     terminal=at_limit, newton_options=options)
-    except FoldReached as fold:
-        h_fold = fold.point.p / s.state.phi_o
-        raise BelowHStop(
-            f"h = {s.scene.h:.6g} d is below h_stop = {h_fold:.6g} d, where the flowing branch folds "
-            f"(continuation in h at beta d = {s.scene.beta:g} from h = {thick / s.state.phi_o:.4g} d, "
-            f"{target.space.n_elements} elements)",
-            h=s.scene.h, h_stop=h_fold, M_stop=fold.point.p, kind="fold", beta=s.scene.beta) from None
-    except ZeroAmplitudeReached as end:
-        raise _zero_amplitude_stop(end, s, target.space) from None
-    except ConvergenceError as exc:
-        _raise_if_stress_limit(exc, target, s)
-        raise
-
-
-def _ended_at_stress_limit(exc: ConvergenceError, target, s: LayerSetup) -> bool:
-    """Did a continuation stall with its last state at the end of the principal root of (3.6)?"""
-    end = exc.last_iterate
-    return (end is not None and np.size(end) == target.n_unknowns and "parameter" in exc.parameters
-            and target.stress_ratio_margin(end) < s.stress_margin)
-
-
-def _zero_amplitude_stop(end, s: LayerSetup, space) -> BelowHStop:
-    """The h-branch reaches T = 0 (the static state) at h_stop = M_0/phi_o: a bifurcation."""
-    h_stop = end.p_zero / s.state.phi_o
-    return BelowHStop(
-        f"h = {s.scene.h:.6g} d is below h_stop = {h_stop:.6g} d, where the flowing branch meets the static state "
-        f"(the mean temperature falls to zero in a continuation in h at beta d = {s.scene.beta:g}, "
-        f"{space.n_elements} elements)", h=s.scene.h, h_stop=h_stop, M_stop=end.p_zero, kind="bifurcation",
-        beta=s.scene.beta)
-
-
-def _raise_if_stress_limit(exc: ConvergenceError, target, s: LayerSetup) -> None:
-    """Raise StressRatioUnattainable if a continuation in h stalled at the end of the principal
-    root of (3.6) (the relative discriminant of its last state below ``s.stress_margin``)."""
-    end = exc.last_iterate
-    if end is None or np.size(end) != target.n_unknowns:
-        return
-    margin = target.stress_ratio_margin(end)
-    if not margin < s.stress_margin:
-        return
-    M_end = exc.parameters.get("parameter", float("nan"))
-    chi_b, T_b = target.base_values(end)
-    raise StressRatioUnattainable(
-        f"decreasing h from a thick layer at beta d = {s.scene.beta:g}, the flowing branch ends at "
-        f"h = {M_end / s.state.phi_o:.6g} d > {s.scene.h:.6g} d, where the layer needs a density "
-        f"(chi = {chi_b:.4g} at the base, T_base = {T_b:.4g}) at which the stress ratio (3.6) has no "
-        f"real root (relative discriminant {margin:.2e})",
-        h=s.scene.h, h_end=M_end / s.state.phi_o, chi_base=chi_b, T_base=T_b, discriminant=margin,
-        beta=s.scene.beta, kind="h") from None
-
-
-def _from_adiabatic_base(equations, s: LayerSetup, options, stalled=None):
-    """continuation in beta from an adiabatic base"""
-    adiabatic = replace(s, scene=s.scene.with_changes(beta=0.0))
-    start_eq = equations.with_parameters(beta=0.0)
-    try:
-        start = newton(start_eq, asymptotic_guess(start_eq, adiabatic, s.mass), **options).x
-    except ConvergenceError:
-        try:
-            start_eq, start = _from_thick_layer(start_eq, adiabatic, options)
-        except NoSteadyFlow as exc:
-            raise _PathEnded(f"the adiabatic base at this h has no flowing state to start from "
-                                   f"({exc.reason}: {str(exc).splitlines()[0]})",
-                                   parameters=options.get("parameters")) from None
-    base_eq = start_eq.with_parameters(beta=s.scene.beta)
-    return base_eq, _continue_in_beta(base_eq, s, start, 0.0, options, "an adiabatic base")
-
-
-def _continue_in_beta(target, s: LayerSetup, start, beta_from: float, options, origin: str) -> np.ndarray:
-    """From a solution ``start`` of ``target``'s equations (at the scene's mass) at beta d =
-    ``beta_from``, the solution at the scene's beta; the branch's end before it raises the
-    NoSteadyFlow it shows at this h (BeyondFold at a fold or where T_base falls to zero,
-    StressRatioUnattainable at the end of the principal root of (3.6)). ``details`` name
-    ``beta_flowing`` = beta_from, where the branch was solved at this h."""
-    beta = s.scene.beta
-    family = lambda b: target.with_parameters(beta=b)
-    ends_at_stress_limit = lambda x: target.stress_ratio_margin(x) < s.stress_margin
-    where = dict(beta=beta, beta_flowing=beta_from, h=s.scene.h, n_elements=target.space.n_elements)
-    try:
-        return reach(family, "beta", target.amplitude_functional("base_temperature"), start, beta_from, beta,
-                     terminal=ends_at_stress_limit, newton_options=options)
-    except ZeroAmplitudeReached as end:
-        if beta > 0:
-            raise ConvergenceError(f"continuing in beta from {origin}, the base temperature falls to zero at "
-                                   f"beta d = {end.p_zero:.6g} before {beta:g}",
-                                   parameters=options.get("parameters")) from None
-        raise BeyondFold(
-            f"beta d = {beta:g} is beyond the end of the steady branch from {origin} at beta d = "
-            f"{end.p_zero:.8g}, where the base temperature falls to zero (h = {s.scene.h:g} d; T_base "
-            f"{end.point.tau:.3g} at beta d = {end.point.p:.8g}): no steady state on this branch for beta d < "
-            f"{end.p_zero:.6g}", beta_fold=end.p_zero, T_base_fold=0.0, kind="zero_base_temperature",
-            **where) from None
-    except FoldReached as fold:
-        beta_fold = fold.point.p
-        raise BeyondFold(
-            f"beta d = {beta:g} is beyond the fold of the steady branch from {origin} at beta d = "
-            f"{beta_fold:.8g} (h = {s.scene.h:g} d; base temperature {fold.point.tau:.6g} at the fold): "
-            f"no steady state for beta d {'<' if beta_fold < beta_from else '>'} {beta_fold:.6g}",
-            beta_fold=beta_fold, T_base_fold=fold.point.tau, kind="fold", **where) from None
-    except ConvergenceError as exc:
-        if not _ended_at_stress_limit(exc, target, s):
-            raise
-        end, beta_end = exc.last_iterate, float(exc.parameters["parameter"])
-        margin = target.stress_ratio_margin(end)
-        chi_b, T_b = target.base_values(end)
-        raise StressRatioUnattainable(
-            f"the steady branch from {origin} ends at beta d = {beta_end:.6g} before reaching "
-            f"{beta:g}: the base layer needs a density at which the stress ratio (3.6) has no "
-            f"real root (relative discriminant {margin:.2e} at the end)",
-            beta_end=beta_end, discriminant=margin, chi_base=chi_b, T_base=T_b, kind="beta",
-            **where) from None
-
-
-def _from_thick_layer_via_beta(equations, s: LayerSetup, options, stalled=None):
-    """continuation in beta on a thick layer, then in h"""
-    beta = s.scene.beta
-    thick, target, start = _thick_start(equations, s, options, 0.0)
-    by_beta = lambda b: target.with_parameters(mass=thick, beta=b)
-    try:
-        x = reach(by_beta, "beta", target.amplitude_functional("base_temperature"), start, 0.0, beta,
-                  terminal=lambda x: target.stress_ratio_margin(x) < s.stress_margin, newton_options=options)
-    except FoldReached as fold:
-        ended = (f"on the thick layer (h = {thick / s.state.phi_o:.4g} d) the branch folds in beta at "
-                 f"beta d = {fold.point.p:.6g}, before {beta:g}")
-        return target, _around_the_end(target, s, start, thick, 0.5 * fold.point.p, options, ended)
-    except ZeroAmplitudeReached as end:
-        raise _PathEnded(f"on the thick layer (h = {thick / s.state.phi_o:.4g} d) the base temperature falls to "
-                         f"zero at beta d = {end.p_zero:.6g}, before {beta:g}",
-                         parameters=options.get("parameters")) from None
-    except ConvergenceError as exc:
-        if _ended_at_stress_limit(exc, target, s):
-            beta_end = exc.parameters.get("parameter")
-            ended = (f"on the thick layer (h = {thick / s.state.phi_o:.4g} d) the branch reaches the end of the "
-                     f"principal root of (3.6) at beta d = {beta_end:.6g}, before {beta:g}")
-            return target, _around_the_end(target, s, start, thick, 0.5 * beta_end, options, ended)
-        raise
-    return target, _continue_in_mass(target, s, x, thick, options)
-
-
-def _around_the_end(target, s: LayerSetup, start, thick: float, beta_mid: float, options, ended: str):
-    """Where the thick layer's branch ends in beta before the scene's beta (``ended``): on the
-    thick layer to beta_mid (half-way to that end), in h at beta_mid down to the scene's h, and
-    in beta from there. If the leg in h ends for a dissipative beta_mid, the same on the
-    energised side (half-way to the thick layer's fold in beta < 0), whose hotter base keeps
-    the density below the stress-ratio limit. The last leg is at the scene's h, so where it
-    ends it decides the scene (``_continue_in_beta``); an end of the first legs only ends this path."""
-    tried = [ended]
-    for attempt in range(2):
-        try:
-            x = _down_at_beta(target, s, start, thick, beta_mid, options)
-            return _continue_in_beta(target, s, x, beta_mid, options,
-                                     f"the state at this h with beta d = {beta_mid:.4g}")
-        except _PathEnded as exc:
-            tried.append(exc.args[0])
-            if attempt or beta_mid < 0:
-                break
-            beta_mid = 0.5 * _energised_end(target, start, thick, options)
-    raise _PathEnded("; ".join(tried), parameters=options.get("parameters"))
-
-
-def _down_at_beta(target, s: LayerSetup, start, thick: float, beta_mid: float, options) -> np.ndarray:
-    """From the adiabatic thick layer ``start``: in beta to beta_mid, then in h to the scene's h."""
-    at_mid = replace(s, scene=s.scene.with_changes(beta=beta_mid))
-    try:
-        x = reach(lambda b: target.with_parameters(mass=thick, beta=b), "beta",
-                  target.amplitude_functional("base_temperature"), start, 0.0, beta_mid, newton_options=options)
-        return _continue_in_mass(target.with_parameters(beta=beta_mid), at_mid, x, thick, options)
-    except (NoSteadyFlow, ConvergenceError, FoldReached, ZeroAmplitudeReached) as exc:
-        why = f"{exc.reason}: " if isinstance(exc, NoSteadyFlow) else ""
-        raise _PathEnded(f"from beta d = {beta_mid:.4g} on the thick layer, the continuation in h ends ({why}"
-                         f"{str(exc).splitlines()[0]})", parameters=options.get("parameters")) from None
-
-
-#: how far an energised thick layer is followed in beta d looking for its fold
-ENERGISED_PROBE = -10.0
-
-
-def _energised_end(target, start, thick: float, options) -> float:
-    """beta d < 0 where the adiabatic thick layer's branch ends (its fold, or T_base = 0)."""
-    try:
-        reach(lambda b: target.with_parameters(mass=thick, beta=b), "beta",
-              target.amplitude_functional("base_temperature"), start, 0.0, ENERGISED_PROBE, newton_options=options)
-    except FoldReached as fold:
-        return fold.point.p
-    except ZeroAmplitudeReached as end:
-        return end.p_zero
-    except ConvergenceError as exc:
-        raise _PathEnded(f"the thick layer's energised branch stalls ({str(exc).splitlines()[0]})",
-                         parameters=options.get("parameters")) from None
-    return ENERGISED_PROBE
-
-
-class _PathPoint:
-    """The equations at one point t of a straight path in (ln M, beta); the path parameter
-    't' is what continuation varies (dR/dt = dM/dt R_M + dbeta/dt R_beta)."""
-
-    def __init__(self, equations, dM_dt: float, dbeta_dt: float):
-        self._eq, self._dM, self._dbeta = equations, dM_dt, dbeta_dt
-
-    def __getattr__(self, name):
-        return getattr(self._eq, name)
-
-    def parameter_derivative(self, x, name: str):
-        if name != "t":
-            return self._eq.parameter_derivative(x, name)
-        return (self._dM * self._eq.parameter_derivative(x, "mass")
-                + self._dbeta * self._eq.parameter_derivative(x, "beta"))
-
-
-def _from_thick_layer_diagonally(equations, s: LayerSetup, options, stalled=None):
-    """continuation along a straight path in (ln h, beta) from an adiabatic thick layer"""
-    M, beta = s.mass, s.scene.beta
-    thick, target, start = _thick_start(equations, s, options, 0.0)
-    log_ratio = np.log(M / thick)
-
-    def family(t):
-        mass = thick * np.exp(t * log_ratio) if t < 1.0 else M
-        return _PathPoint(target.with_parameters(mass=mass, beta=t * beta), mass * log_ratio, beta)
-
-    try:
-        x = reach(family, "t", target.amplitude_functional("mean_temperature"), start, 0.0, 1.0,
-                  terminal=lambda x: target.stress_ratio_margin(x) < s.stress_margin, newton_options=options)
-    except (FoldReached, ZeroAmplitudeReached) as end:
-        t = end.point.p if isinstance(end, FoldReached) else end.p_zero
-        what = "folds" if isinstance(end, FoldReached) else "reaches T_base = 0"
-        raise _PathEnded(f"the straight path from the thick adiabatic layer {what} at t = {t:.4g} (h = "
-                         f"{thick * np.exp(t * log_ratio) / s.state.phi_o:.4g} d, beta d = {t * beta:.4g})",
-                         parameters=options.get("parameters")) from None
-    except ConvergenceError as exc:
-        if _ended_at_stress_limit(exc, target, s):
-            t = exc.parameters.get("parameter")
-            raise _PathEnded(f"the straight path from the thick adiabatic layer reaches the end of the principal "
-                             f"root of (3.6) at t = {t:.4g} (h = {thick * np.exp(t * log_ratio) / s.state.phi_o:.4g} "
-                             f"d, beta d = {t * beta:.4g})", parameters=options.get("parameters")) from None
-        raise
-    return target, x
-
-
-def scalars(equations: LayerEquations, x, names) -> dict[str, float]:
-    """The requested scalar outputs of a solution."""
-    chi_b, T_b = equations.base_values(x)
-    space = equations.space
-    out = {"T_base": T_b, "chi_base": chi_b}
-    evaluator = Evaluator(equations, x)
-    if "T_max" in names:
-        sampler = space.sampler(max(space.order, 2))
-        out["T_max"] = evaluator.maximum_temperature(sampler.points, sampler.values(equations.temperature_dofs(x)))[0]
-    if "flow_rate" in names:
-        out["flow_rate"] = evaluator.flow_rate()
-    return {k: out[k] for k in names}
-
-
-def element_indicator(coarse, x_coarse, fine, x_fine) -> np.ndarray:
-    """max over each element of the ``coarse`` equations' mesh of |T_f - T_c|/T_f +
-    |chi_f - chi_c|/chi_f at Gauss points, where f is the better solution (higher degree)."""
-    gauss = (np.polynomial.legendre.leggauss(coarse.space.order + 2)[0] + 1.0) / 2.0
-    nodes = coarse.space.nodes
-    pts = (nodes[:-1, None] + np.diff(nodes)[:, None] * gauss[None, :]).ravel()
-    chi_c, T_c = coarse.fields_at(pts, x_coarse)
-    chi_f, T_f = fine.fields_at(pts, x_fine)
-    local = np.abs(T_f - T_c) / np.abs(T_f) + np.abs(chi_f - chi_c) / np.abs(chi_f)
-    return local.reshape(-1, gauss.size).max(axis=1)
-
-
-def refinement_pieces(eta, excess: float, order: int, *, safety: float = 0.5, most: int = 16) -> np.ndarray:
-    """How many pieces to cut each element into, predicted from the indicator.
-
-    To reduce the worst error by ``excess`` (> 1), every element should end below
-    eta* = safety * max(eta) / excess; an element shrinks its indicator by 2^(p+1)
-    per halving, so element K is cut into 2^n pieces with n = ceil(log2(eta_K/eta*)/(p+1)).
-    """
-    target = safety * eta.max() / max(excess, 1.0)
-    halvings = np.ceil(np.log2(np.maximum(eta / target, 1.0)) / (order + 1))
-    return np.minimum(2 ** halvings.astype(int), most)
 
 
 def solve(scene: Scene, *, max_seconds: float | None = None, progress=None,
@@ -670,38 +116,46 @@ def _solve(scene: Scene, progress, start=None) -> LayerSolution:
     if start is not None:
         check_start(start, scene, s.state)
     order, names = scene.order, scene.quantities
-    eq, x, its, history = solve_on(LayerSpace(initial_mesh(s.scales, s.scene.mesh), order), s, start=start)
-    space = eq.space
-    refinement_history = []
+    work = _Work()
+    eq, x = work.add(solve_on(LayerSpace(initial_mesh(s.scales, scene.mesh), order), s, start=start))
+    cycles = []
     for cycle in range(MAX_CYCLES):
-        richer = LayerSpace(space.mesh, order + 1)
-        eq_r, x_r, its_r, hist_r = _resolve(richer, s, eq.transfer_to(x, richer))
-        its += its_r
-        history += hist_r
+        richer = LayerSpace(eq.space.mesh, order + 1)
+        eq_r, x_r = work.add(_resolve(richer, s, eq.transfer_to(x, richer)))
         q, q_r = scalars(eq, x, names), scalars(eq_r, x_r, names)
         estimate = {k: abs(q_r[k] - q[k]) for k in names}
         worst = max(estimate[k] / max(abs(q[k]), 1e-300) for k in names)
-        refinement_history.append({"cycle": cycle, "n_elements": space.n_elements, "max_relative_estimate": worst,
-                                   "estimate": estimate})
+        cycles.append({"cycle": cycle, "n_elements": eq.space.n_elements, "max_relative_estimate": worst,
+                       "estimate": estimate})
         if progress is not None:
             try:
-                progress(cycle, space.n_elements, worst)
+                progress(cycle, eq.space.n_elements, worst)
             except Exception as exc:  # noqa: BLE001 - the caller's own exception, passed on as it is
                 raise _CallbackError(exc) from exc
         if worst <= scene.rtol:
-            return package(s, eq, x, estimate, its, history, refinement_history)
+            return package(s, eq, x, estimate, work, cycles, verify(eq, x))
         eta = element_indicator(eq, x, eq_r, x_r)
-        refined = LayerSpace(subdivide(space.mesh, refinement_pieces(eta, worst / scene.rtol, order)), order)
-        eq, x, its_c, hist_c = _resolve(refined, s, eq_r.transfer_to(x_r, refined))
-        its += its_c
-        history += hist_c
-        space = eq.space
+        refined = LayerSpace(subdivide(eq.space.mesh, refinement_pieces(eta, worst / scene.rtol, order)), order)
+        eq, x = work.add(_resolve(refined, s, eq_r.transfer_to(x_r, refined)))
     raise ConvergenceError(
         f"adaptive refinement did not reach rtol = {scene.rtol:g} in {MAX_CYCLES} cycles "
-        f"(last estimate {refinement_history[-1]['max_relative_estimate']:.3g} with "
-        f"{refinement_history[-1]['n_elements']} elements)",
-        residual_history=history[-1], parameters={"h": scene.h, "beta": scene.beta, "phi_o": s.state.phi_o},
+        f"(last estimate {cycles[-1]['max_relative_estimate']:.3g} with {cycles[-1]['n_elements']} elements)",
+        residual_history=work.histories[-1], parameters={"h": scene.h, "beta": scene.beta, "phi_o": s.state.phi_o},
         last_iterate=x)
+
+
+class _Work:
+    """The Newton iteration counts and residual histories of every solve of one ``solve`` call."""
+
+    def __init__(self):
+        self.iterations, self.histories = [], []
+
+    def add(self, solved):
+        """(equations, x) of a ``solve_on`` result, its work recorded."""
+        equations, x, iterations, histories = solved
+        self.iterations += iterations
+        self.histories += histories
+        return equations, x
 
 
 def _resolve(space: LayerSpace, s: LayerSetup, guess):
@@ -718,6 +172,56 @@ def _resolve(space: LayerSpace, s: LayerSetup, guess):
         return eq, x, its, hist
 
 
+def check_start(start, scene: Scene, state: BulkState) -> None:
+    """A nearby solution must be a LayerSolution of the same material and inclination."""
+    if not isinstance(start, LayerSolution):
+        raise InvalidInputError(f"start must be a LayerSolution (a solved nearby scene), got {type(start).__name__}")
+    if start.scene.material != scene.material:
+        raise InvalidInputError(f"start is a solution for another material ({start.scene.material.describe()}); "
+                                f"continuation from it varies only h and beta of {scene.material.describe()}")
+    if not abs(start.theta_deg - state.theta_deg) <= 1e-9 * state.theta_deg:
+        raise InvalidInputError(f"start is at theta = {start.theta_deg:.10g} deg, this scene at "
+                                f"{state.theta_deg:.10g} deg: continuation from it varies only h and beta")
+
+
+def scalars(equations: LayerEquations, x, names) -> dict[str, float]:
+    """The requested scalar outputs of a solution."""
+    chi_b, T_b = equations.base_values(x)
+    space = equations.space
+    out = {"T_base": T_b, "chi_base": chi_b}
+    evaluator = Evaluator(equations, x)
+    if "T_max" in names:
+        sampler = space.sampler(max(space.order, 2))
+        out["T_max"] = evaluator.maximum_temperature(sampler.points, sampler.values(equations.temperature_dofs(x)))[0]
+    if "flow_rate" in names:
+        out["flow_rate"] = evaluator.flow_rate()
+    return {k: out[k] for k in names}
+
+
+def element_indicator(coarse, x_coarse, fine, x_fine) -> np.ndarray:
+    """max over each element of the ``coarse`` equations' mesh of |T_f - T_c|/T_f +
+    |chi_f - chi_c|/chi_f at Gauss points, where f is the better solution (higher degree)."""
+    gauss = (np.polynomial.legendre.leggauss(coarse.space.order + 2)[0] + 1.0) / 2.0
+    nodes = coarse.space.nodes
+    pts = (nodes[:-1, None] + np.diff(nodes)[:, None] * gauss[None, :]).ravel()
+    chi_c, T_c = coarse.fields_at(pts, x_coarse)
+    chi_f, T_f = fine.fields_at(pts, x_fine)
+    local = np.abs(T_f - T_c) / np.abs(T_f) + np.abs(chi_f - chi_c) / np.abs(chi_f)
+    return local.reshape(-1, gauss.size).max(axis=1)
+
+
+def refinement_pieces(eta, excess: float, order: int, *, safety: float = 0.5, most: int = 16) -> np.ndarray:
+    """How many pieces to cut each element into, predicted from the indicator.
+
+    To reduce the worst error by ``excess`` (> 1), every element should end below
+    eta* = safety * max(eta) / excess; an element shrinks its indicator by 2^(p+1)
+    per halving, so element K is cut into 2^n pieces with n = ceil(log2(eta_K/eta*)/(p+1)).
+    """
+    target = safety * eta.max() / max(excess, 1.0)
+    halvings = np.ceil(np.log2(np.maximum(eta / target, 1.0)) / (order + 1))
+    return np.minimum(2 ** halvings.astype(int), most)
+
+
 def _height_of_maximum(evaluator, space, xi_max: float) -> float:
     """y of the temperature maximum: inf at the free surface, 0 at the base vertex (whose
     xi may round to just below 1, where ``height_above_base`` has no element to integrate)."""
@@ -728,8 +232,8 @@ def _height_of_maximum(evaluator, space, xi_max: float) -> float:
     return evaluator.height_above_base(xi_max)
 
 
-def package(s: LayerSetup, equations, x, estimate, iterations, history, refinement_history) -> LayerSolution:
-    """Derived fields and scalars of the final solution, verified."""
+def package(s: LayerSetup, equations, x, estimate, work: _Work, cycles, verification: dict) -> LayerSolution:
+    """The final solution's profiles and scalars with their estimates, the outputs themselves checked."""
     state, scene, p = s.state, s.scene, equations.parameters
     evaluator = Evaluator(equations, x)
     f = evaluator.fields()
@@ -747,7 +251,6 @@ def package(s: LayerSetup, equations, x, estimate, iterations, history, refineme
     surface = evaluator.level_of_density(0.5 * state.phi_o, f.xi, f.phi)
     h = s.mass / state.phi_o
     mean_velocity = flow / s.mass
-    verification = verify(equations, x)
     solution = LayerSolution(
         scene=scene, theta_deg=state.theta_deg, phi_o=state.phi_o, chi_o=state.chi_o, h=h, M=s.mass,
         beta=scene.beta, T_base=T_b, T_top=equations.top_values(x)[1], T_max=T_max,
@@ -759,8 +262,8 @@ def package(s: LayerSetup, equations, x, estimate, iterations, history, refineme
         error_estimate=ErrorEstimate(estimate, f"p-hierarchical: |q_p - q_(p+1)| from a re-solve with degree "
                                                f"{space.order + 1} on the same mesh (p = {space.order})"),
         n_elements=space.n_elements, order=space.order, formulation=scene.formulation,
-        newton_iterations=list(iterations),
-        residual_history=[list(h_) for h_ in history], refinement_history=refinement_history,
+        newton_iterations=list(work.iterations),
+        residual_history=[list(h_) for h_ in work.histories], refinement_history=cycles,
         verification=verification, mesh_nodes=space.nodes * s.mass)
     outputs = {name: getattr(solution, name) for name in ("theta_deg", "phi_o", "chi_o", "h", "M", "T_base", "T_top",
                                                           "T_max", "y_T_max", "phi_base", "chi_base", "flow_rate",

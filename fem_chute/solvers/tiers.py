@@ -51,6 +51,7 @@ from ..physics.hstop import dense_limit_hstop, simplified_hstop
 from ..physics.normal_stress import density_for_normal_stress
 from ..scene import QUANTITIES, Scene
 from . import layer, simplified
+from .layer_setup import LayerSetup, setup
 from .top_layer import top_layer_w
 
 TIERS = ("bulk", "composite", "simplified", "complete")
@@ -106,7 +107,7 @@ class TierContext:
     """What every tier needs: the scene's setup (bulk state, existence checks) and its scales."""
 
     scene: Scene
-    setup: layer.LayerSetup
+    setup: LayerSetup
 
     @property
     def state(self):
@@ -213,7 +214,7 @@ def solve(scene: Scene, tolerance: float | None = None, quantities=None) -> Tier
     unknown = [q for q in quantities if q not in QUANTITIES]
     if unknown or not quantities:
         raise InvalidInputError(f"unknown quantities {unknown}; valid: {', '.join(QUANTITIES)}")
-    ctx = TierContext(scene, layer.setup(scene))
+    ctx = TierContext(scene, setup(scene))
     decisions = []
 
     def finish(tier, values, estimate, reason, solution=None):

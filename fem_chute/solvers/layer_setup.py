@@ -1,0 +1,108 @@
+"""What a layer solve knows before its first Newton step: the setup, the equations, the first guess.
+
+``setup(scene)`` finds the bulk state (3.11), raises the NoSteadyFlow that the bulk state alone
+decides (``physics.existence.check_existence``) and sets the m-lengths a mesh must resolve.
+``equations_for`` gives the scene's discrete equations on a space, and ``asymptotic_guess`` the
+corrected composite asymptotics (5.13) as their unknowns.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import cached_property
+
+import numpy as np
+
+from ..errors import StressRatioUnattainable
+from ..fem.condensed import CondensedLayerEquations
+from ..fem.equations import LayerEquations, LayerParameters
+from ..fem.mesh import LayerScales
+from ..fem.space import LayerSpace
+from ..physics.asymptotics import composite_temperature
+from ..physics.bulk import BulkState
+from ..physics.constitutive import chi_for_normal_stress, rheology
+from ..physics.existence import check_existence, stress_limit, stress_margin
+from ..physics.normal_stress import density_for_normal_stress
+from ..scene import Scene, bulk_for
+
+
+@dataclass(frozen=True)
+class LayerSetup:
+    """Everything known about a scene before the finite element solve: its bulk state, hold-up
+    M = phi_o h, the mesh scales and the h_stop of the linear limit (None where it has none)."""
+
+    scene: Scene
+    state: BulkState
+    mass: float
+    scales: LayerScales
+    h_stop: float | None
+
+    @property
+    def parameters(self) -> LayerParameters:
+        return LayerParameters(self.scene.material, self.state.tan_theta, self.mass, self.scene.beta)
+
+    @cached_property
+    def stress_margin(self) -> float:
+        """The relative discriminant of (3.6) below which a stalled branch has reached the end of
+        the principal root (``physics.existence.stress_margin``)."""
+        return stress_margin(self.scene.material, self.state)
+
+    def context(self, space: LayerSpace) -> dict:
+        """The parameters a failure on ``space`` reports."""
+        return {"h": self.scene.h, "beta": self.scene.beta, "phi_o": self.state.phi_o,
+                "theta_deg": self.state.theta_deg, "n_elements": space.n_elements, "order": space.order}
+
+
+def setup(scene: Scene) -> LayerSetup:
+    """Bulk state, existence checks and mesh scales; raises NoSteadyFlow where no flow exists."""
+    state = bulk_for(scene)
+    h_stop = check_existence(scene.material, state, scene.beta, scene.h)
+    mass = scene.h * state.phi_o
+    phi = state.phi_o
+    scales = LayerScales(top_drop=phi * state.delta / state.chi_o, top_layer=phi * state.delta / state.alpha,
+                         bottom_layer=phi * state.bottom_layer_thickness,
+                         base=phi / abs(scene.beta) if scene.beta else np.inf, mass=mass)
+    return LayerSetup(scene, state, mass, scales, h_stop)
+
+
+def equations_for(space: LayerSpace, s: LayerSetup):
+    """The discrete equations of the scene's formulation on ``space``."""
+    if s.scene.formulation == "condensed":
+        return CondensedLayerEquations(space, s.parameters)
+    return LayerEquations(space, s.parameters)
+
+
+def asymptotic_guess(equations, s: LayerSetup, mass: float) -> np.ndarray:
+    """Unknowns from the corrected composite (5.13), chi from the momentum balance F(chi) T = c m.
+
+    Where the composite temperature is so low that F(chi) T = c m would need a density
+    beyond the last real root of the stress ratio (3.6) (a cold, dense base), T is
+    raised to the temperature at which chi stays just below that density: an
+    admissible start that Newton then corrects (or that shows, by failing, that no
+    state exists there).
+    """
+    p = s.parameters
+    material, tan_theta = s.scene.material, s.state.tan_theta
+    chi_lim = stress_limit(material, tan_theta, s.state.chi_o, s.stress_margin)
+    try:
+        F_lim = None if chi_lim is None else float(rheology(material, tan_theta, chi=np.array([chi_lim])).F.val[0])
+    except StressRatioUnattainable:     # a margin so small that the discriminant rounds to zero there
+        F_lim = None
+
+    def T(xi):
+        T_c = np.maximum(composite_temperature(s.state, s.scene.beta, mass, xi * mass), 1e-8 * p.c * mass / s.state.F)
+        if F_lim is not None:
+            T_c = np.maximum(T_c, 1.01 * p.c * mass * np.asarray(xi) / F_lim)
+        return T_c
+
+    def chi(xi):
+        target = p.c * mass * np.asarray(xi, dtype=float) / T(xi)
+        inside = target > 0                      # the free surface xi = 0 has phi = 0: chi = chi_0
+        values = np.full(target.shape, material.pair.chi_0 * (1.0 + 1e-12))
+        try:
+            values[inside] = density_for_normal_stress(material, tan_theta, target[inside]).chi
+        except StressRatioUnattainable:          # F_lim unknown (see above): bisection, clipped at the limit
+            values = chi_for_normal_stress(material, tan_theta, target)
+        return values
+
+    return equations.from_fields(chi, T)

@@ -1,0 +1,468 @@
+"""Routes to a first solution of the complete model on one space, tried in the order of ``ROUTES``.
+
+Each route starts from a state Newton is known to reach and carries it to the scene:
+
+1. continuation in h, then beta, from a given solved nearby scene (``start=``);
+2. Newton from the corrected composite asymptotics (``layer_setup.asymptotic_guess``);
+3. the same on a mesh refined where that Newton stalled;
+4. continuation in h from a thick layer, on the union of its mesh and the target's (beta >= 0:
+   an energising base has two branches for beta_fold < beta < 0, a dense one connected to
+   beta = 0 and one with a dilute, hot base; a thick-layer start can land on the second, so
+   only continuation from beta = 0 identifies the dense one);
+5. continuation in beta from an adiabatic base at this h (beta != 0);
+6. continuation in beta on a thick layer, then in h; where the thick layer's branch ends in beta
+   first, around that end (``_around_the_end``) (beta != 0);
+7. continuation along a straight path in (ln h, beta) from the thick adiabatic layer (beta != 0).
+
+A continuation's branch can end before its target; ``follow`` is the one place that says
+where and how (:class:`BranchEnd`: a fold, zero amplitude - the static state T = 0 - or the
+end of the principal root of the stress ratio (3.6)). An end at the scene's own h or beta
+decides the scene (``no_flow_in_h``, ``no_flow_in_beta``: BelowHStop, BeyondFold,
+StressRatioUnattainable); an end on another path only ends the route (:class:`RouteEnded`),
+and the next one is tried. ``solve_on`` runs the routes and reports every failure.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+from typing import Callable
+
+import numpy as np
+
+from ..errors import (BelowHStop, BeyondFold, BranchEndsBeforeTarget, ConvergenceError, FemChuteError, NoSteadyFlow,
+                      StressRatioUnattainable)
+from ..fem.mesh import initial_nodes, subdivide, union_mesh
+from ..fem.space import LayerSpace
+from .bordered import FoldReached, ZeroAmplitudeReached, reach
+from .layer_setup import LayerSetup, asymptotic_guess, equations_for
+from .newton import newton
+
+#: mesh refinements tried where Newton stalls (``_refined_where_stalled``)
+STALL_REFINEMENTS = 2
+#: how far an energised thick layer is followed in beta d looking for its fold
+ENERGISED_PROBE = -10.0
+
+FOLD, ZERO_AMPLITUDE, STRESS_LIMIT = "fold", "zero amplitude", "end of the principal root of (3.6)"
+
+
+class BranchEnd(Exception):
+    """Internal signal: the branch a continuation follows ends before its target.
+
+    ``kind``: FOLD, ZERO_AMPLITUDE or STRESS_LIMIT; ``parameter``: where (the fold, the
+    parameter extrapolated to zero amplitude, or the last one reached before the stress
+    limit); ``amplitude``: at the fold, or at the last branch point before zero amplitude
+    (``at`` its parameter); ``state``: the last state before the stress limit.
+    """
+
+    def __init__(self, kind: str, parameter: float, *, amplitude: float = float("nan"), at: float = float("nan"),
+                 state=None):
+        super().__init__(f"{kind} at parameter {parameter:.12g}")
+        self.kind, self.parameter, self.amplitude, self.at, self.state = kind, parameter, amplitude, at, state
+
+
+class RouteEnded(ConvergenceError):
+    """Internal: a route's continuation ended at a located no-flow boundary (fold, stress-ratio
+    limit, T = 0) that does not decide the scene itself (it lies on another path)."""
+
+
+def follow(family, name: str, amplitude: str, target, s: LayerSetup, x, p_from: float, p_to: float, options, *,
+           terminal: bool = True) -> np.ndarray:
+    """``bordered.reach`` along ``family`` from (x, p_from) to p_to, the amplitude ``amplitude`` of
+    ``target``'s equations (same space) parameterising it where natural continuation stalls.
+    Raises :class:`BranchEnd` where the branch ends first; ``terminal``: stop at once where a
+    stall is at the stress-ratio limit instead of marching the amplitude on."""
+    at_limit = lambda state: target.stress_ratio_margin(state) < s.stress_margin
+    try:
+        return reach(family, name, target.amplitude_functional(amplitude), x, p_from, p_to,
+                     terminal=at_limit if terminal else None, newton_options=options)
+    except FoldReached as fold:
+        raise BranchEnd(FOLD, fold.point.p, amplitude=fold.point.tau) from None
+    except ZeroAmplitudeReached as end:
+        raise BranchEnd(ZERO_AMPLITUDE, end.p_zero, amplitude=end.point.tau, at=end.point.p) from None
+    except ConvergenceError as stall:
+        state = stall.last_iterate
+        if (state is not None and np.size(state) == target.n_unknowns and "parameter" in stall.parameters
+                and at_limit(state)):
+            raise BranchEnd(STRESS_LIMIT, float(stall.parameters["parameter"]), state=state) from None
+        raise
+
+
+def no_flow_in_h(end: BranchEnd, target, s: LayerSetup, thick: float) -> NoSteadyFlow:
+    """The scene's no-flow result where the branch followed down in h from ``thick`` ends above its h."""
+    h, beta, phi_o = s.scene.h, s.scene.beta, s.state.phi_o
+    if end.kind == FOLD:
+        h_fold = end.parameter / phi_o
+        return BelowHStop(
+            f"h = {h:.6g} d is below h_stop = {h_fold:.6g} d, where the flowing branch folds "
+            f"(continuation in h at beta d = {beta:g} from h = {thick / phi_o:.4g} d, "
+            f"{target.space.n_elements} elements)", h=h, h_stop=h_fold, M_stop=end.parameter, kind="fold", beta=beta)
+    if end.kind == ZERO_AMPLITUDE:
+        h_stop = end.parameter / phi_o
+        return BelowHStop(
+            f"h = {h:.6g} d is below h_stop = {h_stop:.6g} d, where the flowing branch meets the static state "
+            f"(the mean temperature falls to zero in a continuation in h at beta d = {beta:g}, "
+            f"{target.space.n_elements} elements)", h=h, h_stop=h_stop, M_stop=end.parameter, kind="bifurcation",
+            beta=beta)
+    margin = target.stress_ratio_margin(end.state)
+    chi_b, T_b = target.base_values(end.state)
+    h_end = end.parameter / phi_o
+    return StressRatioUnattainable(
+        f"decreasing h from a thick layer at beta d = {beta:g}, the flowing branch ends at h = {h_end:.6g} d > "
+        f"{h:.6g} d, where the layer needs a density (chi = {chi_b:.4g} at the base, T_base = {T_b:.4g}) at which "
+        f"the stress ratio (3.6) has no real root (relative discriminant {margin:.2e})",
+        h=h, h_end=h_end, chi_base=chi_b, T_base=T_b, discriminant=margin, beta=beta, kind="h")
+
+
+def no_flow_in_beta(end: BranchEnd, target, s: LayerSetup, beta_from: float, origin: str, options) -> FemChuteError:
+    """The scene's no-flow result where the branch followed in beta at its h from ``beta_from``
+    (where it was solved, named ``origin``) ends before its beta; an end at zero base temperature
+    on the way to a dissipative beta decides nothing (a ConvergenceError)."""
+    beta, h = s.scene.beta, s.scene.h
+    where = dict(beta=beta, beta_flowing=beta_from, h=h, n_elements=target.space.n_elements)
+    if end.kind == ZERO_AMPLITUDE:
+        if beta > 0:
+            return ConvergenceError(f"continuing in beta from {origin}, the base temperature falls to zero at "
+                                    f"beta d = {end.parameter:.6g} before {beta:g}",
+                                    parameters=options.get("parameters"))
+        return BeyondFold(
+            f"beta d = {beta:g} is beyond the end of the steady branch from {origin} at beta d = "
+            f"{end.parameter:.8g}, where the base temperature falls to zero (h = {h:g} d; T_base "
+            f"{end.amplitude:.3g} at beta d = {end.at:.8g}): no steady state on this branch for beta d < "
+            f"{end.parameter:.6g}", beta_fold=end.parameter, T_base_fold=0.0, kind="zero_base_temperature", **where)
+    if end.kind == FOLD:
+        return BeyondFold(
+            f"beta d = {beta:g} is beyond the fold of the steady branch from {origin} at beta d = "
+            f"{end.parameter:.8g} (h = {h:g} d; base temperature {end.amplitude:.6g} at the fold): "
+            f"no steady state for beta d {'<' if end.parameter < beta_from else '>'} {end.parameter:.6g}",
+            beta_fold=end.parameter, T_base_fold=end.amplitude, kind="fold", **where)
+    margin = target.stress_ratio_margin(end.state)
+    chi_b, T_b = target.base_values(end.state)
+    return StressRatioUnattainable(
+        f"the steady branch from {origin} ends at beta d = {end.parameter:.6g} before reaching {beta:g}: the base "
+        f"layer needs a density at which the stress ratio (3.6) has no real root (relative discriminant "
+        f"{margin:.2e} at the end)",
+        beta_end=end.parameter, discriminant=margin, chi_base=chi_b, T_base=T_b, kind="beta", **where)
+
+
+# -- the routes ----------------------------------------------------------------------------------------------
+
+@dataclass
+class Attempt:
+    """What the routes of one ``solve_on`` share: the scene's equations on the space asked for,
+    its setup, Newton's options, the nearby solution given (or None) and the iterate where
+    Newton from the asymptotics stalled (once it has)."""
+
+    equations: object
+    setup: LayerSetup
+    options: dict
+    start: object = None
+    stalled: np.ndarray | None = None
+
+
+def _from_solution(a: Attempt):
+    xi_start = np.sort(a.start.mesh_nodes) / a.start.M
+    space = LayerSpace(union_mesh(xi_start, a.equations.space.nodes), a.equations.space.order)
+    s, start = a.setup, a.start
+    target = equations_for(space, s)
+    P = start.profiles
+    xi_p, order = P.m / start.M, np.argsort(P.m)
+    xi_p, chi_p, T_p = xi_p[order], P.chi[order], P.T[order]
+    chi_0 = s.scene.material.pair.chi_0
+    at_start = target.with_parameters(mass=start.M, beta=start.beta)
+    guess = at_start.from_fields(lambda xi: np.interp(xi, np.append(0.0, xi_p), np.append(chi_0 * (1 + 1e-9), chi_p)),
+                                 lambda xi: np.interp(xi, xi_p, T_p))
+    x = newton(at_start, guess, **a.options).x
+    x = follow(lambda mass: target.with_parameters(mass=mass, beta=start.beta), "mass", "mean_temperature", target, s,
+               x, start.M, s.mass, a.options, terminal=False)
+    x = follow(lambda b: target.with_parameters(beta=b), "beta", "base_temperature", target, s,
+               x, start.beta, s.scene.beta, a.options, terminal=False)
+    return target, x
+
+
+def _from_asymptotics(a: Attempt):
+    return a.equations, asymptotic_guess(a.equations, a.setup, a.setup.mass)
+
+
+def _residual_indicator(equations, x) -> np.ndarray | None:
+    """Per element (sorted order), the largest |residual| of the DOFs it touches, or None."""
+    if x is None or np.size(x) != equations.n_unknowns or not np.all(np.isfinite(x)):
+        return None
+    try:
+        r = np.abs(equations.residual(x))
+    except (ArithmeticError, ValueError, NoSteadyFlow):
+        return None
+    N = equations.space.N
+    per_dof = r.reshape(-1, N).max(axis=0) if r.size % N == 0 else r[:N]
+    return per_dof[equations.space.basis.element_dofs].max(axis=0)
+
+
+def _refined_where_stalled(a: Attempt):
+    s, eq, x = a.setup, a.equations, a.stalled
+    last = None
+    for _ in range(STALL_REFINEMENTS):
+        eta = _residual_indicator(eq, x)
+        pieces = np.ones(eq.space.n_elements, dtype=int)
+        if eta is None or not np.any(eta > 0):
+            pieces[:] = 2
+        else:
+            pieces[eta >= 0.05 * eta.max()] = 4
+            # the boundary layers: the elements at either end are always split
+            pieces[[0, -1]] = 4
+        eq = equations_for(LayerSpace(subdivide(eq.space.mesh, pieces), eq.space.order), s)
+        try:
+            result = newton(eq, asymptotic_guess(eq, s, s.mass), **{**a.options, "parameters": s.context(eq.space)})
+            return eq, result.x
+        except ConvergenceError as exc:
+            x, last = exc.last_iterate, exc
+    raise last
+
+
+def _thick_start(equations, s: LayerSetup, options, beta: float):
+    """A solved thick layer at beta d = ``beta`` (the scene's, or 0 for an adiabatic start):
+    (thick mass, the scene's equations on the union of the thick and target meshes, solution).
+    Tried at M + 40 layer thicknesses (at least 4 M), then 16 times thicker: a thin adiabatic
+    layer's branch can end (at the stress-ratio limit) above the first."""
+    M = s.mass
+    first = max(4.0 * M, M + 40.0 * (s.scales.top_layer + s.scales.bottom_layer))
+    at_beta = s if beta == s.scene.beta else replace(s, scene=s.scene.with_changes(beta=beta))
+    failures = []
+    for thick in (first, 16.0 * first):
+        thick_nodes = initial_nodes(replace(s.scales, mass=thick)) / thick
+        target = equations_for(LayerSpace(union_mesh(thick_nodes, equations.space.nodes), equations.space.order), s)
+        at_thick = target.with_parameters(mass=thick, beta=beta)
+        try:
+            return thick, target, newton(at_thick, asymptotic_guess(at_thick, at_beta, thick), **options).x
+        except ConvergenceError as exc:
+            failures.append(f"h = {thick / s.state.phi_o:.4g} d: {exc.args[0].splitlines()[0]}")
+    raise ConvergenceError("no thick-layer start converged (" + "; ".join(failures) + ")",
+                           parameters=options.get("parameters"))
+
+
+def _down_from_thick_layer(equations, s: LayerSetup, options):
+    """Continuation in h from a thick layer at the scene's beta; its end above the scene's h decides it."""
+    thick, target, start = _thick_start(equations, s, options, s.scene.beta)
+    return target, _continue_in_mass(target, s, start, thick, options)
+
+
+def _from_thick_layer(a: Attempt):
+    return _down_from_thick_layer(a.equations, a.setup, a.options)
+
+
+def _continue_in_mass(target, s: LayerSetup, start, thick: float, options) -> np.ndarray:
+    """From a solution ``start`` of ``target``'s equations at mass ``thick``, the solution at the
+    scene's mass; the branch's end before it raises the scene's ``no_flow_in_h``."""
+    try:
+        return follow(lambda mass: target.with_parameters(mass=mass), "mass", "mean_temperature", target, s,
+                      start, thick, s.mass, options)
+    except BranchEnd as end:
+        raise no_flow_in_h(end, target, s, thick) from None
+
+
+def _continue_in_beta(target, s: LayerSetup, start, beta_from: float, options, origin: str) -> np.ndarray:
+    """From a solution ``start`` of ``target``'s equations (at the scene's mass) at beta d =
+    ``beta_from``, the solution at the scene's beta; the branch's end before it raises the scene's
+    ``no_flow_in_beta`` (``details`` name ``beta_flowing`` = beta_from)."""
+    try:
+        return follow(lambda b: target.with_parameters(beta=b), "beta", "base_temperature", target, s,
+                      start, beta_from, s.scene.beta, options)
+    except BranchEnd as end:
+        raise no_flow_in_beta(end, target, s, beta_from, origin, options) from None
+
+
+def _from_adiabatic_base(a: Attempt):
+    s, options = a.setup, a.options
+    adiabatic = replace(s, scene=s.scene.with_changes(beta=0.0))
+    start_eq = a.equations.with_parameters(beta=0.0)
+    try:
+        start = newton(start_eq, asymptotic_guess(start_eq, adiabatic, s.mass), **options).x
+    except ConvergenceError:
+        try:
+            start_eq, start = _down_from_thick_layer(start_eq, adiabatic, options)
+        except NoSteadyFlow as exc:
+            raise RouteEnded(f"the adiabatic base at this h has no flowing state to start from "
+                             f"({exc.reason}: {str(exc).splitlines()[0]})",
+                             parameters=options.get("parameters")) from None
+    base_eq = start_eq.with_parameters(beta=s.scene.beta)
+    return base_eq, _continue_in_beta(base_eq, s, start, 0.0, options, "an adiabatic base")
+
+
+def _from_thick_layer_via_beta(a: Attempt):
+    s, options = a.setup, a.options
+    beta = s.scene.beta
+    thick, target, start = _thick_start(a.equations, s, options, 0.0)
+    on_thick = f"on the thick layer (h = {thick / s.state.phi_o:.4g} d)"
+    try:
+        x = follow(lambda b: target.with_parameters(mass=thick, beta=b), "beta", "base_temperature", target, s,
+                   start, 0.0, beta, options)
+    except BranchEnd as end:
+        if end.kind == ZERO_AMPLITUDE:
+            raise RouteEnded(f"{on_thick} the base temperature falls to zero at beta d = {end.parameter:.6g}, "
+                             f"before {beta:g}", parameters=options.get("parameters")) from None
+        how = "folds in beta" if end.kind == FOLD else "reaches the end of the principal root of (3.6)"
+        ended = f"{on_thick} the branch {how} at beta d = {end.parameter:.6g}, before {beta:g}"
+        return target, _around_the_end(target, s, start, thick, 0.5 * end.parameter, options, ended)
+    return target, _continue_in_mass(target, s, x, thick, options)
+
+
+def _around_the_end(target, s: LayerSetup, start, thick: float, beta_mid: float, options, ended: str):
+    """Where the thick layer's branch ends in beta before the scene's beta (``ended``): on the
+    thick layer to beta_mid (half-way to that end), in h at beta_mid down to the scene's h, and
+    in beta from there. If the leg in h ends for a dissipative beta_mid, the same on the
+    energised side (half-way to the thick layer's fold in beta < 0), whose hotter base keeps
+    the density below the stress-ratio limit. The last leg is at the scene's h, so where it
+    ends it decides the scene (``_continue_in_beta``); an end of the first legs only ends this path."""
+    tried = [ended]
+    for attempt in range(2):
+        try:
+            x = _down_at_beta(target, s, start, thick, beta_mid, options)
+            return _continue_in_beta(target, s, x, beta_mid, options,
+                                     f"the state at this h with beta d = {beta_mid:.4g}")
+        except RouteEnded as exc:
+            tried.append(exc.args[0])
+            if attempt or beta_mid < 0:
+                break
+            beta_mid = 0.5 * _energised_end(target, s, start, thick, options)
+    raise RouteEnded("; ".join(tried), parameters=options.get("parameters"))
+
+
+def _down_at_beta(target, s: LayerSetup, start, thick: float, beta_mid: float, options) -> np.ndarray:
+    """From the adiabatic thick layer ``start``: in beta to beta_mid, then in h to the scene's h."""
+    at_mid = replace(s, scene=s.scene.with_changes(beta=beta_mid))
+    try:
+        x = follow(lambda b: target.with_parameters(mass=thick, beta=b), "beta", "base_temperature", target, s,
+                   start, 0.0, beta_mid, options, terminal=False)
+        return _continue_in_mass(target.with_parameters(beta=beta_mid), at_mid, x, thick, options)
+    except (NoSteadyFlow, ConvergenceError, BranchEnd) as exc:
+        why = f"{exc.reason}: " if isinstance(exc, NoSteadyFlow) else ""
+        raise RouteEnded(f"from beta d = {beta_mid:.4g} on the thick layer, the continuation in h ends ({why}"
+                         f"{str(exc).splitlines()[0]})", parameters=options.get("parameters")) from None
+
+
+def _energised_end(target, s: LayerSetup, start, thick: float, options) -> float:
+    """beta d < 0 where the adiabatic thick layer's branch ends (its fold, or T_base = 0)."""
+    try:
+        follow(lambda b: target.with_parameters(mass=thick, beta=b), "beta", "base_temperature", target, s,
+               start, 0.0, ENERGISED_PROBE, options, terminal=False)
+    except BranchEnd as end:
+        if end.kind != STRESS_LIMIT:
+            return end.parameter
+        raise RouteEnded(f"the thick layer's energised branch stalls ({end})",
+                         parameters=options.get("parameters")) from None
+    except ConvergenceError as exc:
+        raise RouteEnded(f"the thick layer's energised branch stalls ({str(exc).splitlines()[0]})",
+                         parameters=options.get("parameters")) from None
+    return ENERGISED_PROBE
+
+
+class _PathPoint:
+    """The equations at one point t of a straight path in (ln M, beta); the path parameter
+    't' is what continuation varies (dR/dt = dM/dt R_M + dbeta/dt R_beta)."""
+
+    def __init__(self, equations, dM_dt: float, dbeta_dt: float):
+        self._eq, self._dM, self._dbeta = equations, dM_dt, dbeta_dt
+
+    def __getattr__(self, name):
+        return getattr(self._eq, name)
+
+    def parameter_derivative(self, x, name: str):
+        if name != "t":
+            return self._eq.parameter_derivative(x, name)
+        return (self._dM * self._eq.parameter_derivative(x, "mass")
+                + self._dbeta * self._eq.parameter_derivative(x, "beta"))
+
+
+def _from_thick_layer_diagonally(a: Attempt):
+    s, options = a.setup, a.options
+    M, beta = s.mass, s.scene.beta
+    thick, target, start = _thick_start(a.equations, s, options, 0.0)
+    log_ratio = np.log(M / thick)
+
+    def family(t):
+        mass = thick * np.exp(t * log_ratio) if t < 1.0 else M
+        return _PathPoint(target.with_parameters(mass=mass, beta=t * beta), mass * log_ratio, beta)
+
+    try:
+        x = follow(family, "t", "mean_temperature", target, s, start, 0.0, 1.0, options)
+    except BranchEnd as end:
+        t = end.parameter
+        what = {FOLD: "folds", ZERO_AMPLITUDE: "reaches T_base = 0", STRESS_LIMIT: f"reaches the {STRESS_LIMIT}"}
+        raise RouteEnded(f"the straight path from the thick adiabatic layer {what[end.kind]} at t = {t:.4g} (h = "
+                         f"{thick * np.exp(t * log_ratio) / s.state.phi_o:.4g} d, beta d = {t * beta:.4g})",
+                         parameters=options.get("parameters")) from None
+    return target, x
+
+
+@dataclass(frozen=True)
+class Route:
+    """One way to a first solution: ``run(attempt)`` gives (equations, x) from which Newton converges
+    to the scene, where ``applies(attempt)``; ``keeps_stall``: where its Newton stalled is kept
+    for the next routes (``Attempt.stalled``)."""
+
+    name: str
+    applies: Callable[[Attempt], bool]
+    run: Callable[[Attempt], tuple]
+    keeps_stall: bool = False
+
+
+def _always(a: Attempt) -> bool:
+    return True
+
+
+def _not_energising(a: Attempt) -> bool:
+    return a.setup.scene.beta >= 0
+
+
+def _not_adiabatic(a: Attempt) -> bool:
+    return a.setup.scene.beta != 0
+
+
+ROUTES = (
+    Route("continuation from the given nearby solution", lambda a: a.start is not None, _from_solution),
+    Route("Newton from the composite asymptotics", _always, _from_asymptotics, keeps_stall=True),
+    Route("Newton from the asymptotics on a mesh refined where Newton stalled", _always, _refined_where_stalled),
+    Route("continuation in h from a thick layer", _not_energising, _from_thick_layer),
+    Route("continuation in beta from an adiabatic base", _not_adiabatic, _from_adiabatic_base),
+    Route("continuation in beta on a thick layer, then in h", _not_adiabatic, _from_thick_layer_via_beta),
+    Route("continuation along a straight path in (ln h, beta) from an adiabatic thick layer", _not_adiabatic,
+          _from_thick_layer_diagonally),
+)
+
+
+def solve_on(space: LayerSpace, s: LayerSetup, guess=None, start=None):
+    """Solve on one space: Newton from ``guess``, or else the first of ``ROUTES`` that converges.
+
+    A route that finds where the scene's own branch ends raises that NoSteadyFlow. Where every
+    route fails, the ConvergenceError lists each with its reason, and is a
+    BranchEndsBeforeTarget if some of them ended at a no-flow boundary on their way.
+    ``start``: a :class:`LayerSolution` of the same material and inclination (route 1).
+    Returns (equations, x, Newton iteration counts, residual histories); the equations may live
+    on another (refined or union) space than ``space``.
+    """
+    equations = equations_for(space, s)
+    options = {"parameters": s.context(space)}
+    if guess is not None:
+        result = newton(equations, guess, **options)
+        return equations, result.x, [result.iterations], [result.residual_norms]
+    attempt = Attempt(equations, s, options, start)
+    failures, path_ends = [], []
+    for route in ROUTES:
+        if not route.applies(attempt):
+            continue
+        try:
+            eq, x = route.run(attempt)
+            result = newton(eq, x, **{**options, "parameters": s.context(eq.space)})
+            return eq, result.x, [result.iterations], [result.residual_norms]
+        except (ConvergenceError, BranchEnd) as exc:
+            line = f"{route.name}: {str(exc).splitlines()[0]}"
+            failures.append(line)
+            if isinstance(exc, RouteEnded):
+                path_ends.append(line)
+            if route.keeps_stall:
+                attempt.stalled = exc.last_iterate
+    message = "no converged flowing state; tried\n    " + "\n    ".join(failures)
+    if path_ends:
+        raise BranchEndsBeforeTarget(
+            message + f"\n  every continuation from a flowing state that could be followed ended at a no-flow "
+            f"boundary before h = {s.scene.h:g} d, beta d = {s.scene.beta:g} ({len(path_ends)} of them)",
+            path_ends=path_ends, parameters=options["parameters"], last_iterate=attempt.stalled)
+    raise ConvergenceError(message, parameters=options["parameters"], last_iterate=attempt.stalled)
