@@ -28,6 +28,7 @@ from .io.export import FORMATS, ProfileData, export, read_profile_json, write_vt
 from .io.jsonio import dumps, write_json
 from .io.plots import plot_existence_map, plot_hstop_curves, plot_profiles, point_label, save_figure
 from .io.scenefile import read_scene_file, write_scene_file
+from .physics.base import BASE_CONDITIONS
 from .physics.models import PARTICLE_MODELS
 from .physics.pair import PAIR_FUNCTIONS
 from .scene import Scene, bulk_for
@@ -40,7 +41,7 @@ DEFAULT = Scene()
 # More profile curves than this in one figure cannot be told apart.
 MAX_PROFILE_CURVES = 12
 # Scene entries that can be given as flags; a flag that is given overrides the scene file.
-SCENE_FLAGS = ("model", "e_n", "e_t", "pair", "phi_o", "theta_deg", "h", "beta", "rtol", "order", "mesh")
+SCENE_FLAGS = ("model", "e_n", "e_t", "pair", "phi_o", "theta_deg", "h", "beta", "base", "rtol", "order", "mesh")
 
 
 # --- arguments ---------------------------------------------------------------------------------------------
@@ -59,8 +60,10 @@ def add_material_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def add_beta_argument(parser) -> None:
+    parser.add_argument("--base", choices=sorted(BASE_CONDITIONS),
+                        help=f"base condition (default {DEFAULT.base}: dT/dy = beta T, no slip)")
     parser.add_argument("--beta", type=float,
-                        help=f"beta d of the base condition dT/dy = beta T: > 0 dissipative, < 0 energising "
+                        help=f"beta d of the Robin base condition dT/dy = beta T: > 0 dissipative, < 0 energising "
                              f"(default {DEFAULT.beta:g})")
 
 

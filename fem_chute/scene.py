@@ -12,6 +12,7 @@ from functools import cached_property
 import numpy as np
 
 from .errors import InvalidInputError, check_range
+from .physics.base import BASE_CONDITIONS, BaseCondition, base_condition
 from .physics.bulk import BulkState, bulk_of
 from .physics.material import Material
 
@@ -35,8 +36,11 @@ class Scene:
         Layer height h = M/phi_o in d (M is the hold-up, mass per unit area in
         particle masses per d^2), in [0.01, 1e6].
     beta : float
-        beta d of the base condition dT/dy = beta T (4.9): > 0 dissipative,
+        beta d of the Robin base condition dT/dy = beta T (4.9): > 0 dissipative,
         < 0 energising, 0 adiabatic; in [-100, 1e4].
+    base : str
+        The base condition (``physics.base``), by its registered name: 'robin' (default).
+        Its parameters are the scene entries of the same names (``beta`` for 'robin').
     rtol : float
         Relative tolerance on the reported quantities, in [1e-12, 0.1].
     order : int
@@ -61,6 +65,7 @@ class Scene:
     theta_deg: float | None = None
     h: float = 100.0
     beta: float = 1.0
+    base: str = "robin"
     rtol: float = 1e-6
     order: int = 3
     mesh: str | None = None
@@ -80,6 +85,8 @@ class Scene:
         object.__setattr__(self, "h", check_range("h", self.h, 0.01, 1e6, low_open=False, high_open=False, unit="d"))
         object.__setattr__(self, "beta", check_range("beta", self.beta, -100.0, 1e4, low_open=False,
                                                       high_open=False, unit="1/d"))
+        if not isinstance(self.base, str) or self.base not in BASE_CONDITIONS:
+            raise InvalidInputError(f"base must be one of {', '.join(BASE_CONDITIONS)}, got {self.base!r}")
         object.__setattr__(self, "rtol", check_range("rtol", self.rtol, 1e-12, 0.1, low_open=False, high_open=False))
         if isinstance(self.order, bool) or not isinstance(self.order, (int, np.integer)) or not 1 <= self.order <= 10:
             raise InvalidInputError(f"order must be an integer in [1, 10], got {self.order!r}")
@@ -103,6 +110,11 @@ class Scene:
     @cached_property
     def material(self) -> Material:
         return Material(self.model, self.e_n, self.e_t, self.pair)
+
+    @cached_property
+    def base_condition(self) -> BaseCondition:
+        """The wall under the layer: the registered ``base`` with its parameters from this scene."""
+        return base_condition(self.base, **{f.name: getattr(self, f.name) for f in fields(self)})
 
     def to_dict(self) -> dict:
         """Plain data, omitting unset optional entries (round-trips through ``from_dict``)."""

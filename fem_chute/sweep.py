@@ -149,11 +149,11 @@ def hstop_record(scene: Scene, method: str = "continuation") -> dict:
               "e_t": scene.e_t, "particle_model": scene.material.model.name, "pair": scene.material.pair.name,
               "boundary_layer_exists": bool(state.boundary_layer_exists), "R_c": state.R_c}
     if method == "continuation":
-        result = complete_hstop(scene.material, phi_o=state.phi_o, beta=scene.beta)
+        result = complete_hstop(scene.material, phi_o=state.phi_o, beta=scene.base_condition)
         summary = result.summary()
         summary.pop("material", None)
         return {"status": "ok", **summary, **common}
-    stop = dense_limit_hstop(scene.material, state, scene.beta)
+    stop = dense_limit_hstop(scene.material, state, scene.base_condition)
     return {"status": "ok", "model": "complete", "method": CLOSED_FORM_METHOD, "h_stop": stop.h_stop,
             "closed_form": stop.h_stop, "error_estimate": 0.0, "M_stop": stop.M_stop,
             "compacted_thickness": stop.compacted_thickness, "lambda": stop.lam, "k": stop.k, "Q_c": stop.Q_c,

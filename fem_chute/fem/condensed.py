@@ -8,7 +8,7 @@ total derivatives
 
     da/dT = a_T + a_chi dchi/dT,   db/dT = b_T + b_chi dchi/dT,   dchi/dT = -F/(T F'),
 
-and the same for the Robin term at the base. Nothing has to resolve the free-
+and the same for the base condition's term at the base. Nothing has to resolve the free-
 surface density drop, whose thickness vanishes as the flow stops: chi is
 exact at each point, and T is smooth there. This is the formulation used to
 follow the branch down to the stop (``solvers.hstop``); the two-field mixed
@@ -23,16 +23,21 @@ hardly changed from the last state's chi carried to the new T and load by its de
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, fields, replace
+from dataclasses import dataclass, field, fields
 
 import numpy as np
 
 from ..errors import StressRatioUnattainable
+from ..physics.base import BaseState
+from ..physics.dual import Dual
 from ..physics.normal_stress import density_for_normal_stress
 from .equations import LayerParameters
-from .forms import (CondensedCoefficients, condensed_point_coefficients, energy_coefficient_change,
+from .forms import (CondensedCoefficients, base_term, condensed_point_coefficients, energy_coefficient_change,
                     energy_jacobian_T, energy_mass_derivative, energy_residual)
 from .space import LayerSpace
+
+#: derivative directions of the condensed form's base state: d/dT_b (at fixed M), d/dM (at fixed T_b)
+_T, _M = np.eye(2)
 
 
 @dataclass
@@ -48,7 +53,7 @@ class CondensedLayerEquations:
         self.xi_q = self.space.tables.x
 
     def with_parameters(self, **changes) -> "CondensedLayerEquations":
-        return CondensedLayerEquations(self.space, replace(self.parameters, **changes))
+        return CondensedLayerEquations(self.space, self.parameters.with_changes(**changes))
 
     def with_space(self, space: LayerSpace) -> "CondensedLayerEquations":
         return CondensedLayerEquations(space, self.parameters)
@@ -94,6 +99,21 @@ class CondensedLayerEquations:
 
     def top_values(self, x):
         return float(self.parameters.material.pair.chi_0), float(x[self.space.top_dof])
+
+    def base_state(self, x) -> BaseState:
+        """The layer's base as the base condition sees it, with total derivatives d/dT_b and d/dM
+        along the momentum balance F(chi_b) T_b = c M."""
+        return self._base_state(self._state(x))
+
+    def _base_state(self, s: "CondensedState") -> BaseState:
+        p, b = self.parameters, s.base
+        P_M = p.c * _M          # the base's normal stress is c M
+        return BaseState(T=Dual(s.T_base, _T), chi=Dual(b.chi, b.chi_T * _T + b.chi_P * P_M),
+                         phi=Dual(b.phi, b.phi_T * _T + b.phi_P * P_M), K=Dual(b.K, b.K_T * _T + b.K_P * P_M),
+                         shear_stress=Dual(p.base_shear_stress, p.tan_theta * P_M), material=p.material)
+
+    def _base_term(self, s: "CondensedState") -> Dual:
+        return base_term(self.parameters.base, self._base_state(s), Dual(self.parameters.mass, _M))
 
     # -- Newton interface ------------------------------------------------------------------------
     def admissible(self, x) -> bool:
@@ -146,7 +166,7 @@ class CondensedLayerEquations:
         if self._residual_memo[0] != key:
             s, p = self._state(x), self.parameters
             r = self.space.tables.vector(*energy_residual(s.coefficients.a, s.coefficients.b, s.dT, p.mass, 0.0))
-            r[self.space.base_dof] += p.beta / p.mass * s.base.K * s.T_base**1.5
+            r[self.space.base_dof] += self._base_term(s).val
             self._residual_memo = (key, r)
         return self._residual_memo[1].copy()
 
@@ -154,10 +174,10 @@ class CondensedLayerEquations:
         s, p, i = self._state(x), self.parameters, self.space.base_dof
         c = s.coefficients
         local = self.space.tables.element_matrices(**energy_jacobian_T(c.a, c.a_T, c.b_T, s.dT, p.mass))
-        robin = p.beta / p.mass * (s.base.K_T * s.T_base**1.5 + 1.5 * s.base.K * s.T_base**0.5)
-        return self.residual(x), self.space.pattern(1).matrix({(0, 0): local}, [(i, i, robin)])
+        return self.residual(x), self.space.pattern(1).matrix({(0, 0): local}, [(i, i, self._base_term(s).der[0])])
 
     def parameter_derivative(self, x, name: str) -> np.ndarray:
+        """d residual / d parameter at fixed T: 'mass' (chi follows), or a parameter of the base condition."""
         s, p, i = self._state(x), self.parameters, self.space.base_dof
         tables, c = self.space.tables, s.coefficients
         if name == "mass":
@@ -166,13 +186,11 @@ class CondensedLayerEquations:
             load_rate = p.c * tables.x
             through = energy_coefficient_change(c.a_P * load_rate, c.b_P * load_rate, s.dT, p.mass)
             d += tables.vector(through["uv"], through["u_dv"])
-            d[i] += p.beta / p.mass * (s.base.K_P * p.c - s.base.K / p.mass) * s.T_base**1.5
+            d[i] += self._base_term(s).der[1]
             return d
-        if name == "beta":
-            d = np.zeros(self.space.N)
-            d[i] = s.base.K * s.T_base**1.5 / p.mass
-            return d
-        raise ValueError(f"no parameter derivative for {name!r}; use 'mass' or 'beta'")
+        d = np.zeros(self.space.N)
+        d[i] = p.base.flux_parameter_derivative(self._base_state(s), name) / p.mass
+        return d
 
     def amplitude_functional(self, kind: str) -> np.ndarray:
         ell = np.zeros(self.n_unknowns)

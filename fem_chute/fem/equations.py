@@ -11,26 +11,59 @@ from dataclasses import dataclass, field, fields, replace
 import numpy as np
 
 from ..errors import StressRatioUnattainable
+from ..physics.base import BaseCondition, BaseState, as_base
+from ..physics.dual import Dual
 from ..physics.material import Material
-from .forms import (PointCoefficients, energy_coefficient_change, energy_jacobian_T, energy_mass_derivative,
-                    energy_residual, momentum_jacobian_T, momentum_jacobian_chi, momentum_residual,
-                    point_coefficients)
+from .forms import (PointCoefficients, base_term, energy_coefficient_change, energy_jacobian_T,
+                    energy_mass_derivative, energy_residual, momentum_jacobian_T, momentum_jacobian_chi,
+                    momentum_residual, point_coefficients)
 from .space import LayerSpace
+
+#: derivative directions of the mixed form's base state: d/dchi_b, d/dT_b, d/dM
+_CHI, _T, _M = np.eye(3)
 
 
 @dataclass(frozen=True)
 class LayerParameters:
-    """Parameters of one layer: material, inclination, mass M (in d) and beta (in 1/d)."""
+    """Parameters of one layer: material, inclination, hold-up M (particle masses per d^2) and the
+    base condition (``physics.base``; a number is beta d of a Robin base).
+
+    The layer's continuation parameters are ``mass`` and the base condition's own (Robin:
+    ``beta``), read as attributes and changed by name through :meth:`with_changes`.
+    """
 
     material: Material
     tan_theta: float
     mass: float
-    beta: float
+    base: BaseCondition
+
+    def __post_init__(self):
+        object.__setattr__(self, "base", as_base(self.base))
+
+    def __getattr__(self, name):
+        base = self.__dict__.get("base")
+        if base is not None and not name.startswith("_") and name in base.parameter_names:
+            return getattr(base, name)
+        raise AttributeError(f"{type(self).__name__} has no attribute {name!r}")
+
+    def with_changes(self, **changes) -> "LayerParameters":
+        """A copy with fields and/or base-condition parameters changed by name."""
+        own = {f.name for f in fields(self)}
+        wall = {k: v for k, v in changes.items() if k not in own}
+        base = changes.get("base", self.base)
+        if wall:
+            base = base.with_parameters(**wall)
+        return replace(self, **{k: v for k, v in changes.items() if k in own and k != "base"}, base=base)
 
     @property
     def c(self) -> float:
         """Weight per unit mass normal to the plane, 6 cos(theta)/pi (momentum (3.1))."""
         return 6.0 * np.cos(np.arctan(self.tan_theta)) / np.pi
+
+    @property
+    def base_shear_stress(self) -> float:
+        """sigma_w = tan(theta) c M, the shear stress on the base (particle mass g/d^2)."""
+        return self.tan_theta * self.c * self.mass
 
 
 @dataclass
@@ -55,7 +88,7 @@ class LayerEquations:
                          for name in ("momentum", "energy")}
 
     def with_parameters(self, **changes) -> "LayerEquations":
-        return LayerEquations(self.space, replace(self.parameters, **changes), self.sources)
+        return LayerEquations(self.space, self.parameters.with_changes(**changes), self.sources)
 
     def split(self, x):
         return x[self.chi_slice], x[self.T_slice]
@@ -181,7 +214,21 @@ class LayerEquations:
                                   np.append(chi_q.ravel(), chi[i]), np.append(T_q.ravel(), T[i]))
         quadrature = PointCoefficients(**{f.name: getattr(both, f.name)[:-1].reshape(T_q.shape)
                                           for f in fields(PointCoefficients)})
-        return QuadratureState(T_q, dT_q, quadrature, float(both.K[-1]), float(both.K_chi[-1]), float(T[i]))
+        base = PointCoefficients(**{f.name: float(getattr(both, f.name)[-1]) for f in fields(PointCoefficients)})
+        return QuadratureState(T_q, dT_q, quadrature, base, float(chi[i]), float(T[i]))
+
+    def base_state(self, x) -> BaseState:
+        """The layer's base as the base condition sees it, with derivatives d/dchi_b, d/dT_b, d/dM."""
+        return self._base_state(self._state(x))
+
+    def _base_state(self, s: "QuadratureState") -> BaseState:
+        p, b = self.parameters, s.base
+        return BaseState(T=Dual(s.T_base, _T), chi=Dual(s.chi_base, _CHI), phi=Dual(b.phi, b.phi_chi * _CHI),
+                         K=Dual(b.K, b.K_chi * _CHI), shear_stress=Dual(p.base_shear_stress, p.tan_theta * p.c * _M),
+                         material=p.material)
+
+    def _base_term(self, s: "QuadratureState") -> Dual:
+        return base_term(self.parameters.base, self._base_state(s), Dual(self.parameters.mass, _M))
 
     def residual(self, x) -> np.ndarray:
         key = x.tobytes()
@@ -193,7 +240,7 @@ class LayerEquations:
         p, tables, pc = self.parameters, self.space.tables, s.coefficients
         r_mom = tables.vector(momentum_residual(pc.F, s.T, p.c * p.mass * tables.x, self._sources["momentum"]))
         r_en = tables.vector(*energy_residual(pc.a, pc.b, s.dT, p.mass, self._sources["energy"]))
-        r_en[self.space.base_dof] += p.beta / p.mass * s.K_base * s.T_base**1.5
+        r_en[self.space.base_dof] += self._base_term(s).val
         return np.concatenate([r_mom, r_en])
 
     def linearize(self, x):
@@ -205,37 +252,34 @@ class LayerEquations:
                   (1, 0): tables.element_matrices(**energy_coefficient_change(pc.a_chi, pc.b_chi, s.dT, p.mass)),
                   (1, 1): tables.element_matrices(**energy_jacobian_T(pc.a, pc.a_T, pc.b_T, s.dT, p.mass))}
         N, i = self.space.N, self.space.base_dof
-        robin = [(N + i, i, p.beta / p.mass * s.K_chi_base * s.T_base**1.5),
-                 (N + i, N + i, p.beta / p.mass * s.K_base * 1.5 * s.T_base**0.5)]
-        return self.residual(x), self.space.pattern(2).matrix(blocks, robin)
+        term = self._base_term(s).der
+        base = [(N + i, i, term[0]), (N + i, N + i, term[1])]
+        return self.residual(x), self.space.pattern(2).matrix(blocks, base)
 
     def parameter_derivative(self, x, name: str) -> np.ndarray:
-        """d residual / d parameter at fixed x, for name in {'mass', 'beta'}."""
+        """d residual / d parameter at fixed x: 'mass', or a parameter of the base condition."""
         s = self._state(x)
         p, tables, i = self.parameters, self.space.tables, self.space.base_dof
-        base_loss = s.K_base * s.T_base**1.5
         if name == "mass":
             d_mom = tables.vector(-p.c * tables.x)
             d_en = tables.vector(*energy_mass_derivative(s.coefficients.a, s.dT, p.mass))
-            d_en[i] -= p.beta / p.mass**2 * base_loss
-        elif name == "beta":
+            d_en[i] += self._base_term(s).der[2]
+        else:
             d_mom = np.zeros(self.space.N)
             d_en = np.zeros(self.space.N)
-            d_en[i] = base_loss / p.mass
-        else:
-            raise ValueError(f"no parameter derivative for {name!r}; use 'mass' or 'beta'")
+            d_en[i] = p.base.flux_parameter_derivative(self._base_state(s), name) / p.mass
         return np.concatenate([d_mom, d_en])
 
 
 @dataclass(frozen=True)
 class QuadratureState:
-    """T, dT/dxi and the coefficients at the quadrature points; K_phi, dK_phi/dchi and T at the base."""
+    """T, dT/dxi and the coefficients at the quadrature points; the coefficients, chi and T at the base."""
 
     T: np.ndarray
     dT: np.ndarray
     coefficients: PointCoefficients
-    K_base: float
-    K_chi_base: float
+    base: PointCoefficients
+    chi_base: float
     T_base: float
 
 

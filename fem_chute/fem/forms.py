@@ -8,13 +8,14 @@ with P = F(chi) T (see ``physics.constitutive``) the two equations are
     momentum   F(chi) T - c M xi = 0,
     energy     d/dm (a dT/dm) + b = 0,   a = K_phi phi T^(1/2),  b = S T^(3/2) / phi,
 
-with zero flux at the free surface (natural: a -> 0 as phi -> 0) and the
-Jenkins--Richman condition dT/dy = beta T at the base, i.e. -phi dT/dm = beta T
-at m = M. Multiplying by test functions q, v and dividing the energy equation
-by M, the residuals are
+with zero flux at the free surface (natural: a -> 0 as phi -> 0) and, at the base,
+the energy flux q out of the layer into the wall given by the base condition
+(``physics.base``; the Jenkins--Richman dT/dy = beta T gives q = beta K_phi T^(3/2)):
+-a dT/dm = q at m = M. Multiplying by test functions q, v and dividing the energy
+equation by M, the residuals are
 
     R_mom(q) = int_0^1 (F T - c M xi - s_mom) q dxi,
-    R_en(v)  = int_0^1 (a T' v' / M^2 - (b + s_en) v) dxi + (beta/M) K_phi T^(3/2) v |_(xi=1),
+    R_en(v)  = int_0^1 (a T' v' / M^2 - (b + s_en) v) dxi + (q/M) v |_(xi=1),
 
 (' = d/dxi) where s_mom, s_en are optional source terms (used only by the
 manufactured-solution tests). The Jacobian forms are the exact Gateaux
@@ -45,7 +46,9 @@ from dataclasses import dataclass
 import numpy as np
 from skfem import BilinearForm, LinearForm
 
+from ..physics.base import BaseCondition, BaseState
 from ..physics.constitutive import Rheology, rheology
+from ..physics.dual import Dual
 from ..physics.material import Material
 from ..physics.normal_stress import density_for_normal_stress
 
@@ -62,8 +65,10 @@ class PointCoefficients:
     b: np.ndarray        # net production per unit mass: S T^(3/2) / phi
     b_chi: np.ndarray
     b_T: np.ndarray
-    K: np.ndarray        # K_phi (for the base condition)
+    K: np.ndarray        # K_phi and phi (for the base condition)
     K_chi: np.ndarray
+    phi: np.ndarray
+    phi_chi: np.ndarray
 
 
 def coefficients_of(r: Rheology, T) -> PointCoefficients:
@@ -75,7 +80,7 @@ def coefficients_of(r: Rheology, T) -> PointCoefficients:
         F=r.F.val, F_chi=r.F.der,
         a=K_phi.val * sqrt_T, a_chi=K_phi.der * sqrt_T, a_T=0.5 * K_phi.val / sqrt_T,
         b=S_per_phi.val * T * sqrt_T, b_chi=S_per_phi.der * T * sqrt_T, b_T=1.5 * S_per_phi.val * sqrt_T,
-        K=r.K.val, K_chi=r.K.der)
+        K=r.K.val, K_chi=r.K.der, phi=r.phi.val, phi_chi=r.phi.der)
 
 
 def point_coefficients(material: Material, tan_theta: float, chi, T) -> PointCoefficients:
@@ -95,9 +100,12 @@ class CondensedCoefficients:
     b: np.ndarray
     b_T: np.ndarray
     b_P: np.ndarray
-    K: np.ndarray       # K_phi (for the base condition)
+    K: np.ndarray       # K_phi and phi (for the base condition)
     K_T: np.ndarray
     K_P: np.ndarray
+    phi: np.ndarray
+    phi_T: np.ndarray
+    phi_P: np.ndarray
     chi_T: np.ndarray   # dchi/dT at fixed P and dchi/dP at fixed T (a first-order predictor of chi)
     chi_P: np.ndarray
 
@@ -120,8 +128,8 @@ def condensed_point_coefficients(material: Material, tan_theta: float, P, T, gue
         chi=d.chi,
         a=a, a_T=0.5 * a / T + K_phi.der * dv_dT * sqrt_T, a_P=K_phi.der * dv_dP * sqrt_T,
         b=b, b_T=1.5 * b / T + S_per_phi.der * dv_dT * T * sqrt_T, b_P=S_per_phi.der * dv_dP * T * sqrt_T,
-        K=r.K.val, K_T=r.K.der * dv_dT, K_P=r.K.der * dv_dP, chi_T=r.chi.der * dv_dT,
-        chi_P=r.chi.der * dv_dP)
+        K=r.K.val, K_T=r.K.der * dv_dT, K_P=r.K.der * dv_dP, phi=r.phi.val, phi_T=r.phi.der * dv_dT,
+        phi_P=r.phi.der * dv_dP, chi_T=r.chi.der * dv_dT, chi_P=r.chi.der * dv_dP)
 
 
 # -- integrands: linear forms as (value, gradient), bilinear forms as {uv, du_v, u_dv, du_dv} ---------------
@@ -160,6 +168,12 @@ def energy_jacobian_T(a, a_T, b_T, dT, M) -> dict:
 def energy_mass_derivative(a, dT, M) -> tuple[None, np.ndarray]:
     """d R_en / d M of the volume terms at fixed coefficients (the base term is added pointwise)."""
     return None, -2.0 * a * dT / M**3
+
+
+def base_term(base: BaseCondition, state: BaseState, mass: Dual) -> Dual:
+    """q/M, the base condition's term of R_en at the base DOF (q = ``base.flux``), as a Dual along
+    the directions that ``state`` and ``mass`` carry (the unknowns at the base, and M)."""
+    return base.flux(state) / mass
 
 
 # -- the same integrands as scikit-fem forms -------------------------------------------------------------------

@@ -3,8 +3,8 @@
 Heights and velocity follow from the overburden coordinate, dm = -phi dy:
 
     y(m) = int_m^M dm'/phi                                (height above the base, d)
-    u(m) = int_m^M G T^(1/2) / phi dm'                     (no slip at the base, gamma_dot = G T^(1/2))
-    Q    = int_0^M u dm = int_0^M m G T^(1/2) / phi dm     (particle volume flux per width, d^2 (g d)^(1/2))
+    u(m) = u_slip + int_m^M G T^(1/2) / phi dm'            (gamma_dot = G T^(1/2); u_slip of the base condition)
+    Q    = int_0^M u dm = M u_slip + int_0^M m G T^(1/2) / phi dm   (particle volume flux per width, d^2 (g d)^(1/2))
 
 y diverges logarithmically at the free surface (phi ~ m there: the isothermal
 exponential atmosphere), so profiles start at the first sample point below it
@@ -16,11 +16,13 @@ stays bounded as phi -> 0). Heat flux (upward): q = -K dT/dy = K_phi T^(1/2) phi
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 from scipy.optimize import brentq, minimize_scalar
 
 from ..physics.constitutive import rheology
+from ..physics.dual import value
 
 _GAUSS_X, _GAUSS_W = np.polynomial.legendre.leggauss(12)
 
@@ -52,6 +54,11 @@ class Evaluator:
         self.T_dofs = equations.temperature_dofs(x)
         self.space = equations.space
 
+    @cached_property
+    def slip_velocity(self) -> float:
+        """The layer's velocity over the base, (g d)^(1/2) (``physics.base``; 0: no slip)."""
+        return float(value(self.p.base.slip_velocity(self.eq.base_state(self.x))))
+
     def at(self, xi):
         """(chi, T) at points xi."""
         return self.eq.fields_at(np.atleast_1d(np.asarray(xi, dtype=float)), self.x)
@@ -76,12 +83,12 @@ class Evaluator:
         return np.append(np.cumsum(pieces[::-1])[::-1], 0.0)
 
     def flow_rate(self) -> float:
-        """Q = M^2 int_0^1 xi G T^(1/2)/phi dxi on the equations' own quadrature."""
+        """Q = M u_slip + M^2 int_0^1 xi G T^(1/2)/phi dxi on the equations' own quadrature."""
         basis = self.space.basis
         chi, T = self.eq.quadrature_fields(self.x)
         phi, G, _ = self._local(chi, T)
         xi = basis.mapping.F(basis.X)[0]
-        return float(self.p.mass**2 * np.sum(xi * G * np.sqrt(T) / phi * basis.dx))
+        return float(self.p.mass * self.slip_velocity + self.p.mass**2 * np.sum(xi * G * np.sqrt(T) / phi * basis.dx))
 
     def maximum_temperature(self, sample_xi, sample_T):
         """(T_max, xi at T_max), polished by a bounded search around the best sample."""
@@ -128,12 +135,12 @@ class Evaluator:
         phi, G, K = r.phi.val, r.G.val, r.K.val
         M = self.p.mass
         y = M * self.cumulative_from_base(xi, lambda c, t, ph, g: 1.0 / ph)
-        u = M * self.cumulative_from_base(xi, lambda c, t, ph, g: g * np.sqrt(t) / ph)
+        u = self.slip_velocity + M * self.cumulative_from_base(xi, lambda c, t, ph, g: g * np.sqrt(t) / ph)
         pressure = self.p.c * M * xi
         return LayerFields(xi=xi, m=M * xi, y=y, phi=phi, chi=chi, T=T, strain_rate=G * np.sqrt(T),
                            velocity=u, pressure=pressure, shear_stress=self.p.tan_theta * pressure,
                            heat_flux=K * np.sqrt(T) * phi * dT)
 
     def surface_velocity(self) -> float:
-        return float(self.p.mass * self.cumulative_from_base(self.space.nodes,
-                                                             lambda c, t, ph, g: g * np.sqrt(t) / ph)[0])
+        return float(self.slip_velocity + self.p.mass * self.cumulative_from_base(
+            self.space.nodes, lambda c, t, ph, g: g * np.sqrt(t) / ph)[0])

@@ -19,6 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import BelowHStop, InvalidInputError, NoBoundaryLayer, StressRatioUnattainable
+from .base import DISSIPATIVE, BaseCondition, bulk_base_state
 from .bulk import BulkState
 from .constitutive import rheology, stress_ratio_discriminant
 from .hstop import dense_limit_hstop
@@ -122,7 +123,8 @@ def admissible_densities(material, tan_theta: float, chi_o: float | None = None)
 
 
 def energy_bound(material, state: BulkState, beta: float) -> EnergyBound:
-    """The :class:`EnergyBound` for a dissipative base beta d > 0.
+    """The :class:`EnergyBound` for a dissipative base whose flux is beta K_phi T^(3/2), beta d > 0
+    (``physics.base``: a wall with ``flux_is_robin``).
 
     Where A is unbounded above, inf K/F^(3/2) = 0 (K/F^(3/2) ~ chi^(-1/2) in the dense
     limit) and there is no bound (M_min = 0); where the largest production ratio sits at
@@ -169,46 +171,49 @@ def energy_bound(material, state: BulkState, beta: float) -> EnergyBound:
                        chi_Lambda=float(chi[i]), chi_kappa=float(chi[j]))
 
 
-def check_existence(material: Material, state: BulkState, beta: float, h: float) -> float | None:
-    """Raise the NoSteadyFlow that the bulk state alone decides for a layer of height h (d) on a
-    base with beta d; else return the h_stop of the linear limit (None where it has none).
+def check_existence(material: Material, state: BulkState, base: BaseCondition, h: float) -> float | None:
+    """Raise the NoSteadyFlow that the bulk state alone decides for a layer of height h (d) on
+    ``base``; else return the h_stop of the linear limit (None where it has none).
 
     * NoBoundaryLayer: R_c <= 0, no bottom boundary layer decays into the bulk (section 4);
-    * BelowHStop, kind 'closed_form': a dissipative base and M = phi_o h <= M_stop of the linear
-      limit (``physics.hstop.dense_limit_hstop``);
-    * BelowHStop, kind 'energy_bound': a dissipative base without a linear-limit stop, and h
-      below ENERGY_BOUND_SAFETY times the :class:`EnergyBound`.
+    * BelowHStop, kind 'closed_form': a dissipative base (at the base of the bulk layer) and
+      M = phi_o h <= M_stop of the linear limit (``physics.hstop.dense_limit_hstop``);
+    * BelowHStop, kind 'energy_bound': a dissipative Robin-form base without a linear-limit stop,
+      and h below ENERGY_BOUND_SAFETY times the :class:`EnergyBound`.
     """
     if not state.boundary_layer_exists:
         raise NoBoundaryLayer(
             f"R_c = {state.R_c:.4g} <= 0 at phi_o = {state.phi_o:.6g}: no bottom boundary layer decays into the "
             "bulk (H < 0, section 4), so no steady flow exists (equivalently phi_o increases with theta, Theorem 1)",
             R_c=state.R_c, H=state.H, phi_o=state.phi_o, theta_deg=state.theta_deg)
-    if not beta > 0:
-        return None
     mass = h * state.phi_o
+    wall = bulk_base_state(material, state, mass)
+    if base.character(wall) != DISSIPATIVE:
+        return None
+    where = f"theta = {state.theta_deg:.4f} deg, {base.describe()}"
     try:
-        stop = dense_limit_hstop(material, state, beta)
+        stop = dense_limit_hstop(material, state, base)
     except (StressRatioUnattainable, InvalidInputError):
         stop = None  # no bifurcation from the static state: decided by the solve
     if stop is not None:
         if mass <= stop.M_stop:
             raise BelowHStop(
-                f"h = {h:.6g} d is below h_stop = {stop.h_stop:.6g} d (theta = {state.theta_deg:.4f} deg, "
-                f"beta d = {beta:g}): the base dissipates more than shear can produce and the layer is "
-                "static (T = 0)", h=h, h_stop=stop.h_stop, M=mass, M_stop=stop.M_stop, kind="closed_form",
-                beta=beta)
+                f"h = {h:.6g} d is below h_stop = {stop.h_stop:.6g} d ({where}): the base dissipates more than "
+                "shear can produce and the layer is static (T = 0)", h=h, h_stop=stop.h_stop, M=mass,
+                M_stop=stop.M_stop, kind="closed_form", **base.parameters())
         return stop.h_stop
-    bound = energy_bound(material, state, beta)
+    if not base.flux_is_robin:
+        return None
+    bound = energy_bound(material, state, base.robin_coefficient(wall))
     h_min = ENERGY_BOUND_SAFETY * bound.h_min
     if h < h_min:
         raise BelowHStop(
             f"h = {h:.6g} d is below h_min = {h_min:.6g} d, a lower bound on h_stop from the energy "
-            f"balance (theta = {state.theta_deg:.4f} deg, beta d = {beta:g}): at every density where the "
+            f"balance ({where}): at every density where the "
             f"stress ratio (3.6) has a real root, production is at most Lambda = {bound.Lambda:.4g} (at chi = "
             f"{bound.chi_Lambda:.6g}; bulk chi_o = {state.chi_o:.6g}), too little to supply the heat a "
             "dissipative base removes, so the layer is static (T = 0)",
             h=h, h_stop=h_min, h_min=h_min, M=mass, M_min=ENERGY_BOUND_SAFETY * bound.M_min,
             Lambda=bound.Lambda, kappa=bound.kappa, chi_Lambda=bound.chi_Lambda, chi_kappa=bound.chi_kappa,
-            kind="energy_bound", beta=beta)
+            kind="energy_bound", **base.parameters())
     return None

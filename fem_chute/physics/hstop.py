@@ -17,14 +17,16 @@ the energy equation in m becomes (m s')' + lambda m s = 0 with
 
     lambda = eps^2 D_c Q_c / (2 K_c phi_c^2)      (D_c, K_c at phi_c; units 1/d^2)
 
-and the base condition -phi_c dT/dm = beta T gives s' = -beta s/(2 phi_c). So
+and a base condition whose flux into the wall tends to beta_j K_phi T^(3/2) as the
+layer jams (``physics.base``: beta_j = beta for the Robin dT/dy = beta T),
+-phi_c dT/dm = beta_j T, gives s' = -beta_j s/(2 phi_c). So
 
-    J1(k) / J0(k) = beta / (2 phi_c lambda^(1/2)),   M_stop = k / lambda^(1/2),
+    J1(k) / J0(k) = beta_j / (2 phi_c lambda^(1/2)),   M_stop = k / lambda^(1/2),
 
 the same Bessel relation with A^(1/2) -> phi_c lambda^(1/2). The layer is
 compacted to phi_c at the stop: its thickness is M_stop/phi_c, while the
 height used elsewhere (h = M/phi_o) gives h_stop = M_stop/phi_o (the default).
-It exists only for beta > 0, a real G_c and Q_c > 0.
+It exists only for beta_j > 0, a real G_c and Q_c > 0.
 """
 
 from __future__ import annotations
@@ -36,6 +38,7 @@ from scipy.optimize import brentq
 from scipy.special import j0, j1, jn_zeros
 
 from ..errors import InvalidInputError, StressRatioUnattainable
+from .base import BaseCondition, as_base
 from .bulk import BulkState, dense_limit
 from .material import Material
 
@@ -73,13 +76,16 @@ class DenseStop:
     G_c: float
 
 
-def dense_limit_hstop(material: Material, state: BulkState, beta: float) -> DenseStop:
-    """h_stop of the complete model from its T -> 0 limit.
+def dense_limit_hstop(material: Material, state: BulkState, base: BaseCondition | float) -> DenseStop:
+    """h_stop of the complete model from its T -> 0 limit, on ``base`` (a base condition, or beta d
+    of a Robin base).
 
-    Raises :class:`StressRatioUnattainable` when the dense-limit stress ratio
-    has no real root G_c, and InvalidInputError for beta <= 0 or Q_c <= 0
-    (no bifurcation from the static state: h_stop is not given by this limit).
+    Raises :class:`StressRatioUnattainable` when the dense-limit stress ratio has no real
+    root G_c, and InvalidInputError where the base is not dissipative as the layer jams
+    (beta_j <= 0), has no closed-form linear limit, or Q_c <= 0 (no bifurcation from the
+    static state: h_stop is not given by this limit).
     """
+    base = as_base(base)
     phi_c = material.pair.phi_c
     limit = dense_limit(material, state.tan_theta, phi_c)
     if limit.G_c is None:
@@ -87,6 +93,9 @@ def dense_limit_hstop(material: Material, state: BulkState, beta: float) -> Dens
             "as the flow stops (chi -> infinity) the stress ratio (3.6) has no real root: "
             f"discriminant mu_c^2 + 4 B_c p_c tan^2 = {limit.discriminant:.4g} < 0",
             discriminant=limit.discriminant, tan_theta=state.tan_theta)
+    beta = base.jammed_robin_coefficient(material, limit, state.tan_theta)
+    if beta is None:
+        raise InvalidInputError(f"the {base.name} base has no closed-form linear limit: h_stop by continuation only")
     if not beta > 0:
         raise InvalidInputError(f"h_stop exists only for a dissipative base beta d > 0, got {beta!r}")
     if not limit.Q_c > 0:

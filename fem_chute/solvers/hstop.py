@@ -37,14 +37,15 @@ from ..errors import ConvergenceError, InvalidInputError, NoBoundaryLayer, Stres
 from ..fem.condensed import CondensedLayerEquations
 from ..fem.mesh import initial_mesh, layer_mesh
 from ..fem.space import LayerSpace
+from ..physics.base import BaseCondition, as_base
 from ..physics.bulk import bulk_state, dense_limit
 from ..physics.hstop import J01, dense_limit_hstop, simplified_hstop
 from ..physics.material import Material
 from ..scene import Scene
-from .bordered import BranchPoint, FoldReached, branch_point, follow_amplitude, reach
+from .bordered import BranchPoint, branch_point, follow_amplitude
 from .layer_setup import asymptotic_guess, setup
 from .newton import newton
-from .routes import solve_on
+from .routes import FOLD, STRESS_LIMIT, BranchEnd, follow, solve_on
 
 
 @dataclass(frozen=True)
@@ -91,6 +92,13 @@ def _dissipative(beta) -> float:
             "static state is unstable at every height in the linear limit (an energising base instead has a "
             "fold in beta, which solve() locates)")
     return value
+
+
+def _jammed_coefficient(base: BaseCondition, material: Material, state, limit) -> float | None:
+    """The base's Robin coefficient as the layer jams (``physics.base``), which must be positive;
+    None where it has no closed form."""
+    beta_j = base.jammed_robin_coefficient(material, limit, state.tan_theta)
+    return None if beta_j is None else _dissipative(beta_j)
 
 
 def extrapolate_to_zero(a: BranchPoint, b: BranchPoint, power: int) -> float:
@@ -195,24 +203,29 @@ def linear_limit_length(kappa: float, b: float, *, order: int = 4, elements: int
 
 
 def complete_hstop(material: Material, *, phi_o: float | None = None, theta: float | None = None,
-                   beta: float, order: int = 4, decades: float = 4.0, callback=None) -> HStopResult:
-    """h_stop of the complete model (3.1), (3.3) for a material, bulk state and beta d > 0.
+                   beta: float | BaseCondition, order: int = 4, decades: float = 4.0, callback=None) -> HStopResult:
+    """h_stop of the complete model (3.1), (3.3) for a material and bulk state, on a base that is
+    dissipative as the layer jams: ``beta`` is beta d > 0 of a Robin base, or a base condition
+    (``physics.base``). Where the base has no closed-form linear limit, or the dense limit has
+    no bifurcation from the static state, the branch is followed down from a thick layer to
+    where it ends (``_end_of_branch``).
 
     Raises NoBoundaryLayer (R_c <= 0), StressRatioUnattainable (no real G as the
-    flow stops, with what the branch does instead), InvalidInputError (beta <= 0,
-    or Q_c <= 0: no bifurcation from the static state).
+    flow stops, with what the branch does instead), InvalidInputError (beta <= 0).
     """
     started = time.perf_counter()
-    beta = _dissipative(beta)
+    base = as_base(beta)
     state = bulk_state(material, phi_o=phi_o, theta=theta)
+    limit = dense_limit(material, state.tan_theta, material.pair.phi_c)
+    beta_j = _jammed_coefficient(base, material, state, limit)
     if not state.boundary_layer_exists:
         raise NoBoundaryLayer(f"R_c = {state.R_c:.4g} <= 0: no flowing state of any thickness", R_c=state.R_c)
-    limit = dense_limit(material, state.tan_theta, material.pair.phi_c)
-    if limit.G_c is None or not limit.Q_c > 0:
-        return _end_of_branch(material, state, beta, limit, started)
-    stop = dense_limit_hstop(material, state, beta)
+    if beta_j is None or limit.G_c is None or not limit.Q_c > 0:
+        return _end_of_branch(material, state, base, limit, started)
+    stop = dense_limit_hstop(material, state, base)
     scene = Scene(model=material.model.name, e_n=material.e_n, e_t=material.e_t, pair=material.pair.name,
-                  phi_o=state.phi_o, h=2.0 * stop.h_stop, beta=beta, formulation="condensed", order=order)
+                  phi_o=state.phi_o, h=2.0 * stop.h_stop, **base.scene_entries(), formulation="condensed",
+                  order=order)
     s = setup(scene)
     space = LayerSpace(initial_mesh(s.scales, s.scene.mesh), order)
     equations = CondensedLayerEquations(space, s.parameters)
@@ -227,7 +240,7 @@ def complete_hstop(material: Material, *, phi_o: float | None = None, theta: flo
     change = discretisation_change(family, lambda M: richer.with_parameters(mass=M), "mass", ell,
                                    richer.amplitude_functional("mean_temperature"), last,
                                    equations.transfer_to(last.x, richer.space))
-    eigen = linear_limit_length(stop.lam, beta / (2.0 * material.pair.phi_c)) / state.phi_o
+    eigen = linear_limit_length(stop.lam, beta_j / (2.0 * material.pair.phi_c)) / state.phi_o
     estimate = (extrapolation_change + change) / state.phi_o
     return HStopResult(
         model="complete", h_stop=M0 / state.phi_o, error_estimate=estimate,
@@ -235,52 +248,51 @@ def complete_hstop(material: Material, *, phi_o: float | None = None, theta: flo
                 f"to zero amplitude (condensed formulation, degree {order}, {space.n_elements} elements)"),
         closed_form=stop.h_stop, eigenproblem=eigen, M_stop=M0, compacted_thickness=M0 / material.pair.phi_c,
         parameters={"material": material.describe(), "phi_o": state.phi_o, "theta_deg": state.theta_deg,
-                    "beta": beta, "lambda": stop.lam, "Q_c": stop.Q_c},
+                    **base.parameters(), "lambda": stop.lam, "Q_c": stop.Q_c},
         branch=[{"h": p.p / state.phi_o, "mean_T": p.tau} for p in points],
         seconds=time.perf_counter() - started)
 
 
-def _end_of_branch(material: Material, state, beta: float, limit, started: float) -> HStopResult:
-    """Where the flowing branch ends when it cannot reach T = 0 (no linear-limit stop).
+def _end_of_branch(material: Material, state, base: BaseCondition, limit, started: float) -> HStopResult:
+    """Where the flowing branch ends when no linear-limit stop gives it.
 
-    From a thick flowing layer, continuation in h downwards ends either at a fold
-    (returned as h_stop, a saddle-node rather than a bifurcation: Q_c <= 0, so
-    the static state never loses stability) or where the base density reaches
-    the largest chi at which (3.6) has a root (no real G_c): the branch stops at
-    finite temperature and :class:`StressRatioUnattainable` reports where.
+    From a thick flowing layer, continuation in h downwards ends at a fold (returned as
+    h_stop, a saddle-node rather than a bifurcation: with Q_c <= 0 the static state never
+    loses stability), where the base density reaches the largest chi at which (3.6) has a
+    root (no real G_c: the branch stops at finite temperature and
+    :class:`StressRatioUnattainable` reports where), or - on a base without a closed-form
+    linear limit - at T = 0 (h_stop extrapolated linearly in the amplitude from the last
+    branch point).
     """
     thick_h = max(100.0, 40.0 * state.delta / state.alpha)
     scene = Scene(model=material.model.name, e_n=material.e_n, e_t=material.e_t, pair=material.pair.name,
-                  phi_o=state.phi_o, h=thick_h, beta=beta, order=3)
+                  phi_o=state.phi_o, h=thick_h, **base.scene_entries(), order=3)
     s = setup(scene)
     space = LayerSpace(initial_mesh(s.scales, s.scene.mesh), scene.order)
     equations, x, *_ = solve_on(space, s)
     family = lambda M: equations.with_parameters(mass=M)
-    ell = equations.amplitude_functional("mean_temperature")
-    at_limit = lambda x: equations.stress_ratio_margin(x) < s.stress_margin
-    common = {"material": material.describe(), "phi_o": state.phi_o, "theta_deg": state.theta_deg, "beta": beta,
-              "Q_c": limit.Q_c, "dense_discriminant": limit.discriminant}
+    common = {"material": material.describe(), "phi_o": state.phi_o, "theta_deg": state.theta_deg,
+              **base.parameters(), "Q_c": limit.Q_c, "dense_discriminant": limit.discriminant}
     try:
-        reach(family, "mass", ell, x, s.mass, 1e-3 * s.mass, terminal=at_limit)
-    except FoldReached as fold:
-        return HStopResult(
-            model="complete", h_stop=fold.point.p / state.phi_o, error_estimate=float("nan"),
-            method=("fold of the flowing branch, located by amplitude continuation in h (Q_c <= 0: the static "
-                    "state stays stable, so the branch cannot end at T = 0)"),
-            closed_form=float("nan"), eigenproblem=float("nan"), M_stop=fold.point.p,
-            parameters=common, seconds=time.perf_counter() - started)
-    except ConvergenceError as exc:
-        end = exc.last_iterate
-        h_end = exc.parameters.get("parameter", float("nan")) / state.phi_o
-        if end is not None and end.size == equations.n_unknowns and at_limit(end):
-            chi_b, T_b = equations.base_values(end)
+        follow(family, "mass", "mean_temperature", equations, s, x, s.mass, 1e-3 * s.mass, {})
+    except BranchEnd as end:
+        if end.kind == STRESS_LIMIT:
+            h_end = end.parameter / state.phi_o
+            chi_b, T_b = equations.base_values(end.state)
             raise StressRatioUnattainable(
                 f"as the flow stops the stress ratio (3.6) loses its real root (dense-limit discriminant "
                 f"{limit.discriminant:.3g} < 0): decreasing h, the flowing branch ends at h = {h_end:.6g} d, where "
                 f"the base reaches chi = {chi_b:.4g} with T_base = {T_b:.4g} > 0 - the flow stops abruptly "
                 "there instead of continuously at T = 0, and no h_stop of the linear limit exists",
                 h_end=h_end, chi_base=chi_b, T_base=T_b, **common) from None
-        raise
+        method = ("fold of the flowing branch, located by amplitude continuation in h (Q_c <= 0: the static "
+                  "state stays stable, so the branch cannot end at T = 0)" if end.kind == FOLD else
+                  "the flowing branch meets the static state: amplitude continuation in h to a hundredth of a "
+                  "percent of the thick layer's mean temperature, extrapolated linearly to zero amplitude")
+        return HStopResult(
+            model="complete", h_stop=end.parameter / state.phi_o, error_estimate=float("nan"), method=method,
+            closed_form=float("nan"), eigenproblem=float("nan"), M_stop=end.parameter,
+            parameters=common, seconds=time.perf_counter() - started)
     raise ConvergenceError("continuation in h reached h = 0 without a fold or a limit", parameters=common)
 
 

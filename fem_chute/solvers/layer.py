@@ -82,7 +82,8 @@ def solve(scene: Scene, *, max_seconds: float | None = None, progress=None,
             f"the solve exceeded its wall-time bound max_seconds = {max_seconds:g} s "
             f"(stopped after {time.perf_counter() - started:.1f} s): {exc.args[0].splitlines()[0]}",
             residual_history=exc.residual_history,
-            parameters={"h": scene.h, "beta": scene.beta, "phi_o": scene.phi_o, "theta_deg": scene.theta_deg,
+            parameters={"h": scene.h, **scene.base_condition.parameters(), "phi_o": scene.phi_o,
+                        "theta_deg": scene.theta_deg,
                         "max_seconds": max_seconds, **{k: v for k, v in exc.parameters.items()
                                                        if k in ("n_elements", "order", "parameter")}},
             last_iterate=exc.last_iterate) from None
@@ -173,9 +174,16 @@ def _resolve(space: LayerSpace, s: LayerSetup, guess):
 
 
 def check_start(start, scene: Scene, state: BulkState) -> None:
-    """A nearby solution must be a LayerSolution of the same material and inclination."""
+    """A nearby solution must be a LayerSolution of the same material, inclination and base condition
+    (continuation from it varies h and the base's homotopy parameter only)."""
     if not isinstance(start, LayerSolution):
         raise InvalidInputError(f"start must be a LayerSolution (a solved nearby scene), got {type(start).__name__}")
+    base, start_base = scene.base_condition, start.scene.base_condition
+    homotopy = base.homotopy.name if base.homotopy else None
+    if type(start_base) is not type(base) or any(
+            v != getattr(start_base, k) for k, v in base.parameters().items() if k != homotopy):
+        raise InvalidInputError(f"start is a solution on another base ({start_base.describe()}); continuation from "
+                                f"it varies only h{f' and {homotopy}' if homotopy else ''} of {base.describe()}")
     if start.scene.material != scene.material:
         raise InvalidInputError(f"start is a solution for another material ({start.scene.material.describe()}); "
                                 f"continuation from it varies only h and beta of {scene.material.describe()}")

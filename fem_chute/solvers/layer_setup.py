@@ -8,7 +8,7 @@ corrected composite asymptotics (5.13) as their unknowns.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import cached_property
 
 import numpy as np
@@ -19,6 +19,7 @@ from ..fem.equations import LayerEquations, LayerParameters
 from ..fem.mesh import LayerScales
 from ..fem.space import LayerSpace
 from ..physics.asymptotics import composite_temperature
+from ..physics.base import BaseCondition, BaseState, bulk_base_state
 from ..physics.bulk import BulkState
 from ..physics.constitutive import chi_for_normal_stress, rheology
 from ..physics.existence import check_existence, stress_limit, stress_margin
@@ -28,18 +29,35 @@ from ..scene import Scene, bulk_for
 
 @dataclass(frozen=True)
 class LayerSetup:
-    """Everything known about a scene before the finite element solve: its bulk state, hold-up
-    M = phi_o h, the mesh scales and the h_stop of the linear limit (None where it has none)."""
+    """Everything known about a scene before the finite element solve: its bulk state, base
+    condition, hold-up M = phi_o h, the mesh scales and the h_stop of the linear limit (None
+    where it has none)."""
 
     scene: Scene
     state: BulkState
+    base: BaseCondition
     mass: float
     scales: LayerScales
     h_stop: float | None
 
     @property
     def parameters(self) -> LayerParameters:
-        return LayerParameters(self.scene.material, self.state.tan_theta, self.mass, self.scene.beta)
+        return LayerParameters(self.scene.material, self.state.tan_theta, self.mass, self.base)
+
+    @cached_property
+    def bulk_base(self) -> BaseState:
+        """The base of the bulk layer (``physics.base.bulk_base_state``): where the base condition's
+        character decides the routes."""
+        return bulk_base_state(self.scene.material, self.state, self.mass)
+
+    @property
+    def homotopy_value(self) -> float:
+        """The base condition's value of its homotopy parameter (Robin: beta d)."""
+        return getattr(self.base, self.base.homotopy.name)
+
+    def at(self, value: float) -> "LayerSetup":
+        """The same setup on the base condition with its homotopy parameter at ``value``."""
+        return replace(self, base=self.base.with_parameters(**{self.base.homotopy.name: value}))
 
     @cached_property
     def stress_margin(self) -> float:
@@ -49,20 +67,20 @@ class LayerSetup:
 
     def context(self, space: LayerSpace) -> dict:
         """The parameters a failure on ``space`` reports."""
-        return {"h": self.scene.h, "beta": self.scene.beta, "phi_o": self.state.phi_o,
+        return {"h": self.scene.h, **self.base.parameters(), "phi_o": self.state.phi_o,
                 "theta_deg": self.state.theta_deg, "n_elements": space.n_elements, "order": space.order}
 
 
 def setup(scene: Scene) -> LayerSetup:
     """Bulk state, existence checks and mesh scales; raises NoSteadyFlow where no flow exists."""
-    state = bulk_for(scene)
-    h_stop = check_existence(scene.material, state, scene.beta, scene.h)
+    state, base = bulk_for(scene), scene.base_condition
+    h_stop = check_existence(scene.material, state, base, scene.h)
     mass = scene.h * state.phi_o
     phi = state.phi_o
     scales = LayerScales(top_drop=phi * state.delta / state.chi_o, top_layer=phi * state.delta / state.alpha,
                          bottom_layer=phi * state.bottom_layer_thickness,
-                         base=phi / abs(scene.beta) if scene.beta else np.inf, mass=mass)
-    return LayerSetup(scene, state, mass, scales, h_stop)
+                         base=base.mesh_length(bulk_base_state(scene.material, state, mass), phi), mass=mass)
+    return LayerSetup(scene=scene, state=state, base=base, mass=mass, scales=scales, h_stop=h_stop)
 
 
 def equations_for(space: LayerSpace, s: LayerSetup):
@@ -75,14 +93,16 @@ def equations_for(space: LayerSpace, s: LayerSetup):
 def asymptotic_guess(equations, s: LayerSetup, mass: float) -> np.ndarray:
     """Unknowns from the corrected composite (5.13), chi from the momentum balance F(chi) T = c m.
 
-    Where the composite temperature is so low that F(chi) T = c m would need a density
-    beyond the last real root of the stress ratio (3.6) (a cold, dense base), T is
-    raised to the temperature at which chi stays just below that density: an
-    admissible start that Newton then corrects (or that shows, by failing, that no
-    state exists there).
+    The composite's base condition is the Robin form of ``s.base`` at the base of the bulk layer
+    (its ``robin_coefficient``). Where the composite temperature is so low that F(chi) T = c m
+    would need a density beyond the last real root of the stress ratio (3.6) (a cold, dense
+    base), T is raised to the temperature at which chi stays just below that density: an
+    admissible start that Newton then corrects (or that shows, by failing, that no state
+    exists there).
     """
     p = s.parameters
     material, tan_theta = s.scene.material, s.state.tan_theta
+    beta = s.base.robin_coefficient(bulk_base_state(material, s.state, mass))
     chi_lim = stress_limit(material, tan_theta, s.state.chi_o, s.stress_margin)
     try:
         F_lim = None if chi_lim is None else float(rheology(material, tan_theta, chi=np.array([chi_lim])).F.val[0])
@@ -90,7 +110,7 @@ def asymptotic_guess(equations, s: LayerSetup, mass: float) -> np.ndarray:
         F_lim = None
 
     def T(xi):
-        T_c = np.maximum(composite_temperature(s.state, s.scene.beta, mass, xi * mass), 1e-8 * p.c * mass / s.state.F)
+        T_c = np.maximum(composite_temperature(s.state, beta, mass, xi * mass), 1e-8 * p.c * mass / s.state.F)
         if F_lim is not None:
             T_c = np.maximum(T_c, 1.01 * p.c * mass * np.asarray(xi) / F_lim)
         return T_c

@@ -5,14 +5,18 @@ Each route starts from a state Newton is known to reach and carries it to the sc
 1. continuation in h, then beta, from a given solved nearby scene (``start=``);
 2. Newton from the corrected composite asymptotics (``layer_setup.asymptotic_guess``);
 3. the same on a mesh refined where that Newton stalled;
-4. continuation in h from a thick layer, on the union of its mesh and the target's (beta >= 0:
-   an energising base has two branches for beta_fold < beta < 0, a dense one connected to
+4. continuation in h from a thick layer, on the union of its mesh and the target's (not on an
+   energising base: it has two branches for beta_fold < beta < 0, a dense one connected to
    beta = 0 and one with a dilute, hot base; a thick-layer start can land on the second, so
    only continuation from beta = 0 identifies the dense one);
-5. continuation in beta from an adiabatic base at this h (beta != 0);
+5. continuation in beta from an adiabatic base at this h;
 6. continuation in beta on a thick layer, then in h; where the thick layer's branch ends in beta
-   first, around that end (``_around_the_end``) (beta != 0);
-7. continuation along a straight path in (ln h, beta) from the thick adiabatic layer (beta != 0).
+   first, around that end (``_around_the_end``);
+7. continuation along a straight path in (ln h, beta) from the thick adiabatic layer.
+
+"beta" is the base condition's homotopy parameter (``physics.base.Homotopy``: beta d of the
+Robin base, adiabatic at 0); routes 5-7 apply to a base that has one and is not adiabatic
+(at the base of the bulk layer), route 4 to one that is not energising there.
 
 A continuation's branch can end before its target; ``follow`` is the one place that says
 where and how (:class:`BranchEnd`: a fold, zero amplitude - the static state T = 0 - or the
@@ -33,15 +37,13 @@ from ..errors import (BelowHStop, BeyondFold, BranchEndsBeforeTarget, Convergenc
                       StressRatioUnattainable)
 from ..fem.mesh import initial_nodes, subdivide, union_mesh
 from ..fem.space import LayerSpace
+from ..physics.base import ADIABATIC, DISSIPATIVE, ENERGISING
 from .bordered import FoldReached, ZeroAmplitudeReached, reach
 from .layer_setup import LayerSetup, asymptotic_guess, equations_for
 from .newton import newton
 
 #: mesh refinements tried where Newton stalls (``_refined_where_stalled``)
 STALL_REFINEMENTS = 2
-#: how far an energised thick layer is followed in beta d looking for its fold
-ENERGISED_PROBE = -10.0
-
 FOLD, ZERO_AMPLITUDE, STRESS_LIMIT = "fold", "zero amplitude", "end of the principal root of (3.6)"
 
 
@@ -89,59 +91,63 @@ def follow(family, name: str, amplitude: str, target, s: LayerSetup, x, p_from: 
 
 def no_flow_in_h(end: BranchEnd, target, s: LayerSetup, thick: float) -> NoSteadyFlow:
     """The scene's no-flow result where the branch followed down in h from ``thick`` ends above its h."""
-    h, beta, phi_o = s.scene.h, s.scene.beta, s.state.phi_o
+    h, phi_o, base = s.scene.h, s.state.phi_o, s.base
     if end.kind == FOLD:
         h_fold = end.parameter / phi_o
         return BelowHStop(
             f"h = {h:.6g} d is below h_stop = {h_fold:.6g} d, where the flowing branch folds "
-            f"(continuation in h at beta d = {beta:g} from h = {thick / phi_o:.4g} d, "
-            f"{target.space.n_elements} elements)", h=h, h_stop=h_fold, M_stop=end.parameter, kind="fold", beta=beta)
+            f"(continuation in h at {base.describe()} from h = {thick / phi_o:.4g} d, "
+            f"{target.space.n_elements} elements)", h=h, h_stop=h_fold, M_stop=end.parameter, kind="fold",
+            **base.parameters())
     if end.kind == ZERO_AMPLITUDE:
         h_stop = end.parameter / phi_o
         return BelowHStop(
             f"h = {h:.6g} d is below h_stop = {h_stop:.6g} d, where the flowing branch meets the static state "
-            f"(the mean temperature falls to zero in a continuation in h at beta d = {beta:g}, "
+            f"(the mean temperature falls to zero in a continuation in h at {base.describe()}, "
             f"{target.space.n_elements} elements)", h=h, h_stop=h_stop, M_stop=end.parameter, kind="bifurcation",
-            beta=beta)
+            **base.parameters())
     margin = target.stress_ratio_margin(end.state)
     chi_b, T_b = target.base_values(end.state)
     h_end = end.parameter / phi_o
     return StressRatioUnattainable(
-        f"decreasing h from a thick layer at beta d = {beta:g}, the flowing branch ends at h = {h_end:.6g} d > "
+        f"decreasing h from a thick layer at {base.describe()}, the flowing branch ends at h = {h_end:.6g} d > "
         f"{h:.6g} d, where the layer needs a density (chi = {chi_b:.4g} at the base, T_base = {T_b:.4g}) at which "
         f"the stress ratio (3.6) has no real root (relative discriminant {margin:.2e})",
-        h=h, h_end=h_end, chi_base=chi_b, T_base=T_b, discriminant=margin, beta=beta, kind="h")
+        h=h, h_end=h_end, chi_base=chi_b, T_base=T_b, discriminant=margin, **base.parameters(), kind="h")
 
 
 def no_flow_in_beta(end: BranchEnd, target, s: LayerSetup, beta_from: float, origin: str, options) -> FemChuteError:
-    """The scene's no-flow result where the branch followed in beta at its h from ``beta_from``
-    (where it was solved, named ``origin``) ends before its beta; an end at zero base temperature
-    on the way to a dissipative beta decides nothing (a ConvergenceError)."""
-    beta, h = s.scene.beta, s.scene.h
-    where = dict(beta=beta, beta_flowing=beta_from, h=h, n_elements=target.space.n_elements)
+    """The scene's no-flow result where the branch followed in beta (the base condition's homotopy
+    parameter) at its h from ``beta_from`` (where it was solved, named ``origin``) ends before its
+    beta; an end at zero base temperature on the way to a dissipative base decides nothing (a
+    ConvergenceError). ``details`` name the parameter: beta, beta_flowing, beta_fold, beta_end."""
+    name, label = s.base.homotopy.name, s.base.homotopy.label
+    beta, h = s.homotopy_value, s.scene.h
+    where = {name: beta, f"{name}_flowing": beta_from, "h": h, "n_elements": target.space.n_elements}
     if end.kind == ZERO_AMPLITUDE:
-        if beta > 0:
-            return ConvergenceError(f"continuing in beta from {origin}, the base temperature falls to zero at "
-                                    f"beta d = {end.parameter:.6g} before {beta:g}",
+        if s.base.character(s.bulk_base) == DISSIPATIVE:
+            return ConvergenceError(f"continuing in {name} from {origin}, the base temperature falls to zero at "
+                                    f"{label} = {end.parameter:.6g} before {beta:g}",
                                     parameters=options.get("parameters"))
         return BeyondFold(
-            f"beta d = {beta:g} is beyond the end of the steady branch from {origin} at beta d = "
+            f"{label} = {beta:g} is beyond the end of the steady branch from {origin} at {label} = "
             f"{end.parameter:.8g}, where the base temperature falls to zero (h = {h:g} d; T_base "
-            f"{end.amplitude:.3g} at beta d = {end.at:.8g}): no steady state on this branch for beta d < "
-            f"{end.parameter:.6g}", beta_fold=end.parameter, T_base_fold=0.0, kind="zero_base_temperature", **where)
+            f"{end.amplitude:.3g} at {label} = {end.at:.8g}): no steady state on this branch for {label} "
+            f"{'<' if end.parameter < beta_from else '>'} {end.parameter:.6g}",
+            **{f"{name}_fold": end.parameter}, T_base_fold=0.0, kind="zero_base_temperature", **where)
     if end.kind == FOLD:
         return BeyondFold(
-            f"beta d = {beta:g} is beyond the fold of the steady branch from {origin} at beta d = "
+            f"{label} = {beta:g} is beyond the fold of the steady branch from {origin} at {label} = "
             f"{end.parameter:.8g} (h = {h:g} d; base temperature {end.amplitude:.6g} at the fold): "
-            f"no steady state for beta d {'<' if end.parameter < beta_from else '>'} {end.parameter:.6g}",
-            beta_fold=end.parameter, T_base_fold=end.amplitude, kind="fold", **where)
+            f"no steady state for {label} {'<' if end.parameter < beta_from else '>'} {end.parameter:.6g}",
+            **{f"{name}_fold": end.parameter}, T_base_fold=end.amplitude, kind="fold", **where)
     margin = target.stress_ratio_margin(end.state)
     chi_b, T_b = target.base_values(end.state)
     return StressRatioUnattainable(
-        f"the steady branch from {origin} ends at beta d = {end.parameter:.6g} before reaching {beta:g}: the base "
-        f"layer needs a density at which the stress ratio (3.6) has no real root (relative discriminant "
+        f"the steady branch from {origin} ends at {label} = {end.parameter:.6g} before reaching {beta:g}: the "
+        f"base layer needs a density at which the stress ratio (3.6) has no real root (relative discriminant "
         f"{margin:.2e} at the end)",
-        beta_end=end.parameter, discriminant=margin, chi_base=chi_b, T_base=T_b, kind="beta", **where)
+        **{f"{name}_end": end.parameter}, discriminant=margin, chi_base=chi_b, T_base=T_b, kind=name, **where)
 
 
 # -- the routes ----------------------------------------------------------------------------------------------
@@ -168,14 +174,17 @@ def _from_solution(a: Attempt):
     xi_p, order = P.m / start.M, np.argsort(P.m)
     xi_p, chi_p, T_p = xi_p[order], P.chi[order], P.T[order]
     chi_0 = s.scene.material.pair.chi_0
-    at_start = target.with_parameters(mass=start.M, beta=start.beta)
+    start_base = start.scene.base_condition
+    at_start = target.with_parameters(mass=start.M, base=start_base)
     guess = at_start.from_fields(lambda xi: np.interp(xi, np.append(0.0, xi_p), np.append(chi_0 * (1 + 1e-9), chi_p)),
                                  lambda xi: np.interp(xi, xi_p, T_p))
     x = newton(at_start, guess, **a.options).x
-    x = follow(lambda mass: target.with_parameters(mass=mass, beta=start.beta), "mass", "mean_temperature", target, s,
+    x = follow(lambda mass: target.with_parameters(mass=mass, base=start_base), "mass", "mean_temperature", target, s,
                x, start.M, s.mass, a.options, terminal=False)
-    x = follow(lambda b: target.with_parameters(beta=b), "beta", "base_temperature", target, s,
-               x, start.beta, s.scene.beta, a.options, terminal=False)
+    if start_base != s.base:
+        name = s.base.homotopy.name
+        x = follow(lambda b: target.with_parameters(**{name: b}), name, "base_temperature", target, s,
+                   x, getattr(start_base, name), s.homotopy_value, a.options, terminal=False)
     return target, x
 
 
@@ -217,19 +226,20 @@ def _refined_where_stalled(a: Attempt):
     raise last
 
 
-def _thick_start(equations, s: LayerSetup, options, beta: float):
-    """A solved thick layer at beta d = ``beta`` (the scene's, or 0 for an adiabatic start):
-    (thick mass, the scene's equations on the union of the thick and target meshes, solution).
-    Tried at M + 40 layer thicknesses (at least 4 M), then 16 times thicker: a thin adiabatic
-    layer's branch can end (at the stress-ratio limit) above the first."""
+def _thick_start(equations, s: LayerSetup, options, beta: float | None = None):
+    """A solved thick layer on the scene's base, or with its homotopy parameter at ``beta`` (the
+    adiabatic value for an adiabatic start): (thick mass, the scene's equations on the union of
+    the thick and target meshes, solution). Tried at M + 40 layer thicknesses (at least 4 M), then
+    16 times thicker: a thin adiabatic layer's branch can end (at the stress-ratio limit) above
+    the first."""
     M = s.mass
     first = max(4.0 * M, M + 40.0 * (s.scales.top_layer + s.scales.bottom_layer))
-    at_beta = s if beta == s.scene.beta else replace(s, scene=s.scene.with_changes(beta=beta))
+    at_beta = s if beta is None or beta == s.homotopy_value else s.at(beta)
     failures = []
     for thick in (first, 16.0 * first):
         thick_nodes = initial_nodes(replace(s.scales, mass=thick)) / thick
         target = equations_for(LayerSpace(union_mesh(thick_nodes, equations.space.nodes), equations.space.order), s)
-        at_thick = target.with_parameters(mass=thick, beta=beta)
+        at_thick = target.with_parameters(mass=thick, base=at_beta.base)
         try:
             return thick, target, newton(at_thick, asymptotic_guess(at_thick, at_beta, thick), **options).x
         except ConvergenceError as exc:
@@ -239,8 +249,8 @@ def _thick_start(equations, s: LayerSetup, options, beta: float):
 
 
 def _down_from_thick_layer(equations, s: LayerSetup, options):
-    """Continuation in h from a thick layer at the scene's beta; its end above the scene's h decides it."""
-    thick, target, start = _thick_start(equations, s, options, s.scene.beta)
+    """Continuation in h from a thick layer on the scene's base; its end above the scene's h decides it."""
+    thick, target, start = _thick_start(equations, s, options)
     return target, _continue_in_mass(target, s, start, thick, options)
 
 
@@ -258,21 +268,33 @@ def _continue_in_mass(target, s: LayerSetup, start, thick: float, options) -> np
         raise no_flow_in_h(end, target, s, thick) from None
 
 
+def _at_beta(target, s: LayerSetup, **fixed):
+    """The family of ``target``'s equations in the base condition's homotopy parameter, and its name."""
+    name = s.base.homotopy.name
+    return (lambda b: target.with_parameters(**fixed, **{name: b})), name
+
+
+def _halfway(s: LayerSetup, beta: float) -> float:
+    """Half-way from the adiabatic value of the homotopy parameter to ``beta``."""
+    adiabatic = s.base.homotopy.adiabatic
+    return adiabatic + 0.5 * (beta - adiabatic)
+
+
 def _continue_in_beta(target, s: LayerSetup, start, beta_from: float, options, origin: str) -> np.ndarray:
-    """From a solution ``start`` of ``target``'s equations (at the scene's mass) at beta d =
-    ``beta_from``, the solution at the scene's beta; the branch's end before it raises the scene's
-    ``no_flow_in_beta`` (``details`` name ``beta_flowing`` = beta_from)."""
+    """From a solution ``start`` of ``target``'s equations (at the scene's mass) at beta =
+    ``beta_from`` (the homotopy parameter), the solution at the scene's; the branch's end before
+    it raises the scene's ``no_flow_in_beta`` (``details`` name ``beta_flowing`` = beta_from)."""
+    family, name = _at_beta(target, s)
     try:
-        return follow(lambda b: target.with_parameters(beta=b), "beta", "base_temperature", target, s,
-                      start, beta_from, s.scene.beta, options)
+        return follow(family, name, "base_temperature", target, s, start, beta_from, s.homotopy_value, options)
     except BranchEnd as end:
         raise no_flow_in_beta(end, target, s, beta_from, origin, options) from None
 
 
 def _from_adiabatic_base(a: Attempt):
     s, options = a.setup, a.options
-    adiabatic = replace(s, scene=s.scene.with_changes(beta=0.0))
-    start_eq = a.equations.with_parameters(beta=0.0)
+    adiabatic = s.at(s.base.homotopy.adiabatic)
+    start_eq = a.equations.with_parameters(base=adiabatic.base)
     try:
         start = newton(start_eq, asymptotic_guess(start_eq, adiabatic, s.mass), **options).x
     except ConvergenceError:
@@ -282,25 +304,25 @@ def _from_adiabatic_base(a: Attempt):
             raise RouteEnded(f"the adiabatic base at this h has no flowing state to start from "
                              f"({exc.reason}: {str(exc).splitlines()[0]})",
                              parameters=options.get("parameters")) from None
-    base_eq = start_eq.with_parameters(beta=s.scene.beta)
-    return base_eq, _continue_in_beta(base_eq, s, start, 0.0, options, "an adiabatic base")
+    base_eq = start_eq.with_parameters(base=s.base)
+    return base_eq, _continue_in_beta(base_eq, s, start, s.base.homotopy.adiabatic, options, "an adiabatic base")
 
 
 def _from_thick_layer_via_beta(a: Attempt):
     s, options = a.setup, a.options
-    beta = s.scene.beta
-    thick, target, start = _thick_start(a.equations, s, options, 0.0)
+    h, beta = s.base.homotopy, s.homotopy_value
+    thick, target, start = _thick_start(a.equations, s, options, h.adiabatic)
     on_thick = f"on the thick layer (h = {thick / s.state.phi_o:.4g} d)"
+    family, name = _at_beta(target, s, mass=thick)
     try:
-        x = follow(lambda b: target.with_parameters(mass=thick, beta=b), "beta", "base_temperature", target, s,
-                   start, 0.0, beta, options)
+        x = follow(family, name, "base_temperature", target, s, start, h.adiabatic, beta, options)
     except BranchEnd as end:
         if end.kind == ZERO_AMPLITUDE:
-            raise RouteEnded(f"{on_thick} the base temperature falls to zero at beta d = {end.parameter:.6g}, "
+            raise RouteEnded(f"{on_thick} the base temperature falls to zero at {h.label} = {end.parameter:.6g}, "
                              f"before {beta:g}", parameters=options.get("parameters")) from None
-        how = "folds in beta" if end.kind == FOLD else "reaches the end of the principal root of (3.6)"
-        ended = f"{on_thick} the branch {how} at beta d = {end.parameter:.6g}, before {beta:g}"
-        return target, _around_the_end(target, s, start, thick, 0.5 * end.parameter, options, ended)
+        how = f"folds in {name}" if end.kind == FOLD else "reaches the end of the principal root of (3.6)"
+        ended = f"{on_thick} the branch {how} at {h.label} = {end.parameter:.6g}, before {beta:g}"
+        return target, _around_the_end(target, s, start, thick, _halfway(s, end.parameter), options, ended)
     return target, _continue_in_mass(target, s, x, thick, options)
 
 
@@ -311,38 +333,42 @@ def _around_the_end(target, s: LayerSetup, start, thick: float, beta_mid: float,
     energised side (half-way to the thick layer's fold in beta < 0), whose hotter base keeps
     the density below the stress-ratio limit. The last leg is at the scene's h, so where it
     ends it decides the scene (``_continue_in_beta``); an end of the first legs only ends this path."""
+    h = s.base.homotopy
     tried = [ended]
     for attempt in range(2):
         try:
             x = _down_at_beta(target, s, start, thick, beta_mid, options)
             return _continue_in_beta(target, s, x, beta_mid, options,
-                                     f"the state at this h with beta d = {beta_mid:.4g}")
+                                     f"the state at this h with {h.label} = {beta_mid:.4g}")
         except RouteEnded as exc:
             tried.append(exc.args[0])
-            if attempt or beta_mid < 0:
+            if attempt or (beta_mid - h.adiabatic) * (h.energising - h.adiabatic) > 0:
                 break
-            beta_mid = 0.5 * _energised_end(target, s, start, thick, options)
+            beta_mid = _halfway(s, _energised_end(target, s, start, thick, options))
     raise RouteEnded("; ".join(tried), parameters=options.get("parameters"))
 
 
 def _down_at_beta(target, s: LayerSetup, start, thick: float, beta_mid: float, options) -> np.ndarray:
     """From the adiabatic thick layer ``start``: in beta to beta_mid, then in h to the scene's h."""
-    at_mid = replace(s, scene=s.scene.with_changes(beta=beta_mid))
+    at_mid = s.at(beta_mid)
+    family, name = _at_beta(target, s, mass=thick)
     try:
-        x = follow(lambda b: target.with_parameters(mass=thick, beta=b), "beta", "base_temperature", target, s,
-                   start, 0.0, beta_mid, options, terminal=False)
-        return _continue_in_mass(target.with_parameters(beta=beta_mid), at_mid, x, thick, options)
+        x = follow(family, name, "base_temperature", target, s, start, s.base.homotopy.adiabatic, beta_mid, options,
+                   terminal=False)
+        return _continue_in_mass(target.with_parameters(base=at_mid.base), at_mid, x, thick, options)
     except (NoSteadyFlow, ConvergenceError, BranchEnd) as exc:
         why = f"{exc.reason}: " if isinstance(exc, NoSteadyFlow) else ""
-        raise RouteEnded(f"from beta d = {beta_mid:.4g} on the thick layer, the continuation in h ends ({why}"
-                         f"{str(exc).splitlines()[0]})", parameters=options.get("parameters")) from None
+        raise RouteEnded(f"from {s.base.homotopy.label} = {beta_mid:.4g} on the thick layer, the continuation in h "
+                         f"ends ({why}{str(exc).splitlines()[0]})", parameters=options.get("parameters")) from None
 
 
 def _energised_end(target, s: LayerSetup, start, thick: float, options) -> float:
-    """beta d < 0 where the adiabatic thick layer's branch ends (its fold, or T_base = 0)."""
+    """beta on the energising side where the adiabatic thick layer's branch ends (its fold, or
+    T_base = 0), followed up to ``Homotopy.energising``."""
+    h = s.base.homotopy
+    family, name = _at_beta(target, s, mass=thick)
     try:
-        follow(lambda b: target.with_parameters(mass=thick, beta=b), "beta", "base_temperature", target, s,
-               start, 0.0, ENERGISED_PROBE, options, terminal=False)
+        follow(family, name, "base_temperature", target, s, start, h.adiabatic, h.energising, options, terminal=False)
     except BranchEnd as end:
         if end.kind != STRESS_LIMIT:
             return end.parameter
@@ -351,15 +377,16 @@ def _energised_end(target, s: LayerSetup, start, thick: float, options) -> float
     except ConvergenceError as exc:
         raise RouteEnded(f"the thick layer's energised branch stalls ({str(exc).splitlines()[0]})",
                          parameters=options.get("parameters")) from None
-    return ENERGISED_PROBE
+    return h.energising
 
 
 class _PathPoint:
     """The equations at one point t of a straight path in (ln M, beta); the path parameter
-    't' is what continuation varies (dR/dt = dM/dt R_M + dbeta/dt R_beta)."""
+    't' is what continuation varies (dR/dt = dM/dt R_M + dbeta/dt R_beta, ``beta`` the
+    homotopy parameter named ``name``)."""
 
-    def __init__(self, equations, dM_dt: float, dbeta_dt: float):
-        self._eq, self._dM, self._dbeta = equations, dM_dt, dbeta_dt
+    def __init__(self, equations, dM_dt: float, dbeta_dt: float, name: str):
+        self._eq, self._dM, self._dbeta, self._name = equations, dM_dt, dbeta_dt, name
 
     def __getattr__(self, name):
         return getattr(self._eq, name)
@@ -368,18 +395,20 @@ class _PathPoint:
         if name != "t":
             return self._eq.parameter_derivative(x, name)
         return (self._dM * self._eq.parameter_derivative(x, "mass")
-                + self._dbeta * self._eq.parameter_derivative(x, "beta"))
+                + self._dbeta * self._eq.parameter_derivative(x, self._name))
 
 
 def _from_thick_layer_diagonally(a: Attempt):
     s, options = a.setup, a.options
-    M, beta = s.mass, s.scene.beta
-    thick, target, start = _thick_start(a.equations, s, options, 0.0)
+    h = s.base.homotopy
+    M, span = s.mass, s.homotopy_value - h.adiabatic
+    thick, target, start = _thick_start(a.equations, s, options, h.adiabatic)
     log_ratio = np.log(M / thick)
 
     def family(t):
         mass = thick * np.exp(t * log_ratio) if t < 1.0 else M
-        return _PathPoint(target.with_parameters(mass=mass, beta=t * beta), mass * log_ratio, beta)
+        return _PathPoint(target.with_parameters(mass=mass, **{h.name: h.adiabatic + t * span}), mass * log_ratio,
+                          span, h.name)
 
     try:
         x = follow(family, "t", "mean_temperature", target, s, start, 0.0, 1.0, options)
@@ -387,7 +416,8 @@ def _from_thick_layer_diagonally(a: Attempt):
         t = end.parameter
         what = {FOLD: "folds", ZERO_AMPLITUDE: "reaches T_base = 0", STRESS_LIMIT: f"reaches the {STRESS_LIMIT}"}
         raise RouteEnded(f"the straight path from the thick adiabatic layer {what[end.kind]} at t = {t:.4g} (h = "
-                         f"{thick * np.exp(t * log_ratio) / s.state.phi_o:.4g} d, beta d = {t * beta:.4g})",
+                         f"{thick * np.exp(t * log_ratio) / s.state.phi_o:.4g} d, {h.label} = "
+                         f"{h.adiabatic + t * span:.4g})",
                          parameters=options.get("parameters")) from None
     return target, x
 
@@ -409,11 +439,11 @@ def _always(a: Attempt) -> bool:
 
 
 def _not_energising(a: Attempt) -> bool:
-    return a.setup.scene.beta >= 0
+    return a.setup.base.character(a.setup.bulk_base) != ENERGISING
 
 
 def _not_adiabatic(a: Attempt) -> bool:
-    return a.setup.scene.beta != 0
+    return a.setup.base.homotopy is not None and a.setup.base.character(a.setup.bulk_base) != ADIABATIC
 
 
 ROUTES = (
@@ -463,6 +493,6 @@ def solve_on(space: LayerSpace, s: LayerSetup, guess=None, start=None):
     if path_ends:
         raise BranchEndsBeforeTarget(
             message + f"\n  every continuation from a flowing state that could be followed ended at a no-flow "
-            f"boundary before h = {s.scene.h:g} d, beta d = {s.scene.beta:g} ({len(path_ends)} of them)",
+            f"boundary before h = {s.scene.h:g} d, {s.base.describe()} ({len(path_ends)} of them)",
             path_ends=path_ends, parameters=options["parameters"], last_iterate=attempt.stalled)
     raise ConvergenceError(message, parameters=options["parameters"], last_iterate=attempt.stalled)

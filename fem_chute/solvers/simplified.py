@@ -34,6 +34,7 @@ from ..fem.mesh import LayerScales, graded_nodes, layer_mesh, refine_elements
 from ..fem.simplified import SimplifiedEquations, SimplifiedParameters
 from ..fem.space import LayerSpace
 from ..physics.asymptotics import composite_scaled_temperature, robin_constant
+from ..physics.base import Robin
 from ..physics.hstop import simplified_hstop
 from ..results import ErrorEstimate, Profiles
 from ..scene import Scene, bulk_for
@@ -209,8 +210,11 @@ def solve(scene: Scene, *, rtol: float | None = None) -> SimplifiedSolution:
     """Solve (6.4) for a scene: A from its bulk state, and the physical fields (phi = phi_o assumed).
 
     ``rtol`` defaults to the scene's. Raises the scene's NoSteadyFlow (no bulk
-    state, no boundary layer, below the h_stop of (6.4)).
+    state, no boundary layer, below the h_stop of (6.4)), and InvalidInputError for a
+    base other than the Robin base with which (6.4) is posed.
     """
+    if not isinstance(scene.base_condition, Robin):
+        raise InvalidInputError(f"(6.4) is posed with the Robin base dT/dy = beta T, not the {scene.base} base")
     state = bulk_for(scene)
     if not state.boundary_layer_exists:
         raise NoBoundaryLayer(f"R_c = {state.R_c:.4g} <= 0 at phi_o = {state.phi_o:.6g}: A = (alpha/delta)^2 of "

@@ -47,6 +47,7 @@ from scipy.optimize import minimize_scalar
 from ..errors import InvalidInputError, NoSteadyFlow, check_range
 from ..fem.mesh import graded_nodes
 from ..physics.asymptotics import composite_temperature
+from ..physics.base import Robin
 from ..physics.hstop import dense_limit_hstop, simplified_hstop
 from ..physics.normal_stress import density_for_normal_stress
 from ..scene import QUANTITIES, Scene
@@ -222,13 +223,16 @@ def solve(scene: Scene, tolerance: float | None = None, quantities=None) -> Tier
                             {q: estimate[q] for q in quantities}, reason, decisions, solution,
                             time.perf_counter() - started)
 
-    lower_bound = simplified_model_error(ctx, quantities)
     cheap = None
-    if scene.beta < 0:
-        decisions.append(TierDecision("simplified", lower_bound, False,
+    if not isinstance(ctx.setup.base, Robin):
+        decisions.append(TierDecision("simplified", {}, False,
+                                      f"bulk, composite and (6.4) are posed with the Robin base dT/dy = beta T, not "
+                                      f"the {ctx.setup.base.name} base"))
+    elif scene.beta < 0:
+        decisions.append(TierDecision("simplified", simplified_model_error(ctx, quantities), False,
                                       "energising base: the branch can fold (no steady state), which only the "
                                       "complete model detects"))
-    elif not _passes(lower_bound, tolerance):
+    elif not _passes(lower_bound := simplified_model_error(ctx, quantities), tolerance):
         decisions.append(TierDecision("simplified", lower_bound, False,
                                       f"model error of (6.4) >= {max(lower_bound.values()):.2g} > tolerance "
                                       f"{tolerance:.2g}: bulk, composite and (6.4) skipped (their estimates are larger)"))

@@ -16,22 +16,24 @@
 * mass balance: the hold-up recovered from the pressure field, 2 int_0^1 F T dxi / c,
   equals M (the momentum balance tested with v = 1: exact for both formulations);
 * the global energy balance: production minus dissipation in the layer equals the
-  heat lost through the base,
+  energy flux into the wall, the wall's dissipation less the work its shear stress
+  does on the slipping layer (``physics.base``),
 
-      int_0^M S T^(3/2)/phi dm = beta K_phi T^(3/2) |_base,
+      int_0^M S T^(3/2)/phi dm = q = wall dissipation - sigma_w u_slip   (Robin: beta K_phi T^(3/2)),
 
   which holds exactly for the discrete solution (v = 1 is in the space), so it
   closes to the solver tolerance (or to the rounding floor, as above). The
   imbalance is measured against the layer's energy turnover, production plus
-  dissipation plus the base flux: in a thick adiabatic layer S is ~ 0 through
-  the bulk, so the net |S| alone would measure rounding in the cancellation of
-  production against dissipation, not the balance;
+  dissipation plus the wall's dissipation and slip work: in a thick adiabatic
+  layer S is ~ 0 through the bulk, so the net |S| alone would measure rounding in
+  the cancellation of production against dissipation, not the balance;
 * finiteness of every number used.
 
 ``verify_outputs(...)`` checks what ``layer.package`` derives from it: every
 reported scalar and profile finite, T > 0 and 0 < phi < phi_c in the profiles,
-heights strictly increasing from y = 0, no slip (u = 0 at the base), velocity
-non-decreasing upwards (G T^(1/2)/phi > 0), mean velocity = Q/M.
+heights strictly increasing from y = 0, the velocity at the base the wall's slip
+velocity (0: no slip), velocity non-decreasing upwards (G T^(1/2)/phi > 0), mean
+velocity = Q/M.
 
 A solution that fails a check is never returned: :class:`ConvergenceError` is
 raised, carrying the checks and the iterate.
@@ -47,6 +49,7 @@ from skfem import LinearForm
 
 from ..errors import ConvergenceError, StressRatioUnattainable
 from ..fem.forms import coefficients_of
+from ..physics.base import BaseState
 from ..physics.constitutive import rheology
 
 #: relative residual of each equation, base condition, mass and energy balance
@@ -116,11 +119,14 @@ def verify(equations, x) -> dict:
     production = float(p.mass * np.sum(pc.b * basis.dx))
     turnover_q = (2.0 * r_q.mu.val * r_q.G.val**2 - r_q.S.val) / r_q.phi.val * T_q**1.5   # (mu G^2 + eps^2 D) T^3/2/phi
     chi_b, T_b = equations.base_values(x)
-    K_b = float(rheology(p.material, p.tan_theta, chi=np.array([chi_b])).K.val[0])
-    base_loss = p.beta * K_b * T_b**1.5
-    energy_scale = float(p.mass * np.sum(turnover_q * basis.dx)) + abs(base_loss)
+    r_b = rheology(p.material, p.tan_theta, chi=np.array([chi_b]))
+    wall = BaseState(T=T_b, chi=chi_b, phi=float(r_b.phi.val[0]), K=float(r_b.K.val[0]),
+                     shear_stress=p.base_shear_stress, material=p.material)
+    wall_dissipation, slip_work = float(p.base.wall_dissipation(wall)), float(p.base.slip_work(wall))
+    base_loss = wall_dissipation - slip_work
+    energy_scale = float(p.mass * np.sum(turnover_q * basis.dx)) + abs(wall_dissipation) + abs(slip_work)
     recovered_mass = float(2.0 * np.sum(pc.F * T_q * basis.dx) / p.c)     # 2 int F T dxi / c = M
-    F_b = float(rheology(p.material, p.tan_theta, chi=np.array([chi_b])).F.val[0])
+    F_b = float(r_b.F.val[0])
     vertices = space.vertex_dofs
     chi_v = None
     if hasattr(equations, "split"):
@@ -137,6 +143,8 @@ def verify(equations, x) -> dict:
         "phi_max": float(phi_q.max()),
         "production_minus_dissipation": production,
         "base_heat_loss": float(base_loss),
+        "wall_dissipation": wall_dissipation,
+        "slip_work": slip_work,
     }
     if chi_v is not None and chi_v.size:
         checks["phi_max"] = max(checks["phi_max"], float(p.material.pair.phi(chi_v).max()))

@@ -1,0 +1,230 @@
+"""Base conditions: how the wall under the layer exchanges energy and momentum with it.
+
+A base condition is a frozen dataclass whose fields are the wall's parameters (the scene
+entries of the same names) and which says two things about the layer's base state: the
+energy per unit area and time its contacts with the wall dissipate (``wall_dissipation``),
+and the velocity at which the layer slips over it (``slip_velocity``; 0, no slip, unless
+defined). Everything else follows from these, here, once:
+
+* the energy flux out of the layer into the wall (``flux``),
+
+      q = wall_dissipation - sigma_w u_slip,     sigma_w = tan(theta) c M,
+
+  with the slip work sigma_w u_slip that the wall's shear stress does on the slipping layer;
+  the base shear stress sigma_w is exact in the mass coordinate (the momentum balance
+  integrates: shear stress = tan(theta) P, P = c m). In the layer's energy equation
+  d/dy (K_phi T^(1/2) dT/dy) + S T^(3/2) = 0 the flux into the wall is q = K_phi T^(1/2) dT/dy at
+  y = 0, so in xi = m/M its weak-form term is q/M at the base (``fem.forms``);
+* its derivatives: every formula is written on :class:`~fem_chute.physics.dual.Dual` numbers,
+  so the derivatives along whatever the caller's base state carries (chi and T for the exact
+  Jacobian, M for continuation in the hold-up) come out with it, and the derivative in one of
+  the wall's own parameters from the same formula with that parameter a Dual
+  (``flux_parameter_derivative``);
+* its effective Robin coefficient beta_e = q/(K_phi T^(3/2)), which makes the flux look like
+  dT/dy = beta_e T (``robin_coefficient``): the composite asymptotics (4.29) use it, the mesh
+  resolves the base length phi_o/|beta_e| (``mesh_length``), and its sign says whether the wall
+  is dissipative, adiabatic or energising at a state (``character``);
+* its form as the layer jams (T -> 0 at fixed overburden, chi -> infinity): where the flux
+  tends to beta_j K_phi T^(3/2), the linear limit keeps the Bessel relation of ``physics.hstop``
+  with b = beta_j/(2 phi_c lambda^(1/2)) (``jammed_robin_coefficient``; None: no closed form,
+  h_stop by continuation only).
+
+A new wall is one subclass with ``@register("name")`` and its parameters as scene entries.
+Units: T in g d, stresses in particle mass g/d^2, energy flux in particle mass (g d)^(3/2)/d^3,
+velocity in (g d)^(1/2), beta in 1/d.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, fields, replace
+from typing import ClassVar
+
+import numpy as np
+
+from ..errors import InvalidInputError, check_range
+from .bulk import BulkState, DenseLimit
+from .constitutive import rheology
+from .dual import Dual, derivative, value
+from .material import Material
+
+DISSIPATIVE, ADIABATIC, ENERGISING = "dissipative", "adiabatic", "energising"
+
+
+@dataclass(frozen=True)
+class BaseState:
+    """The layer at its base as a wall sees it; each entry a number or a Dual along one direction.
+
+    ``T``: granular temperature (g d); ``chi``, ``phi``: pair function and volume fraction;
+    ``K``: the conductivity coefficient K_phi(chi); ``shear_stress``: sigma_w = tan(theta) c M
+    (particle mass g/d^2); ``material``: the particles (for a wall's constants, such as phi_c).
+    """
+
+    T: object
+    chi: object
+    phi: object
+    K: object
+    shear_stress: object
+    material: Material
+
+    def values(self) -> "BaseState":
+        """The same state without derivatives."""
+        return BaseState(*(value(getattr(self, f.name)) for f in fields(self)[:-1]), self.material)
+
+
+def bulk_base_state(material: Material, state: BulkState, mass: float) -> BaseState:
+    """The base of a layer of hold-up ``mass`` that is bulk state throughout: T = c M/F_o, chi = chi_o
+    (the state at which a wall's character decides the routes and existence checks of a scene)."""
+    c = 6.0 * np.cos(state.theta) / np.pi
+    r = rheology(material, state.tan_theta, chi=np.array([state.chi_o]))
+    return BaseState(T=c * mass / state.F, chi=state.chi_o, phi=float(r.phi.val[0]), K=float(r.K.val[0]),
+                     shear_stress=state.tan_theta * c * mass, material=material)
+
+
+@dataclass(frozen=True)
+class Homotopy:
+    """How ``solvers.routes`` reaches a wall from an adiabatic one: continuation in the wall's
+    parameter ``name`` (``label`` in messages) from ``adiabatic``, where the flux vanishes
+    identically; ``energising`` is a value on the energising side, as far as a branch is
+    followed there looking for its end."""
+
+    name: str
+    label: str
+    adiabatic: float
+    energising: float
+
+
+@dataclass(frozen=True)
+class BaseCondition:
+    """A wall under the layer (see the module docstring); subclasses define ``wall_dissipation``."""
+
+    #: the registry name (the scene's ``base``)
+    name: ClassVar[str] = ""
+    #: the continuation from an adiabatic wall, where the wall has one
+    homotopy: ClassVar[Homotopy | None] = None
+    #: the flux is robin_coefficient K_phi T^(3/2) with one coefficient at every state (the
+    #: energy bound of ``physics.existence`` then holds)
+    flux_is_robin: ClassVar[bool] = False
+
+    def wall_dissipation(self, b: BaseState):
+        """Energy per unit area and time dissipated by the contacts with the wall (negative where
+        the wall feeds the layer's fluctuations)."""
+        raise NotImplementedError
+
+    def slip_velocity(self, b: BaseState):
+        """The layer's velocity over the wall, (g d)^(1/2): 0, no slip."""
+        return 0.0 * b.T
+
+    def flux(self, b: BaseState):
+        """q, the energy flux out of the layer into the wall: dissipation minus slip work."""
+        return self.wall_dissipation(b) - b.shear_stress * self.slip_velocity(b)
+
+    def slip_work(self, b: BaseState):
+        """sigma_w u_slip, the work the wall's shear stress does on the slipping layer."""
+        return b.shear_stress * self.slip_velocity(b)
+
+    @property
+    def parameter_names(self) -> tuple[str, ...]:
+        return tuple(f.name for f in fields(self))
+
+    def parameters(self) -> dict:
+        """The wall's parameters by name (the scene entries of the same names)."""
+        return {name: getattr(self, name) for name in self.parameter_names}
+
+    def with_parameters(self, **changes) -> "BaseCondition":
+        unknown = sorted(set(changes) - set(self.parameter_names))
+        if unknown:
+            raise InvalidInputError(f"the {self.name} base has no parameter(s) {unknown}; it has "
+                                    f"{', '.join(self.parameter_names) or 'none'}")
+        return replace(self, **changes)
+
+    def describe(self) -> str:
+        """The wall in words, for messages."""
+        return f"{self.name} base (" + ", ".join(f"{k} = {v:g}" for k, v in self.parameters().items()) + ")"
+
+    def scene_entries(self) -> dict:
+        """The scene entries that select this wall: ``base`` and its parameters."""
+        return {"base": self.name, **self.parameters()}
+
+    def flux_parameter_derivative(self, b: BaseState, name: str) -> float:
+        """dq/d(the wall's parameter ``name``) at the base state's values: the same formulas with
+        that parameter a Dual."""
+        if name not in self.parameter_names:
+            raise ValueError(f"no parameter derivative for {name!r}; the {self.name} base has "
+                             f"{', '.join(self.parameter_names) or 'no parameters'}")
+        return float(derivative(replace(self, **{name: Dual(getattr(self, name), 1.0)}).flux(b.values())))
+
+    def robin_coefficient(self, b: BaseState) -> float:
+        """beta_e = q/(K_phi T^(3/2)) (1/d): the flux written as dT/dy = beta_e T."""
+        b = b.values()
+        return float(value(self.flux(b)) / (b.K * b.T**1.5))
+
+    def character(self, b: BaseState) -> str:
+        """DISSIPATIVE (q > 0), ADIABATIC (q = 0) or ENERGISING (q < 0) at the state ``b``."""
+        q = float(value(self.flux(b.values())))
+        return DISSIPATIVE if q > 0 else ENERGISING if q < 0 else ADIABATIC
+
+    def mesh_length(self, b: BaseState, phi_o: float) -> float:
+        """The overburden over which T changes by its own size at the base, phi_o/|beta_e| (inf
+        where beta_e = 0)."""
+        beta_e = self.robin_coefficient(b)
+        return phi_o / abs(beta_e) if beta_e else np.inf
+
+    def jammed_robin_coefficient(self, material: Material, dense: DenseLimit, tan_theta: float) -> float | None:
+        """beta_j with q -> beta_j K_phi T^(3/2) as the layer jams (T -> 0 at fixed overburden, the
+        dense-limit rheology ``dense`` at phi_c); None where the flux has no such form."""
+        return None
+
+
+#: the base conditions by name
+BASE_CONDITIONS: dict[str, type[BaseCondition]] = {}
+
+
+def register(name: str):
+    """Class decorator: register a base condition under ``name`` (the scene's ``base``)."""
+    def add(cls):
+        if name in BASE_CONDITIONS:
+            raise ValueError(f"a base condition {name!r} is registered already")
+        cls.name = name
+        BASE_CONDITIONS[name] = cls
+        return cls
+    return add
+
+
+def base_condition(name: str, **parameters) -> BaseCondition:
+    """The registered base condition ``name`` with its parameters (extra entries are ignored, so
+    that a scene's entries can be passed whole)."""
+    if name not in BASE_CONDITIONS:
+        raise InvalidInputError(f"base must be one of {', '.join(BASE_CONDITIONS)}, got {name!r}")
+    cls = BASE_CONDITIONS[name]
+    return cls(**{f.name: parameters[f.name] for f in fields(cls)})
+
+
+@register("robin")
+@dataclass(frozen=True)
+class Robin(BaseCondition):
+    """The Jenkins-Richman condition dT/dy = beta T at the base (4.9): beta d > 0 dissipative,
+    < 0 energising, 0 adiabatic; no slip. The flux is beta K_phi T^(3/2) at every state."""
+
+    beta: float
+
+    homotopy = Homotopy(name="beta", label="beta d", adiabatic=0.0, energising=-10.0)
+    flux_is_robin = True
+
+    def wall_dissipation(self, b: BaseState):
+        return self.beta * b.K * b.T**1.5
+
+    def describe(self) -> str:
+        return f"beta d = {self.beta:g}"
+
+    def robin_coefficient(self, b: BaseState) -> float:
+        return self.beta
+
+    def jammed_robin_coefficient(self, material: Material, dense: DenseLimit, tan_theta: float) -> float | None:
+        return self.beta
+
+
+def as_base(base) -> BaseCondition:
+    """A base condition, or beta d (a real number) of a Robin base."""
+    if isinstance(base, BaseCondition):
+        return base
+    return Robin(check_range("beta", base, -np.inf, np.inf, unit="1/d"))
