@@ -148,10 +148,12 @@ def solve_scene(args, scene: Scene):
 
 def solution_lines(s: dict) -> list[str]:
     worst = max((v / abs(s[k]) for k, v in s["error_estimate"].items() if s.get(k)), default=0.0)
+    slip = f", slip velocity {s['slip_velocity']:.6g} (g d)^(1/2)" if s["slip_velocity"] else ""
     return [
         f"flowing state: theta = {s['theta_deg']:.4f} deg, phi_o = {s['phi_o']:.6g}, chi_o = {s['chi_o']:.6g}",
-        f"  layer: h = M/phi_o = {s['h']:.6g} d (hold-up M = {s['M']:.6g}), beta d = {s['beta']:g}",
-        f"  base: T = {s['T_base']:.6g} g d, phi = {s['phi_base']:.6g}, chi = {s['chi_base']:.6g}",
+        f"  layer: h = M/phi_o = {s['h']:.6g} d (hold-up M = {s['M']:.6g}), "
+        f"{Scene.from_dict(s['scene']).base_condition.describe()}",
+        f"  base: T = {s['T_base']:.6g} g d, phi = {s['phi_base']:.6g}, chi = {s['chi_base']:.6g}{slip}",
         f"  T_max = {s['T_max']:.6g} g d at y = {s['y_T_max']:.4g} d; surface T = {s['T_top']:.6g} g d",
         f"  flow rate Q = {s['flow_rate']:.6g} d^2 (g d)^(1/2), mean velocity {s['mean_velocity']:.6g} (g d)^(1/2), "
         f"Froude {s['froude']:.4g}",

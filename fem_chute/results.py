@@ -1,43 +1,107 @@
-"""Results of a layer computation, as plain data.
+"""Results of fem_chute's computations, as plain data.
 
-Units: lengths in d, T in g d, strain rate in (g/d)^(1/2), velocity in
-(g d)^(1/2), stresses in particle mass g/d^2 (m = d = g = 1), heat flux in
-m (g d)^(3/2)/d^3, flow rate (particle volume flux per unit width) in d^2 (g d)^(1/2).
+One list of profile fields (``PROFILE_FIELDS``) and one of the complete model's scalars
+(``SCALARS``), each entry with its unit and meaning: :class:`Profiles` and
+:class:`LayerSolution` are built from them, and so are the exports (``io.export``), the
+summaries (``LayerSolution.summary``, what ``fem-chute solve --json`` prints), the checks of
+``solvers.verification.verify_outputs`` and the fuzz table (``validation/fuzz.py``). A new
+field is one entry here and its computation (``fem.outputs``, and ``solvers.simplified`` for
+the (6.4) tier).
+
+Units: particle mass = d = g = 1; lengths in d, T in g d, strain rate in (g/d)^(1/2),
+velocity in (g d)^(1/2), stresses in particle mass g/d^2, heat flux in particle mass
+(g d)^(3/2)/d^3, flow rate (particle volume flux per unit width) in d^2 (g d)^(1/2).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, make_dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
+from .errors import InvalidInputError
 from .scene import Scene
+
+if TYPE_CHECKING:
+    from .fem.simplified import SimplifiedParameters
+    from .fem.space import LayerSpace
 
 
 @dataclass(frozen=True)
-class Profiles:
-    """Fields through the layer at sorted sample points, from the base upwards.
+class Quantity:
+    """A reported quantity: its name, unit and meaning; ``special``: values other than finite
+    numbers that it may take (their meaning is in ``meaning``)."""
 
-    ``m`` is the overburden (mass above the level); ``y`` the height above the
-    base; the free surface m = 0 (y = infinity) is excluded. ``T_star`` and
-    ``strain_rate_star`` are the scaled fields of (7.1) and (7.2).
-    """
+    name: str
+    unit: str
+    meaning: str
+    special: tuple = ()
 
-    m: np.ndarray
-    y: np.ndarray
-    phi: np.ndarray
-    chi: np.ndarray
-    T: np.ndarray
-    strain_rate: np.ndarray
-    velocity: np.ndarray
-    pressure: np.ndarray
-    shear_stress: np.ndarray
-    heat_flux: np.ndarray
-    T_star: np.ndarray
-    strain_rate_star: np.ndarray
+    def admits(self, value) -> bool:
+        """Is ``value`` a finite number or one of the special values?"""
+        if any(value is s or value == s for s in self.special):
+            return True
+        return isinstance(value, (int, float, np.floating, np.integer)) and bool(np.isfinite(value))
 
-    def as_dict(self) -> dict[str, np.ndarray]:
-        return {name: getattr(self, name) for name in self.__dataclass_fields__}
+
+PROFILE_FIELDS = (
+    Quantity("m", "particle masses per d^2", "overburden, the mass above the level (0 at the free surface)"),
+    Quantity("y", "d", "height above the base"),
+    Quantity("phi", "1", "volume fraction"),
+    Quantity("chi", "1", "pair distribution function at contact"),
+    Quantity("T", "g d", "granular temperature"),
+    Quantity("strain_rate", "(g/d)^(1/2)", "strain rate du/dy = G T^(1/2)"),
+    Quantity("velocity", "(g d)^(1/2)", "velocity, from the base condition's slip velocity at the base"),
+    Quantity("pressure", "particle mass g/d^2", "normal stress P = c m"),
+    Quantity("shear_stress", "particle mass g/d^2", "shear stress tan(theta) P"),
+    Quantity("heat_flux", "particle mass (g d)^(3/2)/d^3", "conductive heat flux, upwards"),
+    Quantity("T_star", "1", "scaled temperature T F_o/(c M), eq. 7.1"),
+    Quantity("strain_rate_star", "1", "scaled strain rate, eq. 7.2 corrected"),
+)
+
+SCALARS = (
+    Quantity("theta_deg", "deg", "inclination"),
+    Quantity("phi_o", "1", "bulk volume fraction"),
+    Quantity("chi_o", "1", "bulk pair distribution function"),
+    Quantity("h", "d", "layer height M/phi_o"),
+    Quantity("M", "particle masses per d^2", "hold-up, the mass per unit area"),
+    Quantity("T_base", "g d", "temperature at the base"),
+    Quantity("T_top", "g d", "temperature at the free surface"),
+    Quantity("T_max", "g d", "largest temperature"),
+    Quantity("y_T_max", "d", "height of the largest temperature (inf: at the free surface)", (float("inf"),)),
+    Quantity("phi_base", "1", "volume fraction at the base"),
+    Quantity("chi_base", "1", "pair distribution function at the base"),
+    Quantity("slip_velocity", "(g d)^(1/2)", "velocity of the layer over the base (0: no slip)"),
+    Quantity("flow_rate", "d^2 (g d)^(1/2)", "flow rate Q, the particle volume flux per unit width"),
+    Quantity("mean_velocity", "(g d)^(1/2)", "mean velocity Q/M"),
+    Quantity("surface_velocity", "(g d)^(1/2)", "velocity at the free surface"),
+    Quantity("surface_height", "d", "height where phi = phi_o/2 (None: nowhere)", (None,)),
+    Quantity("froude", "1", "Froude number, mean velocity / (g h cos theta)^(1/2)"),
+)
+
+
+def units(quantities) -> dict[str, str]:
+    """{name: 'unit (meaning)'} of a list of quantities."""
+    return {q.name: f"{q.unit} ({q.meaning})" for q in quantities}
+
+
+def _listing(quantities) -> str:
+    return "\n".join(f"    ``{q.name}`` ({q.unit}): {q.meaning}" for q in quantities)
+
+
+def _as_dict(self) -> dict[str, np.ndarray]:
+    """{field name: array} in the order of ``PROFILE_FIELDS``."""
+    return {q.name: getattr(self, q.name) for q in PROFILE_FIELDS}
+
+
+Profiles = make_dataclass("Profiles", [(q.name, np.ndarray) for q in PROFILE_FIELDS], frozen=True,
+                          namespace={"as_dict": _as_dict, "__module__": __name__})
+Profiles.__doc__ = f"""Fields through the layer at sorted sample points, from the base upwards (the free
+surface m = 0, where y is infinite, excluded); one array per entry of ``PROFILE_FIELDS``:
+
+{_listing(PROFILE_FIELDS)}
+"""
 
 
 @dataclass(frozen=True)
@@ -48,59 +112,163 @@ class ErrorEstimate:
     method: str
 
 
-@dataclass(frozen=True)
-class LayerSolution:
-    """A converged, verified flowing state of the complete model.
+def _status(self) -> str:
+    return "flowing"
 
-    Scalars: ``h`` = M/phi_o and ``M`` (hold-up) in d; ``surface_height``
-    where phi = phi_o/2; ``T_base``, ``T_top`` (at the free surface), ``T_max``
-    and its height ``y_T_max``; ``phi_base``, ``chi_base``; ``flow_rate`` Q and
-    ``mean_velocity`` Q/M; ``surface_velocity``; ``froude`` = mean velocity /
-    (g h cos theta)^(1/2).
+
+def _summary(self) -> dict:
+    """The scalars as plain numbers, with their units, the scene's base, the error estimates,
+    Newton iterations and the verification (for JSON)."""
+    out = {"status": self.status, **{q.name: getattr(self, q.name) for q in SCALARS}, "beta": self.beta,
+           "base": self.scene.base, "n_elements": self.n_elements, "order": self.order,
+           "formulation": self.formulation, "tier": self.tier}
+    out["units"] = units(SCALARS)
+    out["error_estimate"] = dict(self.error_estimate.values)
+    out["error_estimate_method"] = self.error_estimate.method
+    out["newton_iterations"] = int(sum(self.newton_iterations))
+    out["verification"] = self.verification
+    return out
+
+
+LayerSolution = make_dataclass(
+    "LayerSolution",
+    [("scene", Scene), *((q.name, float) for q in SCALARS), ("beta", float), ("profiles", Profiles),
+     ("error_estimate", ErrorEstimate), ("n_elements", int), ("order", int), ("formulation", str),
+     ("newton_iterations", list), ("residual_history", list), ("refinement_history", list),
+     ("verification", dict), ("mesh_nodes", np.ndarray, field(repr=False)), ("tier", str, field(default="complete"))],
+    frozen=True, namespace={"status": property(_status), "summary": _summary, "__module__": __name__})
+LayerSolution.__doc__ = f"""A converged, verified flowing state of the complete model (``solvers.layer.solve``).
+
+Scalars (``SCALARS``):
+
+{_listing(SCALARS)}
+
+and ``beta`` (the scene's), ``profiles`` (:class:`Profiles`), ``error_estimate`` (of the
+requested scalars), ``n_elements``, ``order``, ``formulation``, the Newton iterations and
+residual histories of every solve, the adaptive cycles (``refinement_history``), the checks
+passed (``verification``) and the final mesh's nodes in m (``mesh_nodes``).
+"""
+
+
+@dataclass(frozen=True)
+class HStopResult:
+    """The minimum flowing thickness and how it was found (lengths in d).
+
+    ``h_stop`` is the continuation value (for the complete model M_stop/phi_o, the
+    height used everywhere else; ``compacted_thickness`` = M_stop/phi_c is the
+    thickness of the jammed layer at the stop). ``closed_form`` and ``eigenproblem``
+    are the linear-limit values; ``branch`` lists the continuation points
+    (h, amplitude) towards the stop.
     """
 
-    scene: Scene
-    theta_deg: float
-    phi_o: float
-    chi_o: float
-    h: float
-    M: float
-    beta: float
-    T_base: float
-    T_top: float
-    T_max: float
-    y_T_max: float
-    phi_base: float
-    chi_base: float
-    flow_rate: float
-    mean_velocity: float
-    surface_velocity: float
-    surface_height: float | None
-    froude: float
-    profiles: Profiles
+    model: str
+    h_stop: float
+    error_estimate: float
+    method: str
+    closed_form: float          # nan where the branch ends at a fold (no linear-limit stop)
+    eigenproblem: float
+    M_stop: float | None = None
+    compacted_thickness: float | None = None
+    parameters: dict = field(default_factory=dict)
+    branch: list = field(default_factory=list, repr=False)
+    seconds: float = 0.0
+
+    @property
+    def relative_difference(self) -> float:
+        """|h_stop - closed form| / closed form."""
+        return abs(self.h_stop - self.closed_form) / self.closed_form
+
+    def summary(self) -> dict:
+        return {"model": self.model, "h_stop": self.h_stop, "error_estimate": self.error_estimate,
+                "method": self.method, "closed_form": self.closed_form, "eigenproblem": self.eigenproblem,
+                "relative_difference": self.relative_difference, "M_stop": self.M_stop,
+                "compacted_thickness": self.compacted_thickness, "seconds": self.seconds, **self.parameters}
+
+
+#: how far outside [0, 1] a depth Y* may lie by rounding (m/M at the base) and still be evaluated
+ROUNDING = 1e-12
+
+
+@dataclass(frozen=True)
+class SimplifiedSolution:
+    """A converged solution of the simplified equation (6.4) (``solvers.simplified``).
+
+    ``Y_star`` (from the base, Y* = 1, to the free surface, Y* = 0), ``v`` and
+    ``dv`` (= dv/dY*) at sample points; ``T_star`` = v^2, ``strain_rate_star`` = v.
+    Scalars v(0), v(1), max v, and the Richardson error estimate of each. ``profiles``
+    holds the physical fields when solved for a scene (else None).
+    """
+
+    parameters: SimplifiedParameters
+    Y_star: np.ndarray
+    v: np.ndarray
+    dv: np.ndarray
+    v_top: float
+    v_base: float
+    v_max: float
+    Y_star_max: float
     error_estimate: ErrorEstimate
     n_elements: int
     order: int
-    formulation: str
     newton_iterations: list[int]
-    residual_history: list[list[float]]
-    refinement_history: list[dict]
-    verification: dict
-    mesh_nodes: np.ndarray = field(repr=False)
-    tier: str = "complete"
+    profiles: Profiles | None = None
+    flow_rate: float | None = None
+    space: LayerSpace = field(default=None, repr=False)
+    dofs: np.ndarray = field(default=None, repr=False)
+    tier: str = "simplified"
 
     @property
-    def status(self) -> str:
-        return "flowing"
+    def T_star(self) -> np.ndarray:
+        return self.v**2
+
+    @property
+    def strain_rate_star(self) -> np.ndarray:
+        return self.v
+
+    def v_at(self, Y_star) -> np.ndarray:
+        """v at depths Y* in [0, 1] (the finite element function itself). Values within 1e-12
+        outside are taken as the end points: a depth m/M computed at the base rounds to 1 + eps."""
+        Y = np.asarray(Y_star, dtype=float)
+        if not np.all(np.isfinite(Y)) or np.any((Y < -ROUNDING) | (Y > 1 + ROUNDING)):
+            raise InvalidInputError(f"Y* must lie in [0, 1], got values in [{np.min(Y):.17g}, {np.max(Y):.17g}]")
+        Y = np.clip(Y, 0.0, 1.0)
+        return (self.space.evaluation_matrix(Y.ravel()) @ self.dofs).reshape(Y.shape)
+
+
+@dataclass(frozen=True)
+class TierDecision:
+    """One tier considered: its relative error estimate per quantity and whether it met the tolerance."""
+
+    tier: str
+    estimate: dict
+    accepted: bool
+    reason: str
+
+
+@dataclass(frozen=True)
+class TieredResult:
+    """The answer of the cheapest adequate tier (``solvers.tiers.solve``).
+
+    ``values``: the requested scalars (units of :class:`LayerSolution`); ``error_estimate``:
+    their estimated relative errors; ``tier`` and ``reason``: which tier answered and why;
+    ``decisions``: every tier considered, in order; ``solution``: the tier's own result
+    (``LayerSolution`` for the complete model, ``SimplifiedSolution`` for (6.4), None for the
+    closed forms); ``seconds``: wall time.
+    """
+
+    scene: Scene
+    tolerance: float
+    quantities: tuple
+    tier: str
+    values: dict
+    error_estimate: dict
+    reason: str
+    decisions: list = field(default_factory=list)
+    solution: object = field(default=None, repr=False)
+    seconds: float = 0.0
 
     def summary(self) -> dict:
-        """The scalars as plain numbers (for JSON)."""
-        keys = ("theta_deg", "phi_o", "chi_o", "h", "M", "beta", "T_base", "T_top", "T_max", "y_T_max",
-                "phi_base", "chi_base", "flow_rate", "mean_velocity", "surface_velocity", "surface_height",
-                "froude", "n_elements", "order", "formulation", "tier")
-        out = {"status": self.status, **{k: getattr(self, k) for k in keys}}
-        out["error_estimate"] = dict(self.error_estimate.values)
-        out["error_estimate_method"] = self.error_estimate.method
-        out["newton_iterations"] = int(sum(self.newton_iterations))
-        out["verification"] = self.verification
-        return out
+        return {"tier": self.tier, "reason": self.reason, "tolerance": self.tolerance, "values": dict(self.values),
+                "error_estimate": dict(self.error_estimate), "seconds": self.seconds,
+                "decisions": [{"tier": d.tier, "estimate": d.estimate, "accepted": d.accepted, "reason": d.reason}
+                              for d in self.decisions]}

@@ -118,6 +118,7 @@ def flatten_solution(solution: LayerSolution) -> dict:
     estimates = summary.pop("error_estimate")
     verification = summary.pop("verification")
     summary.pop("error_estimate_method")
+    summary.pop("units")
     out = {**summary, **{f"error_{k}": v for k, v in estimates.items()}}
     out["verification_passed"] = bool(verification.get("passed"))
     return out

@@ -134,3 +134,24 @@ def test_the_robin_base_is_the_default_and_a_number_means_robin():
     assert wall.flux_parameter_derivative(b, "beta") == 2.0 * 0.5**1.5
     with pytest.raises(InvalidInputError, match="no parameter"):
         wall.with_parameters(e_w=0.9)
+
+
+def test_a_new_wall_solves_end_to_end_with_its_slip(slipping):
+    """solve() on the registered test wall (no other module knows it): the velocity starts from the
+    slip velocity, which satisfies the wall shear stress relation, and the energy balance closes
+    only with the slip work (here larger than the wall's dissipation: the wall energises)."""
+    from fem_chute.solvers.layer import solve
+
+    solution = solve(Scene(base="slipping", beta=1.0), max_seconds=60)
+    v, P, M = solution.verification, solution.profiles, solution.M
+    assert v["passed"] and v["energy_balance"] <= 1e-10
+    assert v["slip_work"] > v["wall_dissipation"] > 0
+    production = v["production_minus_dissipation"]
+    assert production == pytest.approx(v["wall_dissipation"] - v["slip_work"], rel=1e-9)
+    assert abs(production - v["wall_dissipation"]) > 0.5 * v["slip_work"]
+    u, tan = solution.slip_velocity, np.tan(np.radians(solution.theta_deg))
+    r = rheology(solution.scene.material, tan, chi=np.array([solution.chi_base]))
+    sigma = tan * 6.0 * np.cos(np.radians(solution.theta_deg)) / np.pi * M       # the base shear stress
+    assert u > 0 and P.velocity[0] == u and solution.summary()["slip_velocity"] == u
+    assert SLIP * float(r.phi.val[0]) * solution.chi_base * np.sqrt(solution.T_base) * u == pytest.approx(sigma, rel=1e-12)
+    assert solution.flow_rate > M * u and solution.mean_velocity == pytest.approx(solution.flow_rate / M, rel=1e-14)

@@ -51,8 +51,6 @@ MODELS = ("partially-rough", "rough")
 PAIRS = ("torquato", "carnahan-starling")
 BOX = {"e_n": (0.3, 0.99), "e_t": (-1.0, 1.0), "phi_o": (0.3, 0.635), "h": (1.0, 1e4), "beta": (-2.0, 100.0),
        "theta_deg": (0.5, 60.0)}
-SCALARS = ("theta_deg", "phi_o", "chi_o", "h", "M", "T_base", "T_top", "T_max", "y_T_max", "phi_base",
-           "chi_base", "flow_rate", "mean_velocity", "surface_velocity", "froude")
 NO_FLOW_REASONS = ("below_h_stop", "no_boundary_layer", "beyond_fold", "stress_ratio_unattainable",
                    "no_bulk_state")
 RESULTS = Path(__file__).resolve().parent / "results"
@@ -91,16 +89,17 @@ def sample_scene(seed: int, index: int) -> dict:
 def check_solution(solution) -> tuple[bool, str]:
     """A returned solution: verification passed, every scalar and profile finite, T > 0,
     0 < phi < phi_c, heights increasing from y = 0, no slip at the base, hold-up consistent."""
+    from fem_chute.results import SCALARS
+
     problems = []
     v = solution.verification
     if not v.get("passed"):
         problems.append("verification not passed")
-    for name in SCALARS:
-        value = getattr(solution, name)
-        if not (isinstance(value, float | int) and math.isfinite(value)) and not (name == "y_T_max" and value == math.inf):
-            problems.append(f"{name} = {value!r}")
-    if solution.surface_height is not None and not math.isfinite(solution.surface_height):
-        problems.append(f"surface_height = {solution.surface_height!r}")
+    for q in SCALARS:     # each finite, or a special value it documents (y_T_max inf, surface_height None)
+        value = getattr(solution, q.name)
+        if not (isinstance(value, float | int) and math.isfinite(value)) and not any(value is s or value == s
+                                                                                     for s in q.special):
+            problems.append(f"{q.name} = {value!r}")
     for name, array in solution.profiles.as_dict().items():
         if not np.all(np.isfinite(array)):
             problems.append(f"profile {name} not finite")
@@ -112,8 +111,8 @@ def check_solution(solution) -> tuple[bool, str]:
         problems.append("phi outside (0, phi_c)")
     if not (P.y[0] == 0.0 and np.all(np.diff(P.y) > 0)):
         problems.append("heights not increasing from the base")
-    if P.velocity[0] != 0.0:
-        problems.append(f"velocity at the base {P.velocity[0]!r}")
+    if P.velocity[0] != solution.slip_velocity:
+        problems.append(f"velocity at the base {P.velocity[0]!r}, slip velocity {solution.slip_velocity!r}")
     if not abs(solution.M - solution.h * solution.phi_o) <= 1e-12 * solution.M:
         problems.append("M != h phi_o")
     if solution.beta > 0:      # a flowing state can never lie below the energy bound on h_stop

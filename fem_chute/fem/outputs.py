@@ -15,7 +15,6 @@ stays bounded as phi -> 0). Heat flux (upward): q = -K dT/dy = K_phi T^(1/2) phi
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from functools import cached_property
 
 import numpy as np
@@ -23,25 +22,9 @@ from scipy.optimize import brentq, minimize_scalar
 
 from ..physics.constitutive import rheology
 from ..physics.dual import value
+from ..results import PROFILE_FIELDS, Profiles
 
 _GAUSS_X, _GAUSS_W = np.polynomial.legendre.leggauss(12)
-
-
-@dataclass(frozen=True)
-class LayerFields:
-    """Pointwise fields at sorted sample points xi (all in the paper's units)."""
-
-    xi: np.ndarray
-    m: np.ndarray
-    y: np.ndarray
-    phi: np.ndarray
-    chi: np.ndarray
-    T: np.ndarray
-    strain_rate: np.ndarray
-    velocity: np.ndarray
-    pressure: np.ndarray
-    shear_stress: np.ndarray
-    heat_flux: np.ndarray
 
 
 class Evaluator:
@@ -125,8 +108,9 @@ class Evaluator:
         pts = np.concatenate([[xi], nodes[nodes > xi]])
         return float(self.p.mass * self.cumulative_from_base(pts, lambda chi, T, phi, G: 1.0 / phi)[0])
 
-    def fields(self, per_element: int | None = None) -> LayerFields:
-        """All profiles at the vertices and interior sample points, free surface excluded."""
+    def fields(self, per_element: int | None = None) -> dict[str, np.ndarray]:
+        """The profile fields of ``results.PROFILE_FIELDS`` but the scaled ones, and ``xi``, at the
+        vertices and interior sample points from the free surface (excluded) down."""
         sampler = self.space.sampler(per_element)
         xi = sampler.points[1:]       # y is infinite at xi = 0 (the free surface)
         chi, T = self.at(xi)
@@ -137,10 +121,16 @@ class Evaluator:
         y = M * self.cumulative_from_base(xi, lambda c, t, ph, g: 1.0 / ph)
         u = self.slip_velocity + M * self.cumulative_from_base(xi, lambda c, t, ph, g: g * np.sqrt(t) / ph)
         pressure = self.p.c * M * xi
-        return LayerFields(xi=xi, m=M * xi, y=y, phi=phi, chi=chi, T=T, strain_rate=G * np.sqrt(T),
-                           velocity=u, pressure=pressure, shear_stress=self.p.tan_theta * pressure,
-                           heat_flux=K * np.sqrt(T) * phi * dT)
+        return dict(xi=xi, m=M * xi, y=y, phi=phi, chi=chi, T=T, strain_rate=G * np.sqrt(T), velocity=u,
+                    pressure=pressure, shear_stress=self.p.tan_theta * pressure, heat_flux=K * np.sqrt(T) * phi * dT)
 
     def surface_velocity(self) -> float:
         return float(self.slip_velocity + self.p.mass * self.cumulative_from_base(
             self.space.nodes, lambda c, t, ph, g: g * np.sqrt(t) / ph)[0])
+
+
+def base_upwards(fields: dict, T_scale: float, strain_rate_scale: float) -> Profiles:
+    """Profiles from ``Evaluator.fields``: the scaled fields T* = T/T_scale (7.1) and
+    strain_rate* = strain_rate/strain_rate_scale (7.2) added, every array from the base upwards."""
+    scaled = {**fields, "T_star": fields["T"] / T_scale, "strain_rate_star": fields["strain_rate"] / strain_rate_scale}
+    return Profiles(**{q.name: scaled[q.name][::-1] for q in PROFILE_FIELDS})

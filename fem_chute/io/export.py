@@ -9,7 +9,8 @@ diameters d -- y is the paper's wall-normal coordinate (figure 1) -- and
 the overburden ``m`` included. (scikit-fem's own ``save`` writes 1D points
 with one component, which VTK readers reject.)
 
-Units of the fields (particle mass = d = g = 1) are in :data:`PROFILE_UNITS`.
+Units of the fields (particle mass = d = g = 1) are in :data:`PROFILE_UNITS`, from
+``results.PROFILE_FIELDS``.
 """
 
 from __future__ import annotations
@@ -23,23 +24,11 @@ import meshio
 import numpy as np
 
 from ..errors import InvalidInputError
-from ..results import LayerSolution, Profiles
+from ..results import PROFILE_FIELDS, LayerSolution, Profiles, units
 from .jsonio import write_json
 
-PROFILE_UNITS = {
-    "m": "particle masses per d^2 (overburden, 0 at the free surface)",
-    "y": "d (height above the base)",
-    "phi": "1 (volume fraction)",
-    "chi": "1 (pair distribution function at contact)",
-    "T": "g d",
-    "strain_rate": "(g/d)^(1/2)",
-    "velocity": "(g d)^(1/2) (no slip at the base)",
-    "pressure": "particle mass g/d^2",
-    "shear_stress": "particle mass g/d^2",
-    "heat_flux": "particle mass (g d)^(3/2)/d^3 (upwards)",
-    "T_star": "1 (eq. 7.1)",
-    "strain_rate_star": "1 (eq. 7.2)",
-}
+#: {field: 'unit (meaning)'} of every profile field
+PROFILE_UNITS = units(PROFILE_FIELDS)
 
 FORMATS = ("vtu", "xdmf", "csv", "json")
 
@@ -119,8 +108,7 @@ def read_profile_json(path: str | os.PathLike) -> ProfileData:
     path = Path(path)
     try:
         content = json.loads(path.read_text(encoding="utf-8"))
-        arrays = {name: np.asarray(content["profiles"][name], dtype=float)
-                  for name in Profiles.__dataclass_fields__}
+        arrays = {q.name: np.asarray(content["profiles"][q.name], dtype=float) for q in PROFILE_FIELDS}
         return ProfileData(Profiles(**arrays), content["summary"], content["scene"])
     except FileNotFoundError:
         raise InvalidInputError(f"profile file {str(path)!r} does not exist") from None

@@ -26,7 +26,6 @@ solved as a finite element eigenproblem (``linear_limit_length``).
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.linalg
@@ -41,46 +40,12 @@ from ..physics.base import BaseCondition, as_base
 from ..physics.bulk import bulk_state, dense_limit
 from ..physics.hstop import J01, dense_limit_hstop, simplified_hstop
 from ..physics.material import Material
+from ..results import HStopResult
 from ..scene import Scene
 from .bordered import BranchPoint, branch_point, follow_amplitude
 from .layer_setup import asymptotic_guess, setup
 from .newton import newton
 from .routes import FOLD, STRESS_LIMIT, BranchEnd, follow, solve_on
-
-
-@dataclass(frozen=True)
-class HStopResult:
-    """The minimum flowing thickness and how it was found (lengths in d).
-
-    ``h_stop`` is the continuation value (for the complete model M_stop/phi_o, the
-    height used everywhere else; ``compacted_thickness`` = M_stop/phi_c is the
-    thickness of the jammed layer at the stop). ``closed_form`` and ``eigenproblem``
-    are the linear-limit values; ``branch`` lists the continuation points
-    (h, amplitude) towards the stop.
-    """
-
-    model: str
-    h_stop: float
-    error_estimate: float
-    method: str
-    closed_form: float          # nan where the branch ends at a fold (no linear-limit stop)
-    eigenproblem: float
-    M_stop: float | None = None
-    compacted_thickness: float | None = None
-    parameters: dict = field(default_factory=dict)
-    branch: list = field(default_factory=list, repr=False)
-    seconds: float = 0.0
-
-    @property
-    def relative_difference(self) -> float:
-        """|h_stop - closed form| / closed form."""
-        return abs(self.h_stop - self.closed_form) / self.closed_form
-
-    def summary(self) -> dict:
-        return {"model": self.model, "h_stop": self.h_stop, "error_estimate": self.error_estimate,
-                "method": self.method, "closed_form": self.closed_form, "eigenproblem": self.eigenproblem,
-                "relative_difference": self.relative_difference, "M_stop": self.M_stop,
-                "compacted_thickness": self.compacted_thickness, "seconds": self.seconds, **self.parameters}
 
 
 def _dissipative(beta) -> float:

@@ -38,10 +38,10 @@ import numpy as np
 from ..errors import ConvergenceError, FemChuteError, InvalidInputError, SolveTimeout, StressRatioUnattainable, check_range
 from ..fem.equations import LayerEquations
 from ..fem.mesh import initial_mesh, subdivide
-from ..fem.outputs import Evaluator
+from ..fem.outputs import Evaluator, base_upwards
 from ..fem.space import LayerSpace
 from ..physics.bulk import BulkState
-from ..results import ErrorEstimate, LayerSolution, Profiles
+from ..results import SCALARS, ErrorEstimate, LayerSolution
 from ..scene import Scene
 from .layer_setup import LayerSetup, setup
 from .newton import time_limit
@@ -241,7 +241,8 @@ def _height_of_maximum(evaluator, space, xi_max: float) -> float:
 
 
 def package(s: LayerSetup, equations, x, estimate, work: _Work, cycles, verification: dict) -> LayerSolution:
-    """The final solution's profiles and scalars with their estimates, the outputs themselves checked."""
+    """The final solution's profiles and every scalar of ``results.SCALARS`` with the estimates, the
+    outputs themselves checked."""
     state, scene, p = s.state, s.scene, equations.parameters
     evaluator = Evaluator(equations, x)
     f = evaluator.fields()
@@ -249,35 +250,28 @@ def package(s: LayerSetup, equations, x, estimate, work: _Work, cycles, verifica
     space = equations.space
     T_scale = p.c * s.mass / state.F                        # (7.1): T = T* c M / F_o
     strain_scale = state.G * np.sqrt(T_scale)               # (7.2) corrected: gamma = gamma* G_o (c M/F_o)^(1/2)
-    profiles = Profiles(m=f.m[::-1], y=f.y[::-1], phi=f.phi[::-1], chi=f.chi[::-1], T=f.T[::-1],
-                        strain_rate=f.strain_rate[::-1], velocity=f.velocity[::-1], pressure=f.pressure[::-1],
-                        shear_stress=f.shear_stress[::-1], heat_flux=f.heat_flux[::-1],
-                        T_star=f.T[::-1] / T_scale, strain_rate_star=f.strain_rate[::-1] / strain_scale)
+    profiles = base_upwards(f, T_scale, strain_scale)
     sampler = space.sampler(max(space.order, 2))
     T_max, xi_max = evaluator.maximum_temperature(sampler.points, sampler.values(equations.temperature_dofs(x)))
     flow = evaluator.flow_rate()
-    surface = evaluator.level_of_density(0.5 * state.phi_o, f.xi, f.phi)
+    surface = evaluator.level_of_density(0.5 * state.phi_o, f["xi"], f["phi"])
     h = s.mass / state.phi_o
     mean_velocity = flow / s.mass
-    solution = LayerSolution(
-        scene=scene, theta_deg=state.theta_deg, phi_o=state.phi_o, chi_o=state.chi_o, h=h, M=s.mass,
-        beta=scene.beta, T_base=T_b, T_top=equations.top_values(x)[1], T_max=T_max,
-        y_T_max=_height_of_maximum(evaluator, space, xi_max),
-        phi_base=float(scene.material.pair.phi(chi_b)), chi_base=chi_b,
+    scalars = dict(
+        theta_deg=state.theta_deg, phi_o=state.phi_o, chi_o=state.chi_o, h=h, M=s.mass, T_base=T_b,
+        T_top=equations.top_values(x)[1], T_max=T_max, y_T_max=_height_of_maximum(evaluator, space, xi_max),
+        phi_base=float(scene.material.pair.phi(chi_b)), chi_base=chi_b, slip_velocity=evaluator.slip_velocity,
         flow_rate=flow, mean_velocity=mean_velocity, surface_velocity=evaluator.surface_velocity(),
         surface_height=None if surface is None else evaluator.height_above_base(surface),
-        froude=mean_velocity / np.sqrt(h * np.cos(state.theta)), profiles=profiles,
+        froude=mean_velocity / np.sqrt(h * np.cos(state.theta)))
+    solution = LayerSolution(
+        scene=scene, **{q.name: scalars[q.name] for q in SCALARS}, beta=scene.beta, profiles=profiles,
         error_estimate=ErrorEstimate(estimate, f"p-hierarchical: |q_p - q_(p+1)| from a re-solve with degree "
                                                f"{space.order + 1} on the same mesh (p = {space.order})"),
         n_elements=space.n_elements, order=space.order, formulation=scene.formulation,
-        newton_iterations=list(work.iterations),
-        residual_history=[list(h_) for h_ in work.histories], refinement_history=cycles,
-        verification=verification, mesh_nodes=space.nodes * s.mass)
-    outputs = {name: getattr(solution, name) for name in ("theta_deg", "phi_o", "chi_o", "h", "M", "T_base", "T_top",
-                                                          "T_max", "y_T_max", "phi_base", "chi_base", "flow_rate",
-                                                          "mean_velocity", "surface_velocity", "surface_height",
-                                                          "froude")}
+        newton_iterations=list(work.iterations), residual_history=[list(h_) for h_ in work.histories],
+        refinement_history=cycles, verification=verification, mesh_nodes=space.nodes * s.mass)
     estimates = {f"error_estimate[{k}]": v for k, v in estimate.items()}
-    verification.update(verify_outputs({**outputs, **estimates}, profiles.as_dict(), phi_c=scene.material.pair.phi_c,
+    verification.update(verify_outputs({**scalars, **estimates}, profiles.as_dict(), phi_c=scene.material.pair.phi_c,
                                        mass=s.mass, x=x))
     return solution

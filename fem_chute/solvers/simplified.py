@@ -24,7 +24,7 @@ max v is below ``rtol`` (relative). Below h_stop (beta > 0, the closed form of
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, replace
+from dataclasses import replace
 
 import numpy as np
 from scipy.optimize import minimize_scalar
@@ -36,7 +36,7 @@ from ..fem.space import LayerSpace
 from ..physics.asymptotics import composite_scaled_temperature, robin_constant
 from ..physics.base import Robin
 from ..physics.hstop import simplified_hstop
-from ..results import ErrorEstimate, Profiles
+from ..results import ErrorEstimate, Profiles, SimplifiedSolution
 from ..scene import Scene, bulk_for
 from .continuation import natural_continuation
 from .newton import newton
@@ -44,54 +44,6 @@ from .top_layer import top_layer_w
 
 MAX_REFINEMENTS = 12
 SCALARS = ("v_top", "v_base", "v_max")
-#: how far outside [0, 1] a depth Y* may lie by rounding (m/M at the base) and still be evaluated
-ROUNDING = 1e-12
-
-
-@dataclass(frozen=True)
-class SimplifiedSolution:
-    """A converged solution of (6.4).
-
-    ``Y_star`` (from the base, Y* = 1, to the free surface, Y* = 0), ``v`` and
-    ``dv`` (= dv/dY*) at sample points; ``T_star`` = v^2, ``strain_rate_star`` = v.
-    Scalars v(0), v(1), max v, and the Richardson error estimate of each. ``profiles`` holds the physical fields
-    when solved for a scene (else None).
-    """
-
-    parameters: SimplifiedParameters
-    Y_star: np.ndarray
-    v: np.ndarray
-    dv: np.ndarray
-    v_top: float
-    v_base: float
-    v_max: float
-    Y_star_max: float
-    error_estimate: ErrorEstimate
-    n_elements: int
-    order: int
-    newton_iterations: list[int]
-    profiles: Profiles | None = None
-    flow_rate: float | None = None
-    space: LayerSpace = field(default=None, repr=False)
-    dofs: np.ndarray = field(default=None, repr=False)
-    tier: str = "simplified"
-
-    @property
-    def T_star(self) -> np.ndarray:
-        return self.v**2
-
-    @property
-    def strain_rate_star(self) -> np.ndarray:
-        return self.v
-
-    def v_at(self, Y_star) -> np.ndarray:
-        """v at depths Y* in [0, 1] (the finite element function itself). Values within 1e-12
-        outside are taken as the end points: a depth m/M computed at the base rounds to 1 + eps."""
-        Y = np.asarray(Y_star, dtype=float)
-        if not np.all(np.isfinite(Y)) or np.any((Y < -ROUNDING) | (Y > 1 + ROUNDING)):
-            raise InvalidInputError(f"Y* must lie in [0, 1], got values in [{np.min(Y):.17g}, {np.max(Y):.17g}]")
-        Y = np.clip(Y, 0.0, 1.0)
-        return (self.space.evaluation_matrix(Y.ravel()) @ self.dofs).reshape(Y.shape)
 
 
 def mesh_for(parameters: SimplifiedParameters, resolution: float = 2.0):

@@ -39,7 +39,7 @@ beta_fold - which no cheap tier detects: there the complete model always answers
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 from scipy.optimize import minimize_scalar
@@ -50,6 +50,7 @@ from ..physics.asymptotics import composite_temperature
 from ..physics.base import Robin
 from ..physics.hstop import dense_limit_hstop, simplified_hstop
 from ..physics.normal_stress import density_for_normal_stress
+from ..results import TierDecision, TieredResult
 from ..scene import QUANTITIES, Scene
 from . import layer, simplified
 from .layer_setup import LayerSetup, setup
@@ -62,45 +63,6 @@ SIMPLIFIED_MODEL_ERROR = {"T_base": 5.0, "T_max": 5.0, "chi_base": 12.0, "flow_r
 NEAR_STOP_FACTOR = 3.0
 #: the complete tier runs ``layer.solve`` at rtol = tolerance / COMPLETE_SAFETY
 COMPLETE_SAFETY = 3.0
-
-
-@dataclass(frozen=True)
-class TierDecision:
-    """One tier considered: its relative error estimate per quantity and whether it met the tolerance."""
-
-    tier: str
-    estimate: dict
-    accepted: bool
-    reason: str
-
-
-@dataclass(frozen=True)
-class TieredResult:
-    """The answer of the cheapest adequate tier.
-
-    ``values``: the requested scalars (units of ``results.LayerSolution``); ``error_estimate``:
-    their estimated relative errors; ``tier`` and ``reason``: which tier answered and why;
-    ``decisions``: every tier considered, in order; ``solution``: the tier's own result
-    (``LayerSolution`` for the complete model, ``SimplifiedSolution`` for (6.4), None for the
-    closed forms); ``seconds``: wall time.
-    """
-
-    scene: Scene
-    tolerance: float
-    quantities: tuple
-    tier: str
-    values: dict
-    error_estimate: dict
-    reason: str
-    decisions: list = field(default_factory=list)
-    solution: object = field(default=None, repr=False)
-    seconds: float = 0.0
-
-    def summary(self) -> dict:
-        return {"tier": self.tier, "reason": self.reason, "tolerance": self.tolerance, "values": dict(self.values),
-                "error_estimate": dict(self.error_estimate), "seconds": self.seconds,
-                "decisions": [{"tier": d.tier, "estimate": d.estimate, "accepted": d.accepted, "reason": d.reason}
-                              for d in self.decisions]}
 
 
 @dataclass(frozen=True)

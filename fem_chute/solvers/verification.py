@@ -51,6 +51,7 @@ from ..errors import ConvergenceError, StressRatioUnattainable
 from ..fem.forms import coefficients_of
 from ..physics.base import BaseState
 from ..physics.constitutive import rheology
+from ..results import SCALARS, Quantity
 
 #: relative residual of each equation, base condition, mass and energy balance
 TOLERANCE = 1e-8
@@ -172,17 +173,16 @@ def verify(equations, x) -> dict:
 def verify_outputs(scalars: dict, profiles: dict, *, phi_c: float, mass: float, x=None) -> dict:
     """Check the derived scalars and profiles of a solution; raise ConvergenceError if any fails.
 
-    ``scalars`` maps names to numbers (``y_T_max`` may be inf: the maximum at the free
-    surface; ``surface_height`` may be None); ``profiles`` maps names to arrays from the
-    base upwards (``y``, ``T``, ``phi``, ``velocity``, ...).
+    ``scalars`` maps names to numbers: the entries of ``results.SCALARS`` (each finite or one
+    of its special values: ``y_T_max`` inf, ``surface_height`` None) and any other (error
+    estimates), which must be finite; ``profiles`` maps names to arrays from the base upwards
+    (``y``, ``T``, ``phi``, ``velocity``, ...), the velocity starting from ``slip_velocity``
+    (0 where not given: no slip).
     """
     failures = []
+    quantities = {q.name: q for q in SCALARS}
     for name, value in scalars.items():
-        if value is None and name == "surface_height":
-            continue
-        if name == "y_T_max" and value == float("inf"):
-            continue
-        if not (isinstance(value, (int, float, np.floating, np.integer)) and math.isfinite(float(value))):
+        if not quantities.get(name, Quantity(name, "", "")).admits(value):
             failures.append(f"{name} = {value!r}")
     for name, array in profiles.items():
         if not np.all(np.isfinite(array)):
@@ -193,8 +193,10 @@ def verify_outputs(scalars: dict, profiles: dict, *, phi_c: float, mass: float, 
     else:
         if not (y[0] == 0.0 and np.all(np.diff(y) > 0)):
             failures.append("heights not strictly increasing from y = 0 at the base")
-        if u[0] != 0.0:
-            failures.append(f"no slip violated: u(0) = {u[0]!r}")
+        slip = scalars.get("slip_velocity", 0.0)
+        if u[0] != slip:
+            failures.append(f"no slip violated: u(0) = {u[0]!r}" if slip == 0.0 else
+                            f"u(0) = {u[0]!r} is not the slip velocity {slip!r}")
         if not np.all(np.diff(u) >= 0):
             failures.append("velocity decreases upwards somewhere")
     if not np.all(T > 0):
@@ -207,4 +209,5 @@ def verify_outputs(scalars: dict, profiles: dict, *, phi_c: float, mass: float, 
     if failures:
         raise ConvergenceError("the solution's outputs failed verification: " + ", ".join(failures),
                                parameters={"failures": failures}, last_iterate=None if x is None else np.array(x))
-    return {"outputs_finite": True, "heights_increasing": True, "no_slip": True, "velocity_monotone": True}
+    return {"outputs_finite": True, "heights_increasing": True, "no_slip": scalars.get("slip_velocity", 0.0) == 0.0,
+            "velocity_starts_at_the_slip_velocity": True, "velocity_monotone": True}
