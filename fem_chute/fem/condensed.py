@@ -27,11 +27,10 @@ from dataclasses import dataclass, field, fields
 
 import numpy as np
 
-from ..errors import StressRatioUnattainable
 from ..physics.base import BaseState
 from ..physics.dual import Dual
 from ..physics.normal_stress import density_for_normal_stress
-from .equations import LayerParameters
+from .equations import LayerForm, LayerParameters
 from .forms import (CondensedCoefficients, base_term, condensed_point_coefficients, energy_coefficient_change,
                     energy_jacobian_T, energy_mass_derivative, energy_residual)
 from .space import LayerSpace
@@ -41,7 +40,7 @@ _T, _M = np.eye(2)
 
 
 @dataclass
-class CondensedLayerEquations:
+class CondensedLayerEquations(LayerForm):
     """Residual and exact Jacobian in T alone; chi follows pointwise from the momentum balance."""
 
     space: LayerSpace
@@ -50,6 +49,7 @@ class CondensedLayerEquations:
 
     def __post_init__(self):
         self.n_unknowns = self.space.N
+        self.T_slice = slice(0, self.space.N)
         self.xi_q = self.space.tables.x
 
     def with_parameters(self, **changes) -> "CondensedLayerEquations":
@@ -122,11 +122,7 @@ class CondensedLayerEquations:
         if not (np.all(np.isfinite(x)) and np.all(x[self.space.vertex_dofs] > 0)
                 and np.all(self.space.tables.values(x)[0] > 0)):
             return False
-        try:
-            self._state(x)
-        except StressRatioUnattainable:
-            return False
-        return True
+        return self._evaluable(x)
 
     def scale(self, x) -> np.ndarray:
         """|T| at vertex/Lagrange DOFs; the element's vertex size for hierarchical bubbles."""
@@ -191,16 +187,6 @@ class CondensedLayerEquations:
         d = np.zeros(self.space.N)
         d[i] = p.base.flux_parameter_derivative(self._base_state(s), name) / p.mass
         return d
-
-    def amplitude_functional(self, kind: str) -> np.ndarray:
-        ell = np.zeros(self.n_unknowns)
-        if kind == "base_temperature":
-            ell[self.space.base_dof] = 1.0
-        elif kind == "mean_temperature":
-            ell[:] = self.space.integrals
-        else:
-            raise ValueError(f"unknown amplitude {kind!r}")
-        return ell
 
 
 @dataclass(frozen=True)

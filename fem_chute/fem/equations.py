@@ -12,6 +12,7 @@ import numpy as np
 
 from ..errors import StressRatioUnattainable
 from ..physics.base import BaseCondition, BaseState, as_base
+from ..physics.constitutive import stress_ratio_discriminant
 from ..physics.dual import Dual
 from ..physics.material import Material
 from .forms import (PointCoefficients, base_term, energy_coefficient_change, energy_jacobian_T,
@@ -66,8 +67,43 @@ class LayerParameters:
         return self.tan_theta * self.c * self.mass
 
 
+class LayerForm:
+    """What the mixed and condensed equations share: the amplitudes that parameterise a branch in
+    continuation and the distance of a state from the end of the principal root of (3.6).
+    Subclasses have ``space``, ``parameters``, ``n_unknowns``, ``T_slice`` (where the T DOFs are
+    in x), ``quadrature_fields(x)`` and ``_state(x)``."""
+
+    def amplitude_functional(self, kind: str) -> np.ndarray:
+        """A linear functional ell with ell . x = the base temperature ('base_temperature')
+        or the mass-averaged temperature int_0^1 T dxi ('mean_temperature')."""
+        ell = np.zeros(self.n_unknowns)
+        T_part = ell[self.T_slice]
+        if kind == "base_temperature":
+            T_part[self.space.base_dof] = 1.0
+        elif kind == "mean_temperature":
+            T_part[:] = self.space.integrals
+        else:
+            raise ValueError(f"unknown amplitude {kind!r}")
+        return ell
+
+    def _evaluable(self, x) -> bool:
+        """Do the coefficients exist at x (a real root of (3.6) everywhere)? They are memoised on the
+        space for the residual and Jacobian at the same x."""
+        try:
+            self._state(x)
+        except StressRatioUnattainable:
+            return False
+        return True
+
+    def stress_ratio_margin(self, x) -> float:
+        """min over quadrature points of (mu^2 + 4 B p t^2)/mu^2: how far the state is from
+        losing the real root of the stress ratio (3.6); 0 at a terminal point of the branch."""
+        chi_q = self.quadrature_fields(x)[0]
+        return float(np.min(stress_ratio_discriminant(self.parameters.material, self.parameters.tan_theta, chi_q)))
+
+
 @dataclass
-class LayerEquations:
+class LayerEquations(LayerForm):
     """Residual and Jacobian of the complete model on a space, for given parameters.
 
     ``sources`` optionally maps 'momentum'/'energy' to callables s(xi) added to
@@ -171,31 +207,7 @@ class LayerEquations:
         tables = self.space.tables
         if not (np.all(tables.values(T)[0] > 0) and np.all(tables.values(chi)[0] > chi_0)):
             return False
-        try:
-            self._state(x)
-        except StressRatioUnattainable:
-            return False
-        return True
-
-    def amplitude_functional(self, kind: str) -> np.ndarray:
-        """A linear functional ell with ell . x = the base temperature ('base_temperature')
-        or the mass-averaged temperature int_0^1 T dxi ('mean_temperature')."""
-        ell = np.zeros(self.n_unknowns)
-        if kind == "base_temperature":
-            ell[self.space.N + self.space.base_dof] = 1.0
-        elif kind == "mean_temperature":
-            ell[self.T_slice] = self.space.integrals
-        else:
-            raise ValueError(f"unknown amplitude {kind!r}")
-        return ell
-
-    def stress_ratio_margin(self, x) -> float:
-        """min over quadrature points of (mu^2 + 4 B p t^2)/mu^2: how far the state is from
-        losing the real root of the stress ratio (3.6); 0 at a terminal point of the branch."""
-        from ..physics.constitutive import stress_ratio_discriminant
-
-        chi_q = self.space.tables.values(self.split(x)[0])[0]
-        return float(np.min(stress_ratio_discriminant(self.parameters.material, self.parameters.tan_theta, chi_q)))
+        return self._evaluable(x)
 
     # -- assembly ---------------------------------------------------------------------
     def _state(self, x) -> "QuadratureState":

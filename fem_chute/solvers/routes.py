@@ -92,20 +92,15 @@ def follow(family, name: str, amplitude: str, target, s: LayerSetup, x, p_from: 
 def no_flow_in_h(end: BranchEnd, target, s: LayerSetup, thick: float) -> NoSteadyFlow:
     """The scene's no-flow result where the branch followed down in h from ``thick`` ends above its h."""
     h, phi_o, base = s.scene.h, s.state.phi_o, s.base
-    if end.kind == FOLD:
-        h_fold = end.parameter / phi_o
+    if end.kind in (FOLD, ZERO_AMPLITUDE):
+        folds = end.kind == FOLD
+        how = ("folds (continuation in h" if folds else
+               "meets the static state (the mean temperature falls to zero in a continuation in h")
+        start = f" from h = {thick / phi_o:.4g} d" if folds else ""
         return BelowHStop(
-            f"h = {h:.6g} d is below h_stop = {h_fold:.6g} d, where the flowing branch folds "
-            f"(continuation in h at {base.describe()} from h = {thick / phi_o:.4g} d, "
-            f"{target.space.n_elements} elements)", h=h, h_stop=h_fold, M_stop=end.parameter, kind="fold",
-            **base.parameters())
-    if end.kind == ZERO_AMPLITUDE:
-        h_stop = end.parameter / phi_o
-        return BelowHStop(
-            f"h = {h:.6g} d is below h_stop = {h_stop:.6g} d, where the flowing branch meets the static state "
-            f"(the mean temperature falls to zero in a continuation in h at {base.describe()}, "
-            f"{target.space.n_elements} elements)", h=h, h_stop=h_stop, M_stop=end.parameter, kind="bifurcation",
-            **base.parameters())
+            f"h = {h:.6g} d is below h_stop = {end.parameter / phi_o:.6g} d, where the flowing branch {how} at "
+            f"{base.describe()}{start}, {target.space.n_elements} elements)", h=h, h_stop=end.parameter / phi_o,
+            M_stop=end.parameter, kind="fold" if folds else "bifurcation", **base.parameters())
     margin = target.stress_ratio_margin(end.state)
     chi_b, T_b = target.base_values(end.state)
     h_end = end.parameter / phi_o
