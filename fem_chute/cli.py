@@ -2,7 +2,8 @@
 
 Subcommands: ``solve`` (one layer), ``hstop`` (minimum flowing height),
 ``bulk`` (bulk state), ``sweep`` (a parameter grid), ``validate`` (the
-repository's validation suite), ``export`` (VTU, XDMF, CSV, JSON of a profile).
+repository's validation suite, run as a module by ``fem_chute.suite``), ``export``
+(VTU, XDMF, CSV, JSON of a profile).
 Each takes ``--json`` (one JSON object on stdout) and prints a human summary
 otherwise; diagnostics and progress bars go to stderr.
 
@@ -15,9 +16,11 @@ from __future__ import annotations
 
 import argparse
 import contextlib
-import importlib
+import json
 import os
+import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -33,6 +36,7 @@ from .physics.models import PARTICLE_MODELS
 from .physics.pair import PAIR_FUNCTIONS
 from .scene import Scene, bulk_for
 from .solvers.layer import solve
+from .suite import NO_RUN_ALL
 from .sweep import HSTOP_METHODS, KINDS, grid, hstop_record, outcome_of, parse_axis, points_from_table, simplified_hstop_record, sweep
 
 EXIT_OK, EXIT_UNEXPECTED, EXIT_INVALID, EXIT_NO_FLOW, EXIT_NOT_CONVERGED, EXIT_VALIDATION_FAILED = 0, 1, 2, 3, 4, 5
@@ -342,46 +346,48 @@ def command_sweep(args) -> int:
 
 # --- validate ----------------------------------------------------------------------------------------------
 
-@contextlib.contextmanager
-def validation_suite(directory: Path):
-    """Import ``<directory>/run.py`` as ``<directory name>.run`` for the duration of the block.
+def run_suite(directory: Path, quick: bool, outdir: Path, echo) -> dict:
+    """The summary of ``<directory>/run.py``'s ``run_all(quick, outdir)``, run by ``python -m
+    fem_chute.suite`` in a subprocess from the directory's parent (see ``fem_chute.suite``: no
+    sys.path edits here); everything the suite prints goes to ``echo`` line by line."""
+    with tempfile.TemporaryDirectory() as scratch:
+        summary_file = Path(scratch) / "summary.json"
+        command = [sys.executable, "-m", "fem_chute.suite", directory.name, str(outdir), str(summary_file)]
+        with subprocess.Popen(command + (["--quick"] if quick else []), cwd=directory.parent, text=True,
+                              stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                              env={**os.environ, "PYTHONUNBUFFERED": "1"}) as child:
+            lines = []
+            for line in child.stdout:
+                echo.write(line)
+                echo.flush()
+                lines.append(line)
+        if child.returncode == NO_RUN_ALL:
+            raise InvalidInputError(f"{directory / 'run.py'} has no function run_all(quick, outdir)")
+        if child.returncode != 0:
+            raise SuiteFailed(f"the validation suite {directory} stopped with exit code {child.returncode}: "
+                              f"{lines[-1].strip() if lines else 'no output'}")
+        return json.loads(summary_file.read_text(encoding="utf-8"))
 
-    The directory's parent goes on sys.path so that the suite can import its
-    own sibling modules as a package. Whatever modules of that package name were
-    loaded before (another folder's suite, or the repository's own) are put back
-    afterwards, so running one suite never leaves it in place of another.
-    """
-    directory = directory.resolve()
+
+class SuiteFailed(Exception):
+    """The validation suite itself raised (not a failed check: those are in its summary)."""
+
+
+def command_validate(args) -> int:
+    directory = (Path(args.validation_dir) if args.validation_dir else Path.cwd() / "validation").resolve()
     if not (directory / "run.py").is_file():
         raise InvalidInputError(
             f"no validation suite: {directory / 'run.py'} does not exist (it provides run_all(quick, outdir)). "
             "Run from the repository root or pass --validation-dir DIR.")
-    package = directory.name
-    owned = lambda name: name == package or name.startswith(package + ".")
-    saved = {name: module for name, module in sys.modules.items() if owned(name)}
-    for name in saved:
-        del sys.modules[name]
-    sys.path.insert(0, str(directory.parent))
-    try:
-        module = importlib.import_module(f"{package}.run")
-        if not callable(getattr(module, "run_all", None)):
-            raise InvalidInputError(f"{directory / 'run.py'} has no function run_all(quick, outdir)")
-        yield module
-    finally:
-        sys.path.remove(str(directory.parent))
-        for name in [n for n in sys.modules if owned(n)]:
-            del sys.modules[name]
-        sys.modules.update(saved)
-
-
-def command_validate(args) -> int:
-    directory = Path(args.validation_dir) if args.validation_dir else Path.cwd() / "validation"
-    outdir = Path(args.output) if args.output else directory / "output"
+    outdir = (Path(args.output) if args.output else directory / "output").resolve()
+    outdir.mkdir(parents=True, exist_ok=True)
     start = time.time()
-    # keep stdout for the one JSON object: whatever the suite prints goes to stderr
-    with validation_suite(directory) as module, contextlib.redirect_stdout(sys.stderr if args.json else sys.stdout):
-        outdir.mkdir(parents=True, exist_ok=True)
-        summary = module.run_all(quick=args.quick, outdir=outdir)
+    try:
+        # keep stdout for the one JSON object: whatever the suite prints goes to stderr
+        summary = run_suite(directory, args.quick, outdir, sys.stderr if args.json else sys.stdout)
+    except SuiteFailed as exc:
+        print(f"fem-chute: {exc}", file=sys.stderr)
+        return EXIT_UNEXPECTED
     path = write_json(summary, outdir / "validation_summary.json")
     # the figures of this run, not older files left in the folder
     figures = sorted(str(p) for p in outdir.rglob("*")
@@ -451,8 +457,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(run=command_sweep)
 
     p = sub.add_parser("validate", help="run the repository's validation suite",
-                       description="Import validation/run.py (from the current directory, or --validation-dir) "
-                                   "and call run_all(quick, outdir): figures and a JSON summary in DIR.")
+                       description="Run run_all(quick, outdir) of validation/run.py (in the current directory, or "
+                                   "--validation-dir) as a module from the checkout's root, in a subprocess: "
+                                   "figures and a JSON summary in DIR.")
     p.add_argument("--quick", action="store_true", help="the quick subset")
     p.add_argument("--validation-dir", metavar="DIR", help="the folder holding run.py (default: ./validation)")
     add_output_arguments(p, "where figures and validation_summary.json go (default: <validation dir>/output)",

@@ -220,3 +220,17 @@ def test_sweep_on_a_dask_scheduler(capsys):
         code, out, _ = run(capsys, "sweep", "--e-n", "0.8", "--grid", "h=40,100",
                            "--scheduler", cluster.scheduler_address, "--json")
     assert code == EXIT_OK and json.loads(out)["counts"] == {"no_steady_flow": 1, "flowing": 1}
+
+
+def test_validate_runs_the_suite_as_a_module_and_reports_its_failures(capsys, tmp_path):
+    """The suite runs in its own interpreter from the checkout's root: without run_all it is invalid
+    input (exit 2), and a suite that raises is an unexpected failure (exit 1) with its last line."""
+    suite = tmp_path / "validation"
+    suite.mkdir()
+    (suite / "__init__.py").write_text("")
+    (suite / "run.py").write_text("def something_else():\n    pass\n")
+    code, out, err = run(capsys, "validate", "--validation-dir", suite, "--json")
+    assert code == EXIT_INVALID and out == "" and "has no function run_all(quick, outdir)" in err
+    (suite / "run.py").write_text("def run_all(quick, outdir):\n    raise RuntimeError('broken suite')\n")
+    code, out, err = run(capsys, "validate", "--validation-dir", suite, "--json")
+    assert code == 1 and out == "" and "RuntimeError: broken suite" in err and "exit code 1" in err
