@@ -26,8 +26,9 @@ class LayerScales:
     ``top_drop``: the density drop phi_o delta/chi_o at the free surface;
     ``top_layer``: the top conduction layer phi_o delta/alpha;
     ``bottom_layer``: the bottom boundary layer phi_o delta/(sqrt(2) alpha);
-    ``base``: the length over which T changes at the base, phi_o / |beta|
-    (dT/dy = beta T), or the bottom layer if shorter;
+    ``base``: the length over which T changes at the base, phi_o / |beta_e| for a base
+    condition dT/dy = beta_e T (``physics.base.BaseCondition.mesh_length``), or the bottom
+    layer if shorter;
     ``mass``: the hold-up M.
     """
 

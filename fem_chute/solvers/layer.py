@@ -186,10 +186,10 @@ def check_start(start, scene: Scene, state: BulkState) -> None:
                                 f"it varies only h{f' and {homotopy}' if homotopy else ''} of {base.describe()}")
     if start.scene.material != scene.material:
         raise InvalidInputError(f"start is a solution for another material ({start.scene.material.describe()}); "
-                                f"continuation from it varies only h and beta of {scene.material.describe()}")
+                                f"continuation from it varies only h and the base of {scene.material.describe()}")
     if not abs(start.theta_deg - state.theta_deg) <= 1e-9 * state.theta_deg:
         raise InvalidInputError(f"start is at theta = {start.theta_deg:.10g} deg, this scene at "
-                                f"{state.theta_deg:.10g} deg: continuation from it varies only h and beta")
+                                f"{state.theta_deg:.10g} deg: continuation from it varies only h and the base")
 
 
 def scalars(equations: LayerEquations, x, names) -> dict[str, float]:
