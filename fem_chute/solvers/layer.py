@@ -113,17 +113,17 @@ class _CallbackError(Exception):
 
 
 def _solve(scene: Scene, progress, start=None) -> LayerSolution:
-    s = setup(scene)
+    s = setup(scene)                                                             # 1. set up
     if start is not None:
         check_start(start, scene, s.state)
     order, names = scene.order, scene.quantities
     work = _Work()
-    eq, x = work.add(solve_on(LayerSpace(initial_mesh(s.scales, scene.mesh), order), s, start=start))
+    eq, x = work.add(solve_on(LayerSpace(initial_mesh(s.scales, scene.mesh), order), s, start=start))   # 2. start
     cycles = []
     for cycle in range(MAX_CYCLES):
         richer = LayerSpace(eq.space.mesh, order + 1)
-        eq_r, x_r = work.add(_resolve(richer, s, eq.transfer_to(x, richer)))
-        q, q_r = scalars(eq, x, names), scalars(eq_r, x_r, names)
+        eq_r, x_r = work.add(_resolve(richer, s, eq.transfer_to(x, richer)))     # 3. Newton
+        q, q_r = scalars(eq, x, names), scalars(eq_r, x_r, names)                # 4. estimate
         estimate = {k: abs(q_r[k] - q[k]) for k in names}
         worst = max(estimate[k] / max(abs(q[k]), 1e-300) for k in names)
         cycles.append({"cycle": cycle, "n_elements": eq.space.n_elements, "max_relative_estimate": worst,
@@ -134,10 +134,10 @@ def _solve(scene: Scene, progress, start=None) -> LayerSolution:
             except Exception as exc:  # noqa: BLE001 - the caller's own exception, passed on as it is
                 raise _CallbackError(exc) from exc
         if worst <= scene.rtol:
-            return package(s, eq, x, estimate, work, cycles, verify(eq, x))
-        eta = element_indicator(eq, x, eq_r, x_r)
+            return package(s, eq, x, estimate, work, cycles, verify(eq, x))      # 6. verify, 7. package
+        eta = element_indicator(eq, x, eq_r, x_r)                                # 5. adapt
         refined = LayerSpace(subdivide(eq.space.mesh, refinement_pieces(eta, worst / scene.rtol, order)), order)
-        eq, x = work.add(_resolve(refined, s, eq_r.transfer_to(x_r, refined)))
+        eq, x = work.add(_resolve(refined, s, eq_r.transfer_to(x_r, refined)))   # 3. Newton
     raise ConvergenceError(
         f"adaptive refinement did not reach rtol = {scene.rtol:g} in {MAX_CYCLES} cycles "
         f"(last estimate {cycles[-1]['max_relative_estimate']:.3g} with {cycles[-1]['n_elements']} elements)",
