@@ -87,6 +87,7 @@ class Scene:
                                                       high_open=False, unit="1/d"))
         if not isinstance(self.base, str) or self.base not in BASE_CONDITIONS:
             raise InvalidInputError(f"base must be one of {', '.join(BASE_CONDITIONS)}, got {self.base!r}")
+        self.base_condition  # the wall checks its own parameters
         object.__setattr__(self, "rtol", check_range("rtol", self.rtol, 1e-12, 0.1, low_open=False, high_open=False))
         if isinstance(self.order, bool) or not isinstance(self.order, (int, np.integer)) or not 1 <= self.order <= 10:
             raise InvalidInputError(f"order must be an integer in [1, 10], got {self.order!r}")

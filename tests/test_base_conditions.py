@@ -11,7 +11,7 @@ from dataclasses import dataclass
 import numpy as np
 import pytest
 
-from fem_chute.errors import InvalidInputError
+from fem_chute.errors import InvalidInputError, check_range
 from fem_chute.fem.condensed import CondensedLayerEquations
 from fem_chute.fem.equations import LayerEquations, LayerParameters
 from fem_chute.fem.mesh import layer_mesh
@@ -33,6 +33,9 @@ class SlippingWall(BaseCondition):
     """q = beta phi chi T^(3/2) - sigma_w u_slip, u_slip = sigma_w/(SLIP phi chi T^(1/2))."""
 
     beta: float
+
+    def __post_init__(self):
+        check_range("beta", self.beta, 0.0, np.inf, unit="1/d")
 
     def wall_dissipation(self, b: BaseState):
         return self.beta * b.phi * b.chi * b.T**1.5
@@ -122,6 +125,8 @@ def test_a_registered_wall_is_a_scene_entry(slipping):
     assert Scene.from_dict(scene.to_dict()) == scene
     with pytest.raises(InvalidInputError, match="base must be one of robin, slipping, got 'jj'"):
         Scene(base="jj")
+    with pytest.raises(InvalidInputError, match=r"beta = -1.0 is outside the valid range \(0, inf\)"):
+        Scene(base="slipping", beta=-1.0)           # the wall checks its own parameters
 
 
 def test_the_robin_base_is_the_default_and_a_number_means_robin():

@@ -36,6 +36,7 @@ velocity in (g d)^(1/2), beta in 1/d.
 
 from __future__ import annotations
 
+import copy
 from dataclasses import dataclass, fields, replace
 from typing import ClassVar
 
@@ -68,7 +69,8 @@ class BaseState:
 
     def values(self) -> "BaseState":
         """The same state without derivatives."""
-        return BaseState(*(value(getattr(self, f.name)) for f in fields(self)[:-1]), self.material)
+        return BaseState(T=value(self.T), chi=value(self.chi), phi=value(self.phi), K=value(self.K),
+                         shear_stress=value(self.shear_stress), material=self.material)
 
 
 def bulk_base_state(material: Material, state: BulkState, mass: float) -> BaseState:
@@ -95,7 +97,9 @@ class Homotopy:
 
 @dataclass(frozen=True)
 class BaseCondition:
-    """A wall under the layer (see the module docstring); subclasses define ``wall_dissipation``."""
+    """A wall under the layer (see the module docstring); subclasses define ``wall_dissipation``
+    (and ``slip_velocity`` where the layer slips) and may check their parameters in
+    ``__post_init__``, which a Scene naming the wall runs."""
 
     #: the registry name (the scene's ``base``)
     name: ClassVar[str] = ""
@@ -151,7 +155,9 @@ class BaseCondition:
         if name not in self.parameter_names:
             raise ValueError(f"no parameter derivative for {name!r}; the {self.name} base has "
                              f"{', '.join(self.parameter_names) or 'no parameters'}")
-        return float(derivative(replace(self, **{name: Dual(getattr(self, name), 1.0)}).flux(b.values())))
+        dual = copy.copy(self)          # not replace(): a wall may validate its parameters on construction
+        object.__setattr__(dual, name, Dual(getattr(self, name), 1.0))
+        return float(derivative(dual.flux(b.values())))
 
     def robin_coefficient(self, b: BaseState) -> float:
         """beta_e = q/(K_phi T^(3/2)) (1/d): the flux written as dT/dy = beta_e T."""

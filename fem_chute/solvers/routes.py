@@ -364,12 +364,9 @@ def _energised_end(target, s: LayerSetup, start, thick: float, options) -> float
     family, name = _at_beta(target, s, mass=thick)
     try:
         follow(family, name, "base_temperature", target, s, start, h.adiabatic, h.energising, options, terminal=False)
-    except BranchEnd as end:
-        if end.kind != STRESS_LIMIT:
-            return end.parameter
-        raise RouteEnded(f"the thick layer's energised branch stalls ({end})",
-                         parameters=options.get("parameters")) from None
-    except ConvergenceError as exc:
+    except (BranchEnd, ConvergenceError) as exc:
+        if isinstance(exc, BranchEnd) and exc.kind != STRESS_LIMIT:
+            return exc.parameter
         raise RouteEnded(f"the thick layer's energised branch stalls ({str(exc).splitlines()[0]})",
                          parameters=options.get("parameters")) from None
     return h.energising
