@@ -82,8 +82,13 @@ def add_layer_arguments(parser: argparse.ArgumentParser) -> None:
     group.add_argument("--max-seconds", type=float, help="wall-time bound of one solve, in s")
 
 
-def add_scene_argument(parser, what: str = "a scene file (TOML); flags override its entries") -> None:
+def add_scene_arguments(parser, what: str = "a scene file (TOML); flags override its entries", *,
+                        layer: bool = True) -> None:
+    """The scene file argument, the material flags and, with ``layer``, the layer and numerics flags."""
     parser.add_argument("scene", nargs="?", metavar="SCENE", help=what)
+    add_material_arguments(parser)
+    if layer:
+        add_layer_arguments(parser)
 
 
 def add_output_arguments(parser, output_help: str, progress: bool = True) -> None:
@@ -415,17 +420,14 @@ def build_parser() -> argparse.ArgumentParser:
                        description="Solve the complete model for one scene (a TOML file and/or flags) to its "
                                    "tolerance. A state with no steady flow exits with code 3 and still prints "
                                    "its JSON (status, reason, details).")
-    add_scene_argument(p)
-    add_material_arguments(p)
-    add_layer_arguments(p)
+    add_scene_arguments(p)
     add_output_arguments(p, "write profiles.png/.pdf, summary.json, profile.vtu and scene.toml to DIR")
     p.set_defaults(run=command_solve)
 
     p = sub.add_parser("hstop", help="minimum flowing height h_stop",
                        description="h_stop of the complete model (material flags or a scene file, and --beta) "
                                    "or, with --simplified, of the simplified equation (6.4) (--A-d2, --beta).")
-    add_scene_argument(p)
-    add_material_arguments(p)
+    add_scene_arguments(p, layer=False)
     add_beta_argument(p)
     p.add_argument("--simplified", action="store_true", help="the simplified equation (6.4) instead")
     p.add_argument("--A-d2", dest="A_d2", type=float, help="A d^2 of (6.4) (with --simplified)")
@@ -436,17 +438,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(run=command_hstop)
 
     p = sub.add_parser("bulk", help="bulk state and boundary-layer parameters (sections 3-4)")
-    add_scene_argument(p)
-    add_material_arguments(p)
+    add_scene_arguments(p, layer=False)
     add_output_arguments(p, "", progress=False)
     p.set_defaults(run=command_bulk)
 
     p = sub.add_parser("sweep", help="a parameter grid, locally or on a dask cluster",
                        description="Evaluate a kind of computation over a grid around a scene. Failed points are "
                                    "kept in the table with their exception type and message.")
-    add_scene_argument(p, "a scene file (TOML), optionally with a [sweep] table; flags override its scene")
-    add_material_arguments(p)
-    add_layer_arguments(p)
+    add_scene_arguments(p, "a scene file (TOML), optionally with a [sweep] table; flags override its scene")
     p.add_argument("--kind", choices=sorted(KINDS), help="what to compute at each point (default: solve)")
     p.add_argument("--grid", action="append", metavar="NAME=VALUES",
                    help="an axis: NAME=V1,V2,... or NAME=START:STOP:N or NAME=START:STOP:N:log (repeatable; "
@@ -469,9 +468,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("export", help="write a profile as VTU, XDMF, CSV and JSON",
                        description="Solve a scene (TOML file and/or flags) or load a profile JSON written by "
                                    "fem-chute, and write it to DIR/profile.<format>.")
-    add_scene_argument(p, "a scene file (TOML) to solve, or a profile JSON (profile.json) to convert")
-    add_material_arguments(p)
-    add_layer_arguments(p)
+    add_scene_arguments(p, "a scene file (TOML) to solve, or a profile JSON (profile.json) to convert")
     p.add_argument("--formats", default=",".join(FORMATS), help=f"comma-separated (default {','.join(FORMATS)})")
     add_output_arguments(p, "output folder (required)")
     p.set_defaults(run=command_export)
