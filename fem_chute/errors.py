@@ -54,7 +54,7 @@ sweep) can tell them apart without parsing messages::
     before the scene (no flow found, none excluded rigorously). An unconverged iterate is never returned as
     an answer, and neither is a solution that fails verification
     (``solvers.verification``: residuals, positivity, density range, mass and
-    energy balance, finiteness, no slip, monotone heights).
+    energy balance, finiteness, the base velocity the slip velocity, monotone heights).
 """
 
 from __future__ import annotations
