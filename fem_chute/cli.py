@@ -2,7 +2,8 @@
 
 Subcommands: ``solve`` (one layer), ``hstop`` (minimum flowing height),
 ``bulk`` (bulk state), ``sweep`` (a parameter grid), ``validate`` (the
-repository's validation suite), ``export`` (VTU, XDMF, CSV, JSON of a profile).
+repository's validation suite, run as a module by ``fem_chute.suite``), ``export``
+(VTU, XDMF, CSV, JSON of a profile).
 Each takes ``--json`` (one JSON object on stdout) and prints a human summary
 otherwise; diagnostics and progress bars go to stderr.
 
@@ -15,9 +16,11 @@ from __future__ import annotations
 
 import argparse
 import contextlib
-import importlib
+import json
 import os
+import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -28,10 +31,12 @@ from .io.export import FORMATS, ProfileData, export, read_profile_json, write_vt
 from .io.jsonio import dumps, write_json
 from .io.plots import describe_scene, plot_existence_map, plot_hstop_curves, plot_profiles, point_label, save_figure
 from .io.scenefile import read_scene_file, write_scene_file
+from .physics.base import BASE_CONDITIONS
 from .physics.models import PARTICLE_MODELS
 from .physics.pair import PAIR_FUNCTIONS
-from .scene import Scene
-from .solvers.layer import bulk_for, solve
+from .scene import Scene, bulk_for
+from .solvers.layer import solve
+from .suite import NO_RUN_ALL
 from .sweep import (HSTOP_METHODS, KINDS, grid, hstop_curve, hstop_record, outcome_of, parse_axis, points_from_table,
                     simplified_hstop_record, sweep)
 
@@ -41,7 +46,7 @@ DEFAULT = Scene()
 # More profile curves than this in one figure cannot be told apart.
 MAX_PROFILE_CURVES = 12
 # Scene entries that can be given as flags; a flag that is given overrides the scene file.
-SCENE_FLAGS = ("model", "e_n", "e_t", "pair", "phi_o", "theta_deg", "h", "beta", "rtol", "order", "mesh")
+SCENE_FLAGS = ("model", "e_n", "e_t", "pair", "phi_o", "theta_deg", "h", "beta", "base", "rtol", "order", "mesh")
 
 
 # --- arguments ---------------------------------------------------------------------------------------------
@@ -60,8 +65,10 @@ def add_material_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def add_beta_argument(parser) -> None:
+    parser.add_argument("--base", choices=sorted(BASE_CONDITIONS),
+                        help=f"base condition (default {DEFAULT.base}: dT/dy = beta T, no slip)")
     parser.add_argument("--beta", type=float,
-                        help=f"beta d of the base condition dT/dy = beta T: > 0 dissipative, < 0 energising "
+                        help=f"beta d of the Robin base condition dT/dy = beta T: > 0 dissipative, < 0 energising "
                              f"(default {DEFAULT.beta:g})")
 
 
@@ -76,8 +83,13 @@ def add_layer_arguments(parser: argparse.ArgumentParser) -> None:
     group.add_argument("--max-seconds", type=float, help="wall-time bound of one solve, in s")
 
 
-def add_scene_argument(parser, what: str = "a scene file (TOML); flags override its entries") -> None:
+def add_scene_arguments(parser, what: str = "a scene file (TOML); flags override its entries", *,
+                        layer: bool = True) -> None:
+    """The scene file argument, the material flags and, with ``layer``, the layer and numerics flags."""
     parser.add_argument("scene", nargs="?", metavar="SCENE", help=what)
+    add_material_arguments(parser)
+    if layer:
+        add_layer_arguments(parser)
 
 
 def add_output_arguments(parser, output_help: str, progress: bool = True) -> None:
@@ -146,10 +158,12 @@ def solve_scene(args, scene: Scene):
 
 def solution_lines(s: dict) -> list[str]:
     worst = max((v / abs(s[k]) for k, v in s["error_estimate"].items() if s.get(k)), default=0.0)
+    slip = f", slip velocity {s['slip_velocity']:.6g} (g d)^(1/2)" if s["slip_velocity"] else ""
     return [
         f"flowing state: theta = {s['theta_deg']:.4f} deg, phi_o = {s['phi_o']:.6g}, chi_o = {s['chi_o']:.6g}",
-        f"  layer: h = M/phi_o = {s['h']:.6g} d (hold-up M = {s['M']:.6g}), beta d = {s['beta']:g}",
-        f"  base: T = {s['T_base']:.6g} g d, phi = {s['phi_base']:.6g}, chi = {s['chi_base']:.6g}",
+        f"  layer: h = M/phi_o = {s['h']:.6g} d (hold-up M = {s['M']:.6g}), "
+        f"{Scene.from_dict(s['scene']).base_condition.describe()}",
+        f"  base: T = {s['T_base']:.6g} g d, phi = {s['phi_base']:.6g}, chi = {s['chi_base']:.6g}{slip}",
         f"  T_max = {s['T_max']:.6g} g d at y = {s['y_T_max']:.4g} d; surface T = {s['T_top']:.6g} g d",
         f"  flow rate Q = {s['flow_rate']:.6g} d^2 (g d)^(1/2), mean velocity {s['mean_velocity']:.6g} (g d)^(1/2), "
         f"Froude {s['froude']:.4g}",
@@ -347,46 +361,48 @@ def command_sweep(args) -> int:
 
 # --- validate ----------------------------------------------------------------------------------------------
 
-@contextlib.contextmanager
-def validation_suite(directory: Path):
-    """Import ``<directory>/run.py`` as ``<directory name>.run`` for the duration of the block.
+def run_suite(directory: Path, quick: bool, outdir: Path, echo) -> dict:
+    """The summary of ``<directory>/run.py``'s ``run_all(quick, outdir)``, run by ``python -m
+    fem_chute.suite`` in a subprocess from the directory's parent (see ``fem_chute.suite``: no
+    sys.path edits here); everything the suite prints goes to ``echo`` line by line."""
+    with tempfile.TemporaryDirectory() as scratch:
+        summary_file = Path(scratch) / "summary.json"
+        command = [sys.executable, "-m", "fem_chute.suite", directory.name, str(outdir), str(summary_file)]
+        with subprocess.Popen(command + (["--quick"] if quick else []), cwd=directory.parent, text=True,
+                              stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                              env={**os.environ, "PYTHONUNBUFFERED": "1"}) as child:
+            lines = []
+            for line in child.stdout:
+                echo.write(line)
+                echo.flush()
+                lines.append(line)
+        if child.returncode == NO_RUN_ALL:
+            raise InvalidInputError(f"{directory / 'run.py'} has no function run_all(quick, outdir)")
+        if child.returncode != 0:
+            raise SuiteFailed(f"the validation suite {directory} stopped with exit code {child.returncode}: "
+                              f"{lines[-1].strip() if lines else 'no output'}")
+        return json.loads(summary_file.read_text(encoding="utf-8"))
 
-    The directory's parent goes on sys.path so that the suite can import its
-    own sibling modules as a package. Whatever modules of that package name were
-    loaded before (another folder's suite, or the repository's own) are put back
-    afterwards, so running one suite never leaves it in place of another.
-    """
-    directory = directory.resolve()
+
+class SuiteFailed(Exception):
+    """The validation suite itself raised (not a failed check: those are in its summary)."""
+
+
+def command_validate(args) -> int:
+    directory = (Path(args.validation_dir) if args.validation_dir else Path.cwd() / "validation").resolve()
     if not (directory / "run.py").is_file():
         raise InvalidInputError(
             f"no validation suite: {directory / 'run.py'} does not exist (it provides run_all(quick, outdir)). "
             "Run from the repository root or pass --validation-dir DIR.")
-    package = directory.name
-    owned = lambda name: name == package or name.startswith(package + ".")
-    saved = {name: module for name, module in sys.modules.items() if owned(name)}
-    for name in saved:
-        del sys.modules[name]
-    sys.path.insert(0, str(directory.parent))
-    try:
-        module = importlib.import_module(f"{package}.run")
-        if not callable(getattr(module, "run_all", None)):
-            raise InvalidInputError(f"{directory / 'run.py'} has no function run_all(quick, outdir)")
-        yield module
-    finally:
-        sys.path.remove(str(directory.parent))
-        for name in [n for n in sys.modules if owned(n)]:
-            del sys.modules[name]
-        sys.modules.update(saved)
-
-
-def command_validate(args) -> int:
-    directory = Path(args.validation_dir) if args.validation_dir else Path.cwd() / "validation"
-    outdir = Path(args.output) if args.output else directory / "output"
+    outdir = (Path(args.output) if args.output else directory / "output").resolve()
+    outdir.mkdir(parents=True, exist_ok=True)
     start = time.time()
-    # keep stdout for the one JSON object: whatever the suite prints goes to stderr
-    with validation_suite(directory) as module, contextlib.redirect_stdout(sys.stderr if args.json else sys.stdout):
-        outdir.mkdir(parents=True, exist_ok=True)
-        summary = module.run_all(quick=args.quick, outdir=outdir)
+    try:
+        # keep stdout for the one JSON object: whatever the suite prints goes to stderr
+        summary = run_suite(directory, args.quick, outdir, sys.stderr if args.json else sys.stdout)
+    except SuiteFailed as exc:
+        print(f"fem-chute: {exc}", file=sys.stderr)
+        return EXIT_UNEXPECTED
     path = write_json(summary, outdir / "validation_summary.json")
     # the figures of this run, not older files left in the folder
     figures = sorted(str(p) for p in outdir.rglob("*")
@@ -414,17 +430,14 @@ def build_parser() -> argparse.ArgumentParser:
                        description="Solve the complete model for one scene (a TOML file and/or flags) to its "
                                    "tolerance. A state with no steady flow exits with code 3 and still prints "
                                    "its JSON (status, reason, details).")
-    add_scene_argument(p)
-    add_material_arguments(p)
-    add_layer_arguments(p)
+    add_scene_arguments(p)
     add_output_arguments(p, "write profiles.png/.pdf, summary.json, profile.vtu and scene.toml to DIR")
     p.set_defaults(run=command_solve)
 
     p = sub.add_parser("hstop", help="minimum flowing height h_stop",
                        description="h_stop of the complete model (material flags or a scene file, and --beta) "
                                    "or, with --simplified, of the simplified equation (6.4) (--A-d2, --beta).")
-    add_scene_argument(p)
-    add_material_arguments(p)
+    add_scene_arguments(p, layer=False)
     add_beta_argument(p)
     p.add_argument("--simplified", action="store_true", help="the simplified equation (6.4) instead")
     p.add_argument("--A-d2", dest="A_d2", type=float, help="A d^2 of (6.4) (with --simplified)")
@@ -435,17 +448,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(run=command_hstop)
 
     p = sub.add_parser("bulk", help="bulk state and boundary-layer parameters (sections 3-4)")
-    add_scene_argument(p)
-    add_material_arguments(p)
+    add_scene_arguments(p, layer=False)
     add_output_arguments(p, "", progress=False)
     p.set_defaults(run=command_bulk)
 
     p = sub.add_parser("sweep", help="a parameter grid, locally or on a dask cluster",
                        description="Evaluate a kind of computation over a grid around a scene. Failed points are "
                                    "kept in the table with their exception type and message.")
-    add_scene_argument(p, "a scene file (TOML), optionally with a [sweep] table; flags override its scene")
-    add_material_arguments(p)
-    add_layer_arguments(p)
+    add_scene_arguments(p, "a scene file (TOML), optionally with a [sweep] table; flags override its scene")
     p.add_argument("--kind", choices=sorted(KINDS), help="what to compute at each point (default: solve)")
     p.add_argument("--grid", action="append", metavar="NAME=VALUES",
                    help="an axis: NAME=V1,V2,... or NAME=START:STOP:N or NAME=START:STOP:N:log (repeatable; "
@@ -456,8 +466,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(run=command_sweep)
 
     p = sub.add_parser("validate", help="run the repository's validation suite",
-                       description="Import validation/run.py (from the current directory, or --validation-dir) "
-                                   "and call run_all(quick, outdir): figures and a JSON summary in DIR.")
+                       description="Run run_all(quick, outdir) of validation/run.py (in the current directory, or "
+                                   "--validation-dir) as a module from the checkout's root, in a subprocess: "
+                                   "figures and a JSON summary in DIR.")
     p.add_argument("--quick", action="store_true", help="the quick subset")
     p.add_argument("--validation-dir", metavar="DIR", help="the folder holding run.py (default: ./validation)")
     add_output_arguments(p, "where figures and validation_summary.json go (default: <validation dir>/output)",
@@ -467,9 +478,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("export", help="write a profile as VTU, XDMF, CSV and JSON",
                        description="Solve a scene (TOML file and/or flags) or load a profile JSON written by "
                                    "fem-chute, and write it to DIR/profile.<format>.")
-    add_scene_argument(p, "a scene file (TOML) to solve, or a profile JSON (profile.json) to convert")
-    add_material_arguments(p)
-    add_layer_arguments(p)
+    add_scene_arguments(p, "a scene file (TOML) to solve, or a profile JSON (profile.json) to convert")
     p.add_argument("--formats", default=",".join(FORMATS), help=f"comma-separated (default {','.join(FORMATS)})")
     add_output_arguments(p, "output folder (required)")
     p.set_defaults(run=command_export)

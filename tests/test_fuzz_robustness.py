@@ -8,9 +8,13 @@ import pytest
 
 from fem_chute.errors import (BelowHStop, BeyondFold, BranchEndsBeforeTarget, ConvergenceError, InvalidInputError,
                               SolveTimeout, StressRatioUnattainable)
+from fem_chute.fem.mesh import initial_mesh
 from fem_chute.fem.space import LayerSpace
-from fem_chute.scene import Scene
-from fem_chute.solvers.layer import energy_bound, bulk_for, initial_mesh, setup, solve, solve_on
+from fem_chute.physics.existence import energy_bound
+from fem_chute.scene import Scene, bulk_for
+from fem_chute.solvers.layer import solve
+from fem_chute.solvers.layer_setup import setup
+from fem_chute.solvers.routes import solve_on
 from fem_chute.solvers.newton import time_limit
 from fem_chute.solvers.verification import verify, verify_outputs
 
@@ -37,7 +41,7 @@ def test_a_thick_layer_gets_a_bounded_mesh():
     everywhere); the elements now grow geometrically beyond a dozen layer thicknesses."""
     scene = Scene(model="partially-rough", pair="carnahan-starling", e_n=0.935764239564941,
                   e_t=-0.3814466684772353, phi_o=0.30552307508603294, h=7087.136442597253, beta=-1.123917028675282)
-    assert initial_mesh(setup(scene)).t.shape[1] < 400
+    assert initial_mesh(setup(scene).scales).t.shape[1] < 400
     with pytest.raises(BeyondFold) as info:
         solve(scene, max_seconds=60)
     assert scene.beta < info.value.details["beta_fold"] < 0
@@ -149,7 +153,7 @@ def test_a_nearby_solution_must_share_material_and_inclination():
 
 def test_verification_refuses_a_perturbed_iterate():
     s = setup(DEFAULT)
-    eq, x, *_ = solve_on(LayerSpace(initial_mesh(s), 3), s)
+    eq, x, *_ = solve_on(LayerSpace(initial_mesh(s.scales, s.scene.mesh), 3), s)
     assert verify(eq, x)["passed"]
     wrong = x.copy()
     wrong[eq.T_slice] *= 1.0 + 1e-5
@@ -174,7 +178,7 @@ def test_energy_balance_is_measured_against_the_energy_turnover():
 
 def test_verification_refuses_an_energy_imbalance():
     s = setup(DEFAULT)
-    eq, x, *_ = solve_on(LayerSpace(initial_mesh(s), 3), s)
+    eq, x, *_ = solve_on(LayerSpace(initial_mesh(s.scales, s.scene.mesh), 3), s)
     wrong = x.copy()
     wrong[eq.T_slice.start + eq.space.base_dof] *= 1.0 + 1e-4       # more heat lost through the base
     with pytest.raises(ConvergenceError, match="failed verification: .*energy_balance"):
@@ -259,12 +263,12 @@ def test_stress_ratio_end_at_an_interval_end_is_no_false_no_flow():
 
 
 def test_an_unclassified_stress_ratio_failure_is_internal(monkeypatch):
-    from fem_chute.solvers import layer
+    from fem_chute.physics import existence
 
     def raw(*args, **kwargs):
         raise StressRatioUnattainable("the stress ratio has no real root G", discriminant=0.0)
 
-    monkeypatch.setattr(layer, "energy_bound", raw)
+    monkeypatch.setattr(existence, "energy_bound", raw)
     with pytest.raises(ConvergenceError, match="unclassified StressRatioUnattainable") as info:
         solve(DEFAULT.with_changes(phi_o=0.5))      # closed form unavailable there: the bound is evaluated
     assert isinstance(info.value.__cause__, StressRatioUnattainable)

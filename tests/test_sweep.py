@@ -118,7 +118,7 @@ def test_sweep_table_combines_points_with_axes():
 
 def test_hstop_curve_is_the_closed_form_along_a_parameter_with_gaps():
     from fem_chute.physics.hstop import dense_limit_hstop
-    from fem_chute.solvers.layer import bulk_for
+    from fem_chute.scene import bulk_for
     from fem_chute.sweep import hstop_curve
     base = Scene(e_n=0.8)
     curve = hstop_curve(base, "phi_o", [0.5, 0.63], n=5)

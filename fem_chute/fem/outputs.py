@@ -3,8 +3,8 @@
 Heights and velocity follow from the overburden coordinate, dm = -phi dy:
 
     y(m) = int_m^M dm'/phi                                (height above the base, d)
-    u(m) = int_m^M G T^(1/2) / phi dm'                     (no slip at the base, gamma_dot = G T^(1/2))
-    Q    = int_0^M u dm = int_0^M m G T^(1/2) / phi dm     (particle volume flux per width, d^2 (g d)^(1/2))
+    u(m) = u_slip + int_m^M G T^(1/2) / phi dm'            (gamma_dot = G T^(1/2); u_slip of the base condition)
+    Q    = int_0^M u dm = M u_slip + int_0^M m G T^(1/2) / phi dm   (particle volume flux per width, d^2 (g d)^(1/2))
 
 y diverges logarithmically at the free surface (phi ~ m there: the isothermal
 exponential atmosphere), so profiles start at the first sample point below it
@@ -15,31 +15,16 @@ stays bounded as phi -> 0). Heat flux (upward): q = -K dT/dy = K_phi T^(1/2) phi
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 from scipy.optimize import brentq, minimize_scalar
 
 from ..physics.constitutive import rheology
+from ..physics.dual import value
+from ..results import PROFILE_FIELDS, Profiles
 
 _GAUSS_X, _GAUSS_W = np.polynomial.legendre.leggauss(12)
-
-
-@dataclass(frozen=True)
-class LayerFields:
-    """Pointwise fields at sorted sample points xi (all in the paper's units)."""
-
-    xi: np.ndarray
-    m: np.ndarray
-    y: np.ndarray
-    phi: np.ndarray
-    chi: np.ndarray
-    T: np.ndarray
-    strain_rate: np.ndarray
-    velocity: np.ndarray
-    pressure: np.ndarray
-    shear_stress: np.ndarray
-    heat_flux: np.ndarray
 
 
 class Evaluator:
@@ -51,6 +36,11 @@ class Evaluator:
         self.p = equations.parameters
         self.T_dofs = equations.temperature_dofs(x)
         self.space = equations.space
+
+    @cached_property
+    def slip_velocity(self) -> float:
+        """The layer's velocity over the base, (g d)^(1/2) (``physics.base``; 0: no slip)."""
+        return float(value(self.p.base.slip_velocity(self.eq.base_state(self.x))))
 
     def at(self, xi):
         """(chi, T) at points xi."""
@@ -76,12 +66,12 @@ class Evaluator:
         return np.append(np.cumsum(pieces[::-1])[::-1], 0.0)
 
     def flow_rate(self) -> float:
-        """Q = M^2 int_0^1 xi G T^(1/2)/phi dxi on the equations' own quadrature."""
+        """Q = M u_slip + M^2 int_0^1 xi G T^(1/2)/phi dxi on the equations' own quadrature."""
         basis = self.space.basis
         chi, T = self.eq.quadrature_fields(self.x)
         phi, G, _ = self._local(chi, T)
         xi = basis.mapping.F(basis.X)[0]
-        return float(self.p.mass**2 * np.sum(xi * G * np.sqrt(T) / phi * basis.dx))
+        return float(self.p.mass * self.slip_velocity + self.p.mass**2 * np.sum(xi * G * np.sqrt(T) / phi * basis.dx))
 
     def maximum_temperature(self, sample_xi, sample_T):
         """(T_max, xi at T_max), polished by a bounded search around the best sample."""
@@ -118,8 +108,9 @@ class Evaluator:
         pts = np.concatenate([[xi], nodes[nodes > xi]])
         return float(self.p.mass * self.cumulative_from_base(pts, lambda chi, T, phi, G: 1.0 / phi)[0])
 
-    def fields(self, per_element: int | None = None) -> LayerFields:
-        """All profiles at the vertices and interior sample points, free surface excluded."""
+    def fields(self, per_element: int | None = None) -> dict[str, np.ndarray]:
+        """The profile fields of ``results.PROFILE_FIELDS`` but the scaled ones, and ``xi``, at the
+        vertices and interior sample points from the free surface (excluded) down."""
         sampler = self.space.sampler(per_element)
         xi = sampler.points[1:]       # y is infinite at xi = 0 (the free surface)
         chi, T = self.at(xi)
@@ -128,12 +119,18 @@ class Evaluator:
         phi, G, K = r.phi.val, r.G.val, r.K.val
         M = self.p.mass
         y = M * self.cumulative_from_base(xi, lambda c, t, ph, g: 1.0 / ph)
-        u = M * self.cumulative_from_base(xi, lambda c, t, ph, g: g * np.sqrt(t) / ph)
+        u = self.slip_velocity + M * self.cumulative_from_base(xi, lambda c, t, ph, g: g * np.sqrt(t) / ph)
         pressure = self.p.c * M * xi
-        return LayerFields(xi=xi, m=M * xi, y=y, phi=phi, chi=chi, T=T, strain_rate=G * np.sqrt(T),
-                           velocity=u, pressure=pressure, shear_stress=self.p.tan_theta * pressure,
-                           heat_flux=K * np.sqrt(T) * phi * dT)
+        return dict(xi=xi, m=M * xi, y=y, phi=phi, chi=chi, T=T, strain_rate=G * np.sqrt(T), velocity=u,
+                    pressure=pressure, shear_stress=self.p.tan_theta * pressure, heat_flux=K * np.sqrt(T) * phi * dT)
 
     def surface_velocity(self) -> float:
-        return float(self.p.mass * self.cumulative_from_base(self.space.nodes,
-                                                             lambda c, t, ph, g: g * np.sqrt(t) / ph)[0])
+        return float(self.slip_velocity + self.p.mass * self.cumulative_from_base(
+            self.space.nodes, lambda c, t, ph, g: g * np.sqrt(t) / ph)[0])
+
+
+def base_upwards(fields: dict, T_scale: float, strain_rate_scale: float) -> Profiles:
+    """Profiles from ``Evaluator.fields``: the scaled fields T* = T/T_scale (7.1) and
+    strain_rate* = strain_rate/strain_rate_scale (7.2) added, every array from the base upwards."""
+    scaled = {**fields, "T_star": fields["T"] / T_scale, "strain_rate_star": fields["strain_rate"] / strain_rate_scale}
+    return Profiles(**{q.name: scaled[q.name][::-1] for q in PROFILE_FIELDS})

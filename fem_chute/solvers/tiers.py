@@ -39,7 +39,7 @@ beta_fold - which no cheap tier detects: there the complete model always answers
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 from scipy.optimize import minimize_scalar
@@ -47,10 +47,13 @@ from scipy.optimize import minimize_scalar
 from ..errors import InvalidInputError, NoSteadyFlow, check_range
 from ..fem.mesh import graded_nodes
 from ..physics.asymptotics import composite_temperature
+from ..physics.base import Robin
 from ..physics.hstop import dense_limit_hstop, simplified_hstop
 from ..physics.normal_stress import density_for_normal_stress
+from ..results import TierDecision, TieredResult
 from ..scene import QUANTITIES, Scene
 from . import layer, simplified
+from .layer_setup import LayerSetup, setup
 from .top_layer import top_layer_w
 
 TIERS = ("bulk", "composite", "simplified", "complete")
@@ -63,50 +66,11 @@ COMPLETE_SAFETY = 3.0
 
 
 @dataclass(frozen=True)
-class TierDecision:
-    """One tier considered: its relative error estimate per quantity and whether it met the tolerance."""
-
-    tier: str
-    estimate: dict
-    accepted: bool
-    reason: str
-
-
-@dataclass(frozen=True)
-class TieredResult:
-    """The answer of the cheapest adequate tier.
-
-    ``values``: the requested scalars (units of ``results.LayerSolution``); ``error_estimate``:
-    their estimated relative errors; ``tier`` and ``reason``: which tier answered and why;
-    ``decisions``: every tier considered, in order; ``solution``: the tier's own result
-    (``LayerSolution`` for the complete model, ``SimplifiedSolution`` for (6.4), None for the
-    closed forms); ``seconds``: wall time.
-    """
-
-    scene: Scene
-    tolerance: float
-    quantities: tuple
-    tier: str
-    values: dict
-    error_estimate: dict
-    reason: str
-    decisions: list = field(default_factory=list)
-    solution: object = field(default=None, repr=False)
-    seconds: float = 0.0
-
-    def summary(self) -> dict:
-        return {"tier": self.tier, "reason": self.reason, "tolerance": self.tolerance, "values": dict(self.values),
-                "error_estimate": dict(self.error_estimate), "seconds": self.seconds,
-                "decisions": [{"tier": d.tier, "estimate": d.estimate, "accepted": d.accepted, "reason": d.reason}
-                              for d in self.decisions]}
-
-
-@dataclass(frozen=True)
 class TierContext:
     """What every tier needs: the scene's setup (bulk state, existence checks) and its scales."""
 
     scene: Scene
-    setup: layer.LayerSetup
+    setup: LayerSetup
 
     @property
     def state(self):
@@ -213,7 +177,7 @@ def solve(scene: Scene, tolerance: float | None = None, quantities=None) -> Tier
     unknown = [q for q in quantities if q not in QUANTITIES]
     if unknown or not quantities:
         raise InvalidInputError(f"unknown quantities {unknown}; valid: {', '.join(QUANTITIES)}")
-    ctx = TierContext(scene, layer.setup(scene))
+    ctx = TierContext(scene, setup(scene))
     decisions = []
 
     def finish(tier, values, estimate, reason, solution=None):
@@ -221,13 +185,16 @@ def solve(scene: Scene, tolerance: float | None = None, quantities=None) -> Tier
                             {q: estimate[q] for q in quantities}, reason, decisions, solution,
                             time.perf_counter() - started)
 
-    lower_bound = simplified_model_error(ctx, quantities)
     cheap = None
-    if scene.beta < 0:
-        decisions.append(TierDecision("simplified", lower_bound, False,
+    if not isinstance(ctx.setup.base, Robin):
+        decisions.append(TierDecision("simplified", {}, False,
+                                      f"bulk, composite and (6.4) are posed with the Robin base dT/dy = beta T, not "
+                                      f"the {ctx.setup.base.name} base"))
+    elif scene.beta < 0:
+        decisions.append(TierDecision("simplified", simplified_model_error(ctx, quantities), False,
                                       "energising base: the branch can fold (no steady state), which only the "
                                       "complete model detects"))
-    elif not _passes(lower_bound, tolerance):
+    elif not _passes(lower_bound := simplified_model_error(ctx, quantities), tolerance):
         decisions.append(TierDecision("simplified", lower_bound, False,
                                       f"model error of (6.4) >= {max(lower_bound.values()):.2g} > tolerance "
                                       f"{tolerance:.2g}: bulk, composite and (6.4) skipped (their estimates are larger)"))

@@ -16,22 +16,24 @@
 * mass balance: the hold-up recovered from the pressure field, 2 int_0^1 F T dxi / c,
   equals M (the momentum balance tested with v = 1: exact for both formulations);
 * the global energy balance: production minus dissipation in the layer equals the
-  heat lost through the base,
+  energy flux into the wall, the wall's dissipation less the work its shear stress
+  does on the slipping layer (``physics.base``),
 
-      int_0^M S T^(3/2)/phi dm = beta K_phi T^(3/2) |_base,
+      int_0^M S T^(3/2)/phi dm = q = wall dissipation - sigma_w u_slip   (Robin: beta K_phi T^(3/2)),
 
   which holds exactly for the discrete solution (v = 1 is in the space), so it
   closes to the solver tolerance (or to the rounding floor, as above). The
   imbalance is measured against the layer's energy turnover, production plus
-  dissipation plus the base flux: in a thick adiabatic layer S is ~ 0 through
-  the bulk, so the net |S| alone would measure rounding in the cancellation of
-  production against dissipation, not the balance;
+  dissipation plus the wall's dissipation and slip work: in a thick adiabatic
+  layer S is ~ 0 through the bulk, so the net |S| alone would measure rounding in
+  the cancellation of production against dissipation, not the balance;
 * finiteness of every number used.
 
 ``verify_outputs(...)`` checks what ``layer.package`` derives from it: every
 reported scalar and profile finite, T > 0 and 0 < phi < phi_c in the profiles,
-heights strictly increasing from y = 0, no slip (u = 0 at the base), velocity
-non-decreasing upwards (G T^(1/2)/phi > 0), mean velocity = Q/M.
+heights strictly increasing from y = 0, the velocity at the base the wall's slip
+velocity (0: no slip), velocity non-decreasing upwards (G T^(1/2)/phi > 0), mean
+velocity = Q/M.
 
 A solution that fails a check is never returned: :class:`ConvergenceError` is
 raised, carrying the checks and the iterate.
@@ -47,7 +49,9 @@ from skfem import LinearForm
 
 from ..errors import ConvergenceError, StressRatioUnattainable
 from ..fem.forms import coefficients_of
+from ..physics.base import BaseState
 from ..physics.constitutive import rheology
+from ..results import SCALARS, Quantity
 
 #: relative residual of each equation, base condition, mass and energy balance
 TOLERANCE = 1e-8
@@ -116,11 +120,14 @@ def verify(equations, x) -> dict:
     production = float(p.mass * np.sum(pc.b * basis.dx))
     turnover_q = (2.0 * r_q.mu.val * r_q.G.val**2 - r_q.S.val) / r_q.phi.val * T_q**1.5   # (mu G^2 + eps^2 D) T^3/2/phi
     chi_b, T_b = equations.base_values(x)
-    K_b = float(rheology(p.material, p.tan_theta, chi=np.array([chi_b])).K.val[0])
-    base_loss = p.beta * K_b * T_b**1.5
-    energy_scale = float(p.mass * np.sum(turnover_q * basis.dx)) + abs(base_loss)
+    r_b = rheology(p.material, p.tan_theta, chi=np.array([chi_b]))
+    wall = BaseState(T=T_b, chi=chi_b, phi=float(r_b.phi.val[0]), K=float(r_b.K.val[0]),
+                     shear_stress=p.base_shear_stress, material=p.material)
+    wall_dissipation, slip_work = float(p.base.wall_dissipation(wall)), float(p.base.slip_work(wall))
+    base_loss = wall_dissipation - slip_work
+    energy_scale = float(p.mass * np.sum(turnover_q * basis.dx)) + abs(wall_dissipation) + abs(slip_work)
     recovered_mass = float(2.0 * np.sum(pc.F * T_q * basis.dx) / p.c)     # 2 int F T dxi / c = M
-    F_b = float(rheology(p.material, p.tan_theta, chi=np.array([chi_b])).F.val[0])
+    F_b = float(r_b.F.val[0])
     vertices = space.vertex_dofs
     chi_v = None
     if hasattr(equations, "split"):
@@ -137,6 +144,8 @@ def verify(equations, x) -> dict:
         "phi_max": float(phi_q.max()),
         "production_minus_dissipation": production,
         "base_heat_loss": float(base_loss),
+        "wall_dissipation": wall_dissipation,
+        "slip_work": slip_work,
     }
     if chi_v is not None and chi_v.size:
         checks["phi_max"] = max(checks["phi_max"], float(p.material.pair.phi(chi_v).max()))
@@ -161,24 +170,19 @@ def verify(equations, x) -> dict:
     return checks
 
 
-SCALAR_NAMES = ("theta_deg", "phi_o", "chi_o", "h", "M", "T_base", "T_top", "T_max", "phi_base", "chi_base",
-                "flow_rate", "mean_velocity", "surface_velocity", "froude")
-
-
 def verify_outputs(scalars: dict, profiles: dict, *, phi_c: float, mass: float, x=None) -> dict:
     """Check the derived scalars and profiles of a solution; raise ConvergenceError if any fails.
 
-    ``scalars`` maps names to numbers (``y_T_max`` may be inf: the maximum at the free
-    surface; ``surface_height`` may be None); ``profiles`` maps names to arrays from the
-    base upwards (``y``, ``T``, ``phi``, ``velocity``, ...).
+    ``scalars`` maps names to numbers: the entries of ``results.SCALARS`` (each finite or one
+    of its special values: ``y_T_max`` inf, ``surface_height`` None) and any other (error
+    estimates), which must be finite; ``profiles`` maps names to arrays from the base upwards
+    (``y``, ``T``, ``phi``, ``velocity``, ...), the velocity starting from ``slip_velocity``
+    (0 where not given: no slip).
     """
     failures = []
+    quantities = {q.name: q for q in SCALARS}
     for name, value in scalars.items():
-        if value is None and name == "surface_height":
-            continue
-        if name == "y_T_max" and value == float("inf"):
-            continue
-        if not (isinstance(value, (int, float, np.floating, np.integer)) and math.isfinite(float(value))):
+        if not quantities.get(name, Quantity(name, "", "")).admits(value):
             failures.append(f"{name} = {value!r}")
     for name, array in profiles.items():
         if not np.all(np.isfinite(array)):
@@ -189,8 +193,10 @@ def verify_outputs(scalars: dict, profiles: dict, *, phi_c: float, mass: float, 
     else:
         if not (y[0] == 0.0 and np.all(np.diff(y) > 0)):
             failures.append("heights not strictly increasing from y = 0 at the base")
-        if u[0] != 0.0:
-            failures.append(f"no slip violated: u(0) = {u[0]!r}")
+        slip = scalars.get("slip_velocity", 0.0)
+        if u[0] != slip:
+            failures.append(f"no slip violated: u(0) = {u[0]!r}" if slip == 0.0 else
+                            f"u(0) = {u[0]!r} is not the slip velocity {slip!r}")
         if not np.all(np.diff(u) >= 0):
             failures.append("velocity decreases upwards somewhere")
     if not np.all(T > 0):
@@ -203,4 +209,5 @@ def verify_outputs(scalars: dict, profiles: dict, *, phi_c: float, mass: float, 
     if failures:
         raise ConvergenceError("the solution's outputs failed verification: " + ", ".join(failures),
                                parameters={"failures": failures}, last_iterate=None if x is None else np.array(x))
-    return {"outputs_finite": True, "heights_increasing": True, "no_slip": True, "velocity_monotone": True}
+    return {"outputs_finite": True, "heights_increasing": True, "no_slip": scalars.get("slip_velocity", 0.0) == 0.0,
+            "velocity_starts_at_the_slip_velocity": True, "velocity_monotone": True}
