@@ -6,13 +6,19 @@ density ``phi_c`` at which chi diverges and the dilute value ``chi_0 = chi(0)``.
 A user can plug in another closure (Ma--Ahmadi, Lun--Savage, ...) by writing a
 small class with these members; nothing else in the package needs to change.
 
+Optionally, ``scalar_forms()`` returns a :class:`ScalarForms`: the same functions at one
+point, as plain module-level Python functions of floats that ``physics.compiled`` compiles
+(numba) for the compiled residual, Jacobian and density inversion. A pair function without
+them is evaluated by the Dual-number reference path instead (``fem.backend``); with them,
+no kernel changes either.
+
 Volume fraction phi is dimensionless; chi is dimensionless.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Protocol, runtime_checkable
+from typing import Callable, Protocol, runtime_checkable
 
 import numpy as np
 
@@ -43,6 +49,54 @@ class PairFunction(Protocol):
     def phi(self, chi): ...
 
     def dphi_dchi(self, chi): ...
+
+
+@dataclass(frozen=True)
+class ScalarForms:
+    """A pair function at one point, for compiled code.
+
+    ``chi_of_phi(phi, parameters, out)`` writes chi(phi) and dchi/dphi to out[0], out[1];
+    ``phi_of_chi(chi, parameters, out)`` writes phi(chi) and dphi/dchi. They must be
+    module-level functions (numba caches their machine code by module and name), use only
+    floats, ``math``/numpy scalar functions and loops, and read the pair's constants from
+    ``parameters`` (indexable floats), so that one compiled function serves every instance.
+    """
+
+    chi_of_phi: Callable
+    phi_of_chi: Callable
+    parameters: tuple[float, ...]
+
+
+def _carnahan_starling_chi(phi, parameters, out):
+    """chi and dchi/dphi of (2.6) at one point (the forms of ``CarnahanStarling.chi``, ``dchi_dphi``)."""
+    out[0] = (2.0 - phi) / (2.0 * (1.0 - phi) ** 3)
+    out[1] = (5.0 - 2.0 * phi) / (2.0 * (1.0 - phi) ** 4)
+
+
+def _carnahan_starling_phi(chi, parameters, out):
+    """phi and dphi/dchi of (2.6) at one point: Newton on 2 chi q^3 - q - 1 = 0, q = 1 - phi, as
+    ``CarnahanStarling.phi`` (each point stops at its own convergence)."""
+    q = max(np.cbrt(1.0 / chi), 1e-300)
+    for _ in range(60):
+        dq = (2.0 * chi * q**3 - q - 1.0) / (6.0 * chi * q**2 - 1.0)
+        q = q - dq
+        if abs(dq) <= 4e-16 * abs(q):
+            break
+    phi = 1.0 - q
+    out[0] = phi
+    out[1] = 1.0 / ((5.0 - 2.0 * phi) / (2.0 * (1.0 - phi) ** 4))
+
+
+def _torquato_chi(phi, parameters, out):
+    """chi = c_T/(phi_c - phi) of (2.7) and dchi/dphi at one point; parameters (phi_c, c_T)."""
+    out[0] = parameters[1] / (parameters[0] - phi)
+    out[1] = parameters[1] / (parameters[0] - phi) ** 2
+
+
+def _torquato_phi(chi, parameters, out):
+    """phi = phi_c - c_T/chi of (2.7) and dphi/dchi at one point; parameters (phi_c, c_T)."""
+    out[0] = parameters[0] - parameters[1] / chi
+    out[1] = parameters[1] / chi**2
 
 
 @dataclass(frozen=True)
@@ -89,6 +143,9 @@ class CarnahanStarling:
     def dphi_dchi(self, chi):
         return 1.0 / self.dchi_dphi(self.phi(chi))
 
+    def scalar_forms(self) -> ScalarForms:
+        return ScalarForms(_carnahan_starling_chi, _carnahan_starling_phi, ())
+
 
 @dataclass(frozen=True)
 class Torquato:
@@ -128,6 +185,9 @@ class Torquato:
 
     def dphi_dchi(self, chi):
         return self.c_T / np.asarray(chi, dtype=float) ** 2
+
+    def scalar_forms(self) -> ScalarForms:
+        return ScalarForms(_torquato_chi, _torquato_phi, (self.phi_c_value, self.c_T))
 
 
 PAIR_FUNCTIONS = {"torquato": Torquato(), "carnahan-starling": CarnahanStarling()}
