@@ -1,4 +1,5 @@
-"""The fast table assembly of the solvers equals scikit-fem's assembly of the same weak forms."""
+"""The solvers' assembly - the numpy tables (reference backend) and the compiled kernels - equals
+scikit-fem's assembly of the same weak forms."""
 
 import numpy as np
 import pytest
@@ -31,10 +32,11 @@ def at_quadrature(basis, dofs):
     return np.asarray(field), field.grad[0]
 
 
+@pytest.mark.parametrize("backend", ["reference", "compiled"])
 @pytest.mark.parametrize("order", [1, 2, 4])
-def test_mixed_form_assembles_like_scikit_fem(order):
+def test_mixed_form_assembles_like_scikit_fem(order, backend):
     space, p, chi, T = fields(order)
-    eq = LayerEquations(space, p)
+    eq = LayerEquations(space, p, backend=backend)
     x = np.concatenate([chi, T])
     basis = space.basis
     chi_q, _ = at_quadrature(basis, chi)
@@ -55,14 +57,15 @@ def test_mixed_form_assembles_like_scikit_fem(order):
     J_ref = sp.bmat(blocks).tolil()
     J_ref[N + i, i] += p.beta / p.mass * base.K_chi[0] * T[i] ** 1.5
     J_ref[N + i, N + i] += p.beta / p.mass * base.K[0] * 1.5 * T[i] ** 0.5
-    difference = abs(J - J_ref.tocsc()).max()
-    assert difference <= 1e-12 * abs(J).max()
+    difference = abs(J.tocsc() - J_ref.tocsc()).max()
+    assert difference <= 1e-12 * abs(J.tocsc()).max()
 
 
+@pytest.mark.parametrize("backend", ["reference", "compiled"])
 @pytest.mark.parametrize("order", [2, 3])
-def test_condensed_form_assembles_like_scikit_fem(order):
+def test_condensed_form_assembles_like_scikit_fem(order, backend):
     space, p, _, T = fields(order)
-    eq = CondensedLayerEquations(space, p)
+    eq = CondensedLayerEquations(space, p, backend=backend)
     basis = space.basis
     T_q, dT_q = at_quadrature(basis, T)
     load = p.c * p.mass * basis.mapping.F(basis.X)[0]
@@ -75,7 +78,7 @@ def test_condensed_form_assembles_like_scikit_fem(order):
     assert np.allclose(r, r_ref, rtol=0, atol=1e-12 * np.abs(r).max())
     J_ref = assemble_with_scikit_fem(basis, energy_jacobian_T(c.a, c.a_T, c.b_T, dT_q, p.mass)).tolil()
     J_ref[i, i] += p.beta / p.mass * (base.K_T[0] * T[i] ** 1.5 + 1.5 * base.K[0] * T[i] ** 0.5)
-    assert abs(J - J_ref.tocsc()).max() <= 1e-11 * abs(J).max()
+    assert abs(J.tocsc() - J_ref.tocsc()).max() <= 1e-11 * abs(J.tocsc()).max()
 
 
 @pytest.mark.parametrize("order", [1, 2, 4])

@@ -35,16 +35,20 @@ def test_tables_assemble_what_scikit_fem_assembles(order):
     assert abs(blocks - expected).max() < 1e-12 * abs(expected).max()
 
 
-def test_memo_is_shared_by_equations_objects_on_one_space():
+@pytest.mark.parametrize("backend", ["reference", "compiled"])
+def test_memo_is_shared_by_equations_objects_on_one_space(backend):
     material = Material("partially-rough", 0.7, 1.0)
     state = bulk_state(material, phi_o=0.6)
     space = LayerSpace(layer_mesh(np.linspace(0, 1, 9) ** 2), 3)
-    eq = LayerEquations(space, LayerParameters(material, state.tan_theta, 30.0, 1.0))
+    eq = LayerEquations(space, LayerParameters(material, state.tan_theta, 30.0, 1.0), backend=backend)
     x = np.concatenate([space.interpolate_function(lambda s: 2.0 + 20.0 * s**0.5),
                         space.interpolate_function(lambda s: 0.05 + 0.6 * s * (1.2 - s))])
-    other = eq.with_parameters(mass=31.0)
-    assert other._state(x) is eq._state(x)          # the coefficients do not depend on M
-    condensed = CondensedLayerEquations(space, eq.parameters)
+    assert eq.with_parameters(beta=2.0)._state(x) is eq._state(x)   # the base condition is not in the state
+    if backend == "reference":
+        assert eq.with_parameters(mass=31.0)._state(x) is eq._state(x)   # the coefficients do not depend on M
+    else:
+        assert eq.with_parameters(mass=31.0)._state(x) is not eq._state(x)   # the volume terms do
+    condensed = CondensedLayerEquations(space, eq.parameters, backend=backend)
     T = x[eq.T_slice]
     assert condensed.with_parameters(beta=2.0)._state(T) is condensed._state(T)
     assert condensed.with_parameters(mass=31.0)._state(T) is not condensed._state(T)   # chi depends on M

@@ -211,12 +211,27 @@ def test_tiny_time_bound_raises_a_clear_timeout():
     assert info.value.parameters["max_seconds"] == 1e-6 and isinstance(info.value, FemChuteError)
 
 
-def test_time_limit_bounds_h_stop_continuation_too():
+def test_time_limit_bounds_h_stop_continuation_too(monkeypatch):
+    """The amplitude march re-raises the timeout instead of taking it for a failed step. Newton's
+    clock is replaced by one that advances 2 ms per reading, so the 50 ms bound is passed in the
+    middle of the march whatever the speed of the machine (the whole h_stop reads it 38 times, its
+    first solve a few)."""
+    import types
+
+    from fem_chute.solvers import newton as newton_module
     from fem_chute.solvers.hstop import complete_hstop
 
+    readings = []
+
+    def clock():
+        readings.append(None)
+        return 2e-3 * len(readings)
+
+    monkeypatch.setattr(newton_module, "time", types.SimpleNamespace(perf_counter=clock))
     with pytest.raises(SolveTimeout):
         with time_limit(0.05):
             complete_hstop(Scene(**BASE).material, phi_o=0.6, beta=1.0)
+    assert len(readings) > 10
 
 
 def test_energy_bound_is_void_where_the_principal_root_exists_at_every_density():

@@ -1,10 +1,12 @@
-"""Newton's linear solves (dense LU for small systems, sparse above) and its finishing step."""
+"""Newton's linear solves (dense LU for small systems, sparse above, banded for the compiled path's
+Jacobians) and its finishing step."""
 
 import numpy as np
 import pytest
 import scipy.sparse as sp
 
 from fem_chute.errors import ConvergenceError
+from fem_chute.fem.backend import use_backend
 from fem_chute.fem.mesh import graded_nodes, layer_mesh
 from fem_chute.fem.simplified import SimplifiedEquations, SimplifiedParameters
 from fem_chute.fem.space import LayerSpace
@@ -27,20 +29,24 @@ def _simplified():
 
 
 @pytest.mark.parametrize("problem", [_thick_condensed, _simplified])
-def test_dense_and_sparse_lu_give_the_same_newton_iterates(problem, monkeypatch):
+def test_dense_sparse_and_banded_lu_give_the_same_newton_iterates(problem, monkeypatch):
     runs = {}
-    for name, limit in (("dense", 10**9), ("sparse", 0)):
+    for name, limit, backend in (("dense", 10**9, "reference"), ("sparse", 0, "reference"),
+                                 ("banded", 0, "compiled")):
         monkeypatch.setattr(newton_module, "DENSE_LU_MAX", limit)
-        equations, guess = problem()
+        with use_backend(backend):
+            equations, guess = problem()
         runs[name] = newton(equations, guess)
-    dense, sparse = runs["dense"], runs["sparse"]
-    assert dense.iterations == sparse.iterations and dense.damping == sparse.damping
-    assert np.allclose(dense.step_norms[:-1], sparse.step_norms[:-1], rtol=1e-8, atol=1e-13)   # to rounding
-    assert np.max(np.abs(dense.x - sparse.x) / np.abs(dense.x).max()) < 1e-13
+    dense = runs["dense"]
+    for other in (runs["sparse"], runs["banded"]):
+        assert dense.iterations == other.iterations and dense.damping == other.damping
+        assert np.allclose(dense.step_norms[:-1], other.step_norms[:-1], rtol=1e-8, atol=1e-13)   # to rounding
+        assert np.max(np.abs(dense.x - other.x) / np.abs(dense.x).max()) < 1e-13
 
 
 def test_the_small_thick_system_is_factorised_densely_and_the_fine_one_sparsely():
-    equations, guess = _thick_condensed()
+    with use_backend("reference"):
+        equations, guess = _thick_condensed()
     assert equations.n_unknowns > newton_module.DENSE_LU_MAX    # this discretisation: sparse
     eq_s, _ = _simplified()
     assert eq_s.space.N <= newton_module.DENSE_LU_MAX

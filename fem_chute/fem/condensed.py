@@ -29,6 +29,7 @@ import numpy as np
 
 from ..errors import StressRatioUnattainable
 from ..physics.normal_stress import density_for_normal_stress
+from .backend import default_backend, is_compiled
 from .equations import LayerParameters
 from .forms import (CondensedCoefficients, condensed_point_coefficients, energy_coefficient_change,
                     energy_jacobian_T, energy_mass_derivative, energy_residual)
@@ -37,21 +38,24 @@ from .space import LayerSpace
 
 @dataclass
 class CondensedLayerEquations:
-    """Residual and exact Jacobian in T alone; chi follows pointwise from the momentum balance."""
+    """Residual and exact Jacobian in T alone; chi follows pointwise from the momentum balance.
+    ``backend``: 'compiled' or 'reference' (``fem.backend``)."""
 
     space: LayerSpace
     parameters: LayerParameters
+    backend: str = field(default_factory=default_backend)
     _residual_memo: tuple = field(default=(None, None), init=False, repr=False, compare=False)
 
     def __post_init__(self):
         self.n_unknowns = self.space.N
         self.xi_q = self.space.tables.x
+        self._compiled = is_compiled(self.backend, self.parameters.material)
 
     def with_parameters(self, **changes) -> "CondensedLayerEquations":
-        return CondensedLayerEquations(self.space, replace(self.parameters, **changes))
+        return CondensedLayerEquations(self.space, replace(self.parameters, **changes), self.backend)
 
     def with_space(self, space: LayerSpace) -> "CondensedLayerEquations":
-        return CondensedLayerEquations(space, self.parameters)
+        return CondensedLayerEquations(space, self.parameters, self.backend)
 
     def transfer_to(self, x, space: LayerSpace) -> np.ndarray:
         return space.transfer(self.space, x)
@@ -66,14 +70,19 @@ class CondensedLayerEquations:
     def quadrature_fields(self, x):
         """(chi, T) at the quadrature points."""
         s = self._state(x)
-        return s.coefficients.chi, s.T
+        return s.chi, s.T
 
     # -- the density at given temperatures ---------------------------------------------------
     def density(self, xi, T, guess=None):
         """PointDensity at levels xi with temperatures T, and dchi-variable/dT."""
         p = self.parameters
         target = p.c * p.mass * np.asarray(xi) / np.asarray(T)
-        d = density_for_normal_stress(p.material, p.tan_theta, target, guess)
+        if self._compiled:
+            from ..physics import compiled
+
+            d = compiled.density_for_normal_stress(p.material, p.tan_theta, target, guess)
+        else:
+            d = density_for_normal_stress(p.material, p.tan_theta, target, guess)
         dv_dT = -target / np.asarray(T) * d.dv_dF
         return d, dv_dT
 
@@ -99,10 +108,13 @@ class CondensedLayerEquations:
     def admissible(self, x) -> bool:
         """T finite and positive at vertices and quadrature points, and a density carrying the
         load at each quadrature point and the base (kept for the residual and Jacobian)."""
-        if not (np.all(np.isfinite(x)) and np.all(x[self.space.vertex_dofs] > 0)
-                and np.all(self.space.tables.values(x)[0] > 0)):
+        if not (np.all(np.isfinite(x)) and np.all(x[self.space.vertex_dofs] > 0)):
             return False
         try:
+            if self._compiled:           # the kernel has T at the quadrature points
+                return bool(self._state(x).T_min > 0)
+            if not np.all(self.space.tables.values(x)[0] > 0):
+                return False
             self._state(x)
         except StressRatioUnattainable:
             return False
@@ -117,7 +129,14 @@ class CondensedLayerEquations:
         return s
 
     def _state(self, x) -> "CondensedState":
+        """The coefficients at the quadrature points and the base (memoised on the space);
+        compiled: the volume terms at x (``fem.kernels.CondensedVolume``), which depend on M."""
         p = self.parameters
+        if self._compiled:
+            from .kernels import condensed_state
+
+            return self.space.memo(("condensed, compiled", p.material, p.tan_theta, p.mass, x.tobytes()),
+                                   lambda: condensed_state(self.space, p, x))
         return self.space.memo(("condensed", p.material, p.tan_theta, p.c * p.mass, x.tobytes()),
                                lambda: self._evaluate(x))
 
@@ -145,27 +164,36 @@ class CondensedLayerEquations:
         key = x.tobytes()
         if self._residual_memo[0] != key:
             s, p = self._state(x), self.parameters
-            r = self.space.tables.vector(*energy_residual(s.coefficients.a, s.coefficients.b, s.dT, p.mass, 0.0))
+            if self._compiled:
+                r = s.residual.copy()
+            else:
+                r = self.space.tables.vector(*energy_residual(s.coefficients.a, s.coefficients.b, s.dT, p.mass, 0.0))
             r[self.space.base_dof] += p.beta / p.mass * s.base.K * s.T_base**1.5
             self._residual_memo = (key, r)
         return self._residual_memo[1].copy()
 
     def linearize(self, x):
         s, p, i = self._state(x), self.parameters, self.space.base_dof
-        c = s.coefficients
-        local = self.space.tables.element_matrices(**energy_jacobian_T(c.a, c.a_T, c.b_T, s.dT, p.mass))
+        if not self._compiled:
+            c = s.coefficients
+            local = self.space.tables.element_matrices(**energy_jacobian_T(c.a, c.a_T, c.b_T, s.dT, p.mass))
         robin = p.beta / p.mass * (s.base.K_T * s.T_base**1.5 + 1.5 * s.base.K * s.T_base**0.5)
-        return self.residual(x), self.space.pattern(1).matrix({(0, 0): local}, [(i, i, robin)])
+        return self.residual(x), (s.jacobian.with_entries([(i, i, robin)]) if self._compiled
+                                  else self.space.pattern(1).matrix({(0, 0): local}, [(i, i, robin)]))
 
     def parameter_derivative(self, x, name: str) -> np.ndarray:
         s, p, i = self._state(x), self.parameters, self.space.base_dof
-        tables, c = self.space.tables, s.coefficients
+        tables = self.space.tables
         if name == "mass":
-            d = tables.vector(*energy_mass_derivative(c.a, s.dT, p.mass))
-            # the coefficients depend on M through chi: F = c M xi / T
-            load_rate = p.c * tables.x
-            through = energy_coefficient_change(c.a_P * load_rate, c.b_P * load_rate, s.dT, p.mass)
-            d += tables.vector(through["uv"], through["u_dv"])
+            if self._compiled:
+                d = s.mass_derivative.copy()
+            else:
+                c = s.coefficients
+                d = tables.vector(*energy_mass_derivative(c.a, s.dT, p.mass))
+                # the coefficients depend on M through chi: F = c M xi / T
+                load_rate = p.c * tables.x
+                through = energy_coefficient_change(c.a_P * load_rate, c.b_P * load_rate, s.dT, p.mass)
+                d += tables.vector(through["uv"], through["u_dv"])
             d[i] += p.beta / p.mass * (s.base.K_P * p.c - s.base.K / p.mass) * s.T_base**1.5
             return d
         if name == "beta":
@@ -194,6 +222,10 @@ class CondensedState:
     coefficients: CondensedCoefficients
     base: CondensedCoefficients
     T_base: float
+
+    @property
+    def chi(self) -> np.ndarray:
+        return self.coefficients.chi
 
 
 @dataclass(frozen=True)

@@ -12,6 +12,7 @@ import numpy as np
 
 from ..errors import StressRatioUnattainable
 from ..physics.material import Material
+from .backend import default_backend, is_compiled
 from .forms import (PointCoefficients, energy_coefficient_change, energy_jacobian_T, energy_mass_derivative,
                     energy_residual, momentum_jacobian_T, momentum_jacobian_chi, momentum_residual,
                     point_coefficients)
@@ -38,12 +39,14 @@ class LayerEquations:
     """Residual and Jacobian of the complete model on a space, for given parameters.
 
     ``sources`` optionally maps 'momentum'/'energy' to callables s(xi) added to
-    the equations (manufactured solutions).
+    the equations (manufactured solutions). ``backend``: 'compiled' or 'reference'
+    (``fem.backend``).
     """
 
     space: LayerSpace
     parameters: LayerParameters
     sources: dict = field(default_factory=dict)
+    backend: str = field(default_factory=default_backend)
     _residual_memo: tuple = field(default=(None, None), init=False, repr=False, compare=False)
 
     def __post_init__(self):
@@ -53,16 +56,18 @@ class LayerEquations:
         quad_x = self.space.tables.x
         self._sources = {name: np.asarray(self.sources[name](quad_x)) if name in self.sources else 0.0 * quad_x
                          for name in ("momentum", "energy")}
+        self._compiled = is_compiled(self.backend, self.parameters.material)
+        self._sources_key = tuple(s.tobytes() for s in self._sources.values()) if self.sources else None
 
     def with_parameters(self, **changes) -> "LayerEquations":
-        return LayerEquations(self.space, replace(self.parameters, **changes), self.sources)
+        return LayerEquations(self.space, replace(self.parameters, **changes), self.sources, self.backend)
 
     def split(self, x):
         return x[self.chi_slice], x[self.T_slice]
 
     # -- the solution as fields (shared interface with CondensedLayerEquations) -------------
     def with_space(self, space: LayerSpace) -> "LayerEquations":
-        return LayerEquations(space, self.parameters, self.sources)
+        return LayerEquations(space, self.parameters, self.sources, self.backend)
 
     def transfer_to(self, x, space: LayerSpace) -> np.ndarray:
         """The solution x carried to an equations object of this kind on ``space``."""
@@ -136,9 +141,12 @@ class LayerEquations:
         if not (np.all(T[vertices] > 0) and np.all(chi[self.space.vertices_below_top] > chi_0)):
             return False
         tables = self.space.tables
-        if not (np.all(tables.values(T)[0] > 0) and np.all(tables.values(chi)[0] > chi_0)):
-            return False
         try:
+            if self._compiled:           # the kernel has the fields at the quadrature points
+                s = self._state(x)
+                return bool(s.T_min > 0 and s.chi_min > chi_0)
+            if not (np.all(tables.values(T)[0] > 0) and np.all(tables.values(chi)[0] > chi_0)):
+                return False
             self._state(x)
         except StressRatioUnattainable:
             return False
@@ -167,8 +175,15 @@ class LayerEquations:
     # -- assembly ---------------------------------------------------------------------
     def _state(self, x) -> "QuadratureState":
         """Fields and coefficients at the quadrature points and the base vertex (memoised on
-        the space: they depend on x, the material and the inclination only)."""
+        the space: they depend on x, the material and the inclination only); compiled: the
+        volume terms at x (``fem.kernels.MixedVolume``), which depend on M and the sources too."""
         p = self.parameters
+        if self._compiled:
+            from .kernels import mixed_state
+
+            key = ("mixed, compiled", p.material, p.tan_theta, p.mass, self._sources_key, x.tobytes())
+            return self.space.memo(key, lambda: mixed_state(self.space, p, x, self._sources["momentum"],
+                                                            self._sources["energy"]))
         return self.space.memo(("mixed", p.material, p.tan_theta, x.tobytes()), lambda: self._evaluate(x))
 
     def _evaluate(self, x) -> "QuadratureState":
@@ -190,24 +205,31 @@ class LayerEquations:
         return self._residual_memo[1].copy()
 
     def _assemble_residual(self, s: "QuadratureState") -> np.ndarray:
-        p, tables, pc = self.parameters, self.space.tables, s.coefficients
-        r_mom = tables.vector(momentum_residual(pc.F, s.T, p.c * p.mass * tables.x, self._sources["momentum"]))
-        r_en = tables.vector(*energy_residual(pc.a, pc.b, s.dT, p.mass, self._sources["energy"]))
+        p, tables = self.parameters, self.space.tables
+        if self._compiled:
+            r_mom, r_en = np.split(s.residual.copy(), 2)
+        else:
+            pc = s.coefficients
+            r_mom = tables.vector(momentum_residual(pc.F, s.T, p.c * p.mass * tables.x, self._sources["momentum"]))
+            r_en = tables.vector(*energy_residual(pc.a, pc.b, s.dT, p.mass, self._sources["energy"]))
         r_en[self.space.base_dof] += p.beta / p.mass * s.K_base * s.T_base**1.5
         return np.concatenate([r_mom, r_en])
 
     def linearize(self, x):
-        """Residual and exact Jacobian (CSC) at x."""
+        """Residual and exact Jacobian at x: CSC (reference) or banded (compiled, ``fem.banded``)."""
         s = self._state(x)
-        p, tables, pc = self.parameters, self.space.tables, s.coefficients
-        blocks = {(0, 0): tables.element_matrices(**momentum_jacobian_chi(pc.F_chi, s.T)),
-                  (0, 1): tables.element_matrices(**momentum_jacobian_T(pc.F)),
-                  (1, 0): tables.element_matrices(**energy_coefficient_change(pc.a_chi, pc.b_chi, s.dT, p.mass)),
-                  (1, 1): tables.element_matrices(**energy_jacobian_T(pc.a, pc.a_T, pc.b_T, s.dT, p.mass))}
+        p, tables = self.parameters, self.space.tables
+        if not self._compiled:
+            pc = s.coefficients
+            blocks = {(0, 0): tables.element_matrices(**momentum_jacobian_chi(pc.F_chi, s.T)),
+                      (0, 1): tables.element_matrices(**momentum_jacobian_T(pc.F)),
+                      (1, 0): tables.element_matrices(**energy_coefficient_change(pc.a_chi, pc.b_chi, s.dT, p.mass)),
+                      (1, 1): tables.element_matrices(**energy_jacobian_T(pc.a, pc.a_T, pc.b_T, s.dT, p.mass))}
         N, i = self.space.N, self.space.base_dof
         robin = [(N + i, i, p.beta / p.mass * s.K_chi_base * s.T_base**1.5),
                  (N + i, N + i, p.beta / p.mass * s.K_base * 1.5 * s.T_base**0.5)]
-        return self.residual(x), self.space.pattern(2).matrix(blocks, robin)
+        return self.residual(x), (s.jacobian.with_entries(robin) if self._compiled
+                                  else self.space.pattern(2).matrix(blocks, robin))
 
     def parameter_derivative(self, x, name: str) -> np.ndarray:
         """d residual / d parameter at fixed x, for name in {'mass', 'beta'}."""
@@ -215,8 +237,11 @@ class LayerEquations:
         p, tables, i = self.parameters, self.space.tables, self.space.base_dof
         base_loss = s.K_base * s.T_base**1.5
         if name == "mass":
-            d_mom = tables.vector(-p.c * tables.x)
-            d_en = tables.vector(*energy_mass_derivative(s.coefficients.a, s.dT, p.mass))
+            if self._compiled:
+                d_mom, d_en = np.split(s.mass_derivative.copy(), 2)
+            else:
+                d_mom = tables.vector(-p.c * tables.x)
+                d_en = tables.vector(*energy_mass_derivative(s.coefficients.a, s.dT, p.mass))
             d_en[i] -= p.beta / p.mass**2 * base_loss
         elif name == "beta":
             d_mom = np.zeros(self.space.N)

@@ -11,7 +11,9 @@ temperature), and solving for (x, p) gives the bordered system
 
 which stays regular through folds in p and down to tau -> 0. Along the branch,
 dp/dtau follows from the same matrix with right-hand side (0, 1): a fold is a
-zero of dp/dtau, located here by a bracketed root (``locate_fold``).
+zero of dp/dtau, located here by a bracketed root (``locate_fold``). With a banded J
+(the compiled path) the bordered matrix is kept in parts and solved by block
+elimination on J's banded factorisation (``solvers.banded``), else assembled sparse.
 
 ``family(p)`` returns the discrete equations at parameter p; they must provide
 residual, linearize, admissible, scale and parameter_derivative(x, name).
@@ -22,11 +24,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.sparse as sp
-import scipy.sparse.linalg as spla
 from scipy.optimize import brentq
 
 from ..errors import ConvergenceError, InvalidInputError, SolveTimeout
+from .banded import bordered, solve
 from .newton import newton
 
 
@@ -64,16 +65,14 @@ class AmplitudeProblem:
         eq = self.family(p)
         r, J = eq.linearize(x)
         r_p = eq.parameter_derivative(x, self.name)
-        bordered = sp.bmat([[J, sp.csc_matrix(r_p[:, None])], [sp.csr_matrix(self.ell[None, :]), None]],
-                           format="csc")
-        return np.append(r, self.ell @ x - self.tau), bordered
+        return np.append(r, self.ell @ x - self.tau), bordered(J, r_p, self.ell)
 
     def tangent(self, z) -> tuple[np.ndarray, float]:
         """(dx/dtau, dp/dtau) at a solution z."""
         _, B = self.linearize(z)
         rhs = np.zeros(B.shape[0])
         rhs[-1] = 1.0
-        d = spla.spsolve(B, rhs)
+        d = solve(B, rhs)
         return d[:-1], float(d[-1])
 
 

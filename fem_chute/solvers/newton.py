@@ -3,8 +3,9 @@
 The problem object supplies ``residual(x)``, ``linearize(x) -> (r, J)``,
 ``admissible(x) -> bool`` and optionally ``scale(x)`` (the magnitude of each
 unknown; |x| by default). Each step solves J dx = -r with an LU factorisation in
-the scaled unknowns x / s (s = scale(x), floored) - dense for small systems, sparse
-above ``DENSE_LU_MAX`` unknowns - then damps:
+the scaled unknowns x / s (s = scale(x), floored) - banded (LAPACK, ``solvers.banded``) for the
+compiled path's banded Jacobians, else dense for small systems and sparse above
+``DENSE_LU_MAX`` unknowns - then damps:
 a trial x + lam dx is accepted when it is admissible (e.g. T > 0) and the
 simplified Newton correction from the same factorisation shrinks,
 ||J^-1 r(x + lam dx)|| <= (1 - lam/4) ||dx|| (the natural monotonicity test of
@@ -40,6 +41,7 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from ..errors import ConvergenceError, SolveTimeout
+from . import banded
 
 
 #: below this scaled step the monotonicity test compares rounding errors
@@ -107,9 +109,12 @@ DENSE_LU_MAX = 80
 
 def _solve(J, r, scale):
     """Factorise the scaled Jacobian J diag(scale); returns correction(residual) -> y with
-    J (scale * y) = -residual (y in scaled units). Dense LU up to DENSE_LU_MAX unknowns,
-    sparse LU (SuperLU) above."""
-    if J.shape[0] <= DENSE_LU_MAX:
+    J (scale * y) = -residual (y in scaled units). Banded LU for banded (and bordered banded)
+    Jacobians; otherwise dense LU up to DENSE_LU_MAX unknowns, sparse LU (SuperLU) above."""
+    if banded.handles(J):
+        band_solve = banded.solver(J, scale)
+        solve = lambda residual: band_solve(-residual)
+    elif J.shape[0] <= DENSE_LU_MAX:
         A = J.toarray() if sp.issparse(J) else np.array(J, dtype=float)
         A *= scale[None, :]
         lu, piv, info = lapack.dgetrf(A, overwrite_a=True)

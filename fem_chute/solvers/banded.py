@@ -1,0 +1,120 @@
+"""Direct solves with banded Jacobians: LAPACK band LU, and bordered systems by block elimination.
+
+A :class:`~fem_chute.fem.banded.BandedJacobian` is factorised in the scaled unknowns Newton
+uses (J diag(scale)) by LAPACK ``dgbtrf`` (partial pivoting within the band) and solved by
+``dgbtrs``: O(n b^2) work for half-bandwidth b instead of a sparse LU's ordering and
+symbolic factorisation.
+
+The continuation's bordered matrix (``bordered.AmplitudeProblem``)
+
+    B = [ J     r_p ]
+        [ ell^T  0  ]
+
+has a dense last row and column, so it is not banded; :class:`BorderedMatrix` keeps its three
+parts and is solved by block elimination on J's banded factorisation: with w = J^-1 r_p
+(one solve per factorisation), B [y; eta] = [f; g] is y = u - eta w, eta = (ell . u - g)/(ell . w),
+u = J^-1 f (one solve per right-hand side). Where J is nearly singular (near a fold in the
+parameter, where the bordered matrix is still regular) u and w grow together and y alone
+would lose the digits cond(J) costs; one step of iterative refinement with the bordered
+residual restores the accuracy of a direct solve of B (block elimination with one
+refinement, Govaerts & Pryce 1990). dp/dtau = -1/(ell . J^-1 r_p), whose zero is the fold,
+comes out to rounding either way.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+from scipy.linalg import lapack
+
+from ..fem.banded import BandedJacobian
+
+
+class BorderedMatrix:
+    """[J column; row^T 0] with J banded, kept in parts."""
+
+    def __init__(self, J: BandedJacobian, column, row):
+        self.J, self.column, self.row = J, np.asarray(column, dtype=float), np.asarray(row, dtype=float)
+        n = J.shape[0] + 1
+        self.shape = (n, n)
+
+    def tocsc(self) -> sp.csc_matrix:
+        return sp.bmat([[self.J.tocsc(), sp.csc_matrix(self.column[:, None])],
+                        [sp.csr_matrix(self.row[None, :]), None]], format="csc")
+
+    def toarray(self) -> np.ndarray:
+        return self.tocsc().toarray()
+
+    def __matmul__(self, other):
+        return self.tocsc() @ other
+
+
+def bordered(J, column, row):
+    """The bordered matrix [J column; row^T 0]: a :class:`BorderedMatrix` for a banded J,
+    else assembled sparse (CSC)."""
+    if isinstance(J, BandedJacobian):
+        return BorderedMatrix(J, column, row)
+    return sp.bmat([[J, sp.csc_matrix(np.asarray(column)[:, None])], [sp.csr_matrix(np.asarray(row)[None, :]), None]],
+                   format="csc")
+
+
+def handles(J) -> bool:
+    """Whether ``J`` is one of the banded operators this module factorises."""
+    return isinstance(J, (BandedJacobian, BorderedMatrix))
+
+
+def _band_solver(J: BandedJacobian, scale):
+    layout = J.layout
+    lower, upper, order = layout.lower, layout.upper, layout.order
+    columns = np.empty((layout.n, 2 * lower + upper + 1))      # transposed: LAPACK's ab in Fortran order
+    columns[:, lower:] = J.data * scale[order][:, None]
+    lu, pivots, info = lapack.dgbtrf(columns.T, lower, upper, overwrite_ab=True)
+    if info != 0 or not np.all(np.isfinite(lu[lower + upper])):
+        raise np.linalg.LinAlgError("Factor is exactly singular" if info > 0 else f"dgbtrf failed (info {info})")
+
+    def solve(rhs):
+        x, info = lapack.dgbtrs(lu, lower, upper, rhs[order], pivots)
+        if info != 0:
+            raise np.linalg.LinAlgError(f"dgbtrs failed (info {info})")
+        y = np.empty(layout.n)
+        y[order] = x
+        return y
+
+    return solve
+
+
+def solver(J, scale=None):
+    """Factorise J diag(scale) (scale = 1 if None) for a banded J or bordered matrix; returns
+    solve(rhs) -> y with J diag(scale) y = rhs. Raises LinAlgError if it is singular."""
+    scale = np.ones(J.shape[0]) if scale is None else np.asarray(scale, dtype=float)
+    if isinstance(J, BandedJacobian):
+        return _band_solver(J, scale)
+    x_scale, p_scale = scale[:-1], scale[-1]
+    solve_J = _band_solver(J.J, x_scale)
+    column, row = J.column * p_scale, J.row * x_scale
+    w = solve_J(column)
+    row_w = float(row @ w)
+    if row_w == 0.0 or not np.isfinite(row_w):
+        raise np.linalg.LinAlgError("singular bordered system (the border is orthogonal to J^-1 r_p)")
+    product = J.J.scaled_product(x_scale)
+
+    def eliminate(rhs):
+        u = solve_J(rhs[:-1])
+        eta = (row @ u - rhs[-1]) / row_w
+        return u - eta * w, eta
+
+    def solve(rhs):
+        y, eta = eliminate(rhs)
+        residual = np.append(rhs[:-1] - product(y) - column * eta, rhs[-1] - row @ y)
+        dy, d_eta = eliminate(residual)
+        return np.append(y + dy, eta + d_eta)
+
+    return solve
+
+
+def solve(A, rhs) -> np.ndarray:
+    """A x = rhs for a banded or bordered matrix (LAPACK) or a sparse one (SuperLU)."""
+    if handles(A):
+        return solver(A)(np.asarray(rhs, dtype=float))
+    return spla.spsolve(sp.csc_matrix(A), rhs)
