@@ -255,3 +255,17 @@ def test_commands_that_evaluate_no_equations_do_not_import_numba():
               "solve(scene)\n"
               "assert 'numba' in sys.modules\n")
     subprocess.run([sys.executable, "-c", script], check=True)
+
+
+@pytest.mark.parametrize("order", [1, 2, 3, 4, 7])
+def test_element_polynomials_evaluate_the_fe_function(order):
+    from fem_chute.fem.polynomials import element_polynomials, evaluate
+
+    space = LayerSpace(layer_mesh(np.linspace(0, 1, 9) ** 2), order)
+    dofs = np.random.default_rng(order).normal(size=space.N)
+    points = np.concatenate([np.random.default_rng(0).random(200), space.nodes])
+    u, du = evaluate(element_polynomials(space, dofs), space.nodes, points)
+    scale = np.abs(dofs).max()
+    assert np.allclose(u, space.evaluation_matrix(points) @ dofs, rtol=0, atol=1e-13 * scale)
+    assert np.allclose(du, space.evaluation_matrix(points, derivative=True) @ dofs, rtol=0,
+                       atol=1e-12 * scale / np.diff(space.nodes).min())

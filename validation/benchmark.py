@@ -3,7 +3,8 @@
 1. reference solutions (``benchmark_reference``), only if a file is missing or ``--references``;
 2. the work-precision study (``benchmark_work_precision``): tables and figures;
 3. the cost of a Newton step and its breakdown (``benchmark_profile``);
-4. the tier estimates against the complete model (``benchmark_tiers``).
+4. the tier estimates against the complete model (``benchmark_tiers``);
+5. the compiled kernels against the reference path (``benchmark_kernels``).
 
 Tables and PDF figures are written to ``validation/results/`` (committed), every value and the
 PNG figures to ``validation/output/benchmark/``, the references to ``validation/reference/``.
@@ -23,7 +24,7 @@ import sys  # noqa: E402
 
 from .benchmark_scenes import SCENES  # noqa: E402
 
-STEPS = ("benchmark_work_precision", "benchmark_profile", "benchmark_tiers")
+STEPS = ("benchmark_work_precision", "benchmark_profile", "benchmark_tiers", "benchmark_kernels")
 
 
 def main() -> None:

@@ -6,12 +6,15 @@ on a fixed discretisation of the thick benchmark scene, many times, with wall-cl
 wrapped around the pieces it calls, and reports the median cost per step split into
 exclusive parts (a part's time excludes the timed parts it calls):
 
-* ``rheology``: the Table 1 coefficient functions and the stress ratio (``physics``),
-* ``density_inversion``: the pointwise inversion of F(chi) (condensed form), without rheology,
+* ``rheology``: the Table 1 coefficient functions and the stress ratio (``physics``; reference path),
+* ``density_inversion``: the pointwise inversion of F(chi) (condensed form), without rheology
+  (reference path),
+* ``compiled_kernel``: the compiled path's one call per state (``fem.kernels``: fields, physics,
+  inversion, residual, Jacobian and d/dM together),
 * ``linearize``, ``residual``, ``admissible``, ``scale``: the equations' own work (assembly,
   interpolation to quadrature points, caches),
-* ``splu`` (sparse) or ``dense_lu`` (LAPACK, small systems) factorisation and ``lu_solve``,
-  the triangular solves,
+* ``splu`` (sparse), ``dense_lu`` (LAPACK, small systems) or ``band_lu`` (LAPACK gbtrf, the
+  compiled path's banded Jacobians) factorisation and ``lu_solve``, the triangular solves,
 * ``newton_other``: the rest of the Newton loop (scaling the matrix, norms, Python).
 
 Every run starts on a fresh space (nothing remembered from the previous run); what the
@@ -19,7 +22,7 @@ space builds once per mesh (quadrature tables, sparsity pattern) is built before
 clock starts and reported separately (``per_mesh_setup_ms``), as is the initial guess.
 
 Only public entry points are timed, so the same script measures the code before and after
-an optimisation. ``python3 -m validation.benchmark_profile [--output FILE] [--label NAME]``.
+an optimisation; ``FEM_CHUTE_BACKEND=reference`` profiles the reference path. ``python3 -m validation.benchmark_profile [--output FILE] [--label NAME]``.
 Each run also writes its table to ``validation/results/newton_step_cost.md`` (committed: the
 cost per step of the code as it is). The committed ``validation/results/profile.json`` is the
 record of one optimisation round (issue 6): it compares two commits in alternation, each
@@ -32,6 +35,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import importlib.util
 import time
 from collections import defaultdict
 from pathlib import Path
@@ -99,6 +103,10 @@ def _patch(timers: Timers):
                 replace(module, attribute, "rheology")
         if hasattr(module, "density_for_normal_stress"):
             replace(module, "density_for_normal_stress", "density_inversion")
+    if importlib.util.find_spec("fem_chute.fem.kernels") is not None:      # the compiled path (newer code)
+        kernels = importlib.import_module("fem_chute.fem.kernels")
+        for attribute in ("mixed_volume", "condensed_volume"):
+            replace(kernels, attribute, "compiled_kernel")
     original_splu = spla.splu
     timed_splu = timers.wrap("splu", original_splu)
 
@@ -111,6 +119,8 @@ def _patch(timers: Timers):
     # small systems are factorised densely by LAPACK (newer code: ``newton.DENSE_LU_MAX``)
     replace(lapack, "dgetrf", "dense_lu")
     replace(lapack, "dgetrs", "lu_solve")
+    replace(lapack, "dgbtrf", "band_lu")
+    replace(lapack, "dgbtrs", "lu_solve")
 
     def restore():
         for obj, attribute, original in reversed(undo):

@@ -22,6 +22,11 @@ point's coefficients that the kernels return.
 The space's public numbering is used for x and the residual vectors; the Jacobian is stored
 in the element-ordered, field-interleaved numbering of ``fem.banded``. Importing this
 module imports numba; the equations import it on their first compiled evaluation.
+
+numba's on-disk cache is invalidated by a change of the function's own file only (numba issue
+1833), and these kernels compile ``physics.compiled`` into themselves: after editing that module,
+delete ``fem_chute/fem/__pycache__/kernels.*.nbi`` (or run with a fresh ``NUMBA_CACHE_DIR``), or
+the kernels keep the old pointwise physics.
 """
 
 from __future__ import annotations

@@ -9,7 +9,7 @@ defined once, elsewhere:
   rows p, mu, D, K, B: every Table 1 coefficient is phi sum_k c_k X^(1-k), X = phi chi);
 * the pair function enters as its :class:`~fem_chute.physics.pair.ScalarForms`, compiled
   here into C callbacks (numba ``cfunc``) whose addresses the kernels call through
-  :func:`call_pair`.
+  :func:`call_pair` (only numbers cross that call).
 
 So one compiled kernel serves every model and pair function and names none of them.
 Everything is compiled on first use and cached on disk (``cache=True``); importing this
@@ -29,6 +29,7 @@ import numba
 import numpy as np
 from llvmlite import ir
 from numba import types
+from numba.core import cgutils
 from numba.extending import intrinsic
 
 from ..errors import StressRatioUnattainable
@@ -52,23 +53,29 @@ PAIR_SIGNATURE = types.void(types.float64, types.CPointer(types.float64), types.
 OK, NO_REAL_ROOT, UNREACHABLE, NOT_CONVERGED = 0, 1, 2, 3
 
 jit = numba.njit(cache=True, error_model="numpy")
+#: small functions called per point are inlined where they are used: a call would pass the
+#: arrays of Physics and StartTable with a reference-count update each (atomic, ~50 ns a call)
+inline = numba.njit(cache=True, error_model="numpy", inline="always")
 
 
 @intrinsic
-def call_pair(typingctx, address, x, parameters, out):
-    """Call the compiled pair function at ``address`` (an integer) as f(x, parameters, out)
-    on the data of the two float64 arrays: a C call, no Python object in between."""
-    signature = types.void(types.intp, types.float64, parameters, out)
+def call_pair(typingctx, address, x, parameters):
+    """(out[0], out[1]) of the compiled pair function at ``address`` called as f(x, parameters, out),
+    ``parameters`` the address of its float64 constants: a C call on a two-double buffer in the
+    caller's frame. Only numbers cross it - no array, so no reference count to update around a
+    call the compiler cannot see into (which costs ~100 ns a point)."""
+    signature = types.UniTuple(types.float64, 2)(types.intp, types.float64, types.intp)
 
     def codegen(context, builder, sig, args):
-        address_value, x_value, parameters_value, out_value = args
-        double_pointer = ir.PointerType(ir.DoubleType())
-        function_type = ir.FunctionType(ir.VoidType(), [ir.DoubleType(), double_pointer, double_pointer])
+        address_value, x_value, parameters_value = args
+        double = ir.DoubleType()
+        double_pointer = ir.PointerType(double)
+        function_type = ir.FunctionType(ir.VoidType(), [double, double_pointer, double_pointer])
         function = builder.inttoptr(address_value, function_type.as_pointer())
-        parameters_array = context.make_array(sig.args[2])(context, builder, parameters_value)
-        out_array = context.make_array(sig.args[3])(context, builder, out_value)
-        builder.call(function, [x_value, parameters_array.data, out_array.data])
-        return context.get_dummy_value()
+        buffer = cgutils.alloca_once(builder, double, size=2)
+        builder.call(function, [x_value, builder.inttoptr(parameters_value, double_pointer), buffer])
+        second = builder.gep(buffer, [ir.Constant(ir.IntType(32), 1)])
+        return context.make_tuple(builder, sig.return_type, [builder.load(buffer), builder.load(second)])
 
     return signature, codegen
 
@@ -87,7 +94,7 @@ class Physics(NamedTuple):
     tan_theta: float
     chi_of_phi: int               # addresses of the pair's compiled scalar forms
     phi_of_chi: int
-    pair_parameters: np.ndarray
+    pair_parameters: int          # the address of its constants (``PhysicsArrays.pair_parameters``)
 
 
 class StartTable(NamedTuple):
@@ -142,18 +149,19 @@ def start_table_of(material: Material, tan_theta: float) -> TableArrays:
                        rows(table.dilute), rows(table.dense))
 
 
-@jit
+@inline
 def physics(coefficients, constants, functions, pair_parameters):
-    return Physics(coefficients, constants[0], constants[1], functions[0], functions[1], pair_parameters)
+    """Physics from PhysicsArrays (the caller keeps ``pair_parameters`` alive during the call)."""
+    return Physics(coefficients, constants[0], constants[1], functions[0], functions[1], pair_parameters.ctypes.data)
 
 
-@jit
+@inline
 def start_table(ends, dilute, dense):
     return StartTable(ends[0], ends[1], ends[2], ends[3], dilute, dense)
 
 
 # -- the rheology at one point --------------------------------------------------------------------------------
-@jit
+@inline
 def rheology_point(physics, phi, dphi, chi, dchi, out):
     """The rheology at Duals (phi, dphi), (chi, dchi) into out[0:22]; returns the discriminant
     mu^2 + 4 B p tan^2 of (3.6) (the values are not usable unless it is positive and finite).
@@ -200,26 +208,26 @@ def rheology_point(physics, phi, dphi, chi, dchi, out):
     return disc
 
 
-@jit
+@inline
 def unusable(discriminant):
     """No real root G of (3.6): a discriminant not positive, or not finite."""
     return not (discriminant > 0.0 and discriminant < np.inf)
 
 
-@jit
-def pair_state(physics, v, dilute, scratch):
+@inline
+def pair_state(physics, v, dilute):
     """Duals (phi, dphi, chi, dchi) at v of the point's own variable: phi where ``dilute``, else chi."""
     if dilute:
-        call_pair(physics.chi_of_phi, v, physics.pair_parameters, scratch)
-        return v, 1.0, scratch[0], scratch[1]
-    call_pair(physics.phi_of_chi, v, physics.pair_parameters, scratch)
-    return scratch[0], scratch[1], v, 1.0
+        chi, dchi = call_pair(physics.chi_of_phi, v, physics.pair_parameters)
+        return v, 1.0, chi, dchi
+    phi, dphi = call_pair(physics.phi_of_chi, v, physics.pair_parameters)
+    return phi, dphi, v, 1.0
 
 
-@jit
-def evaluate(physics, v, dilute, out, scratch):
+@inline
+def evaluate(physics, v, dilute, out):
     """The rheology at v of the point's own variable into ``out``; returns the discriminant."""
-    phi, dphi, chi, dchi = pair_state(physics, v, dilute, scratch)
+    phi, dphi, chi, dchi = pair_state(physics, v, dilute)
     return rheology_point(physics, phi, dphi, chi, dchi, out)
 
 
@@ -231,10 +239,9 @@ def evaluate_points(physics, variables, dilute, out):
     The pair function is called for all points first: a call into other compiled code keeps
     the compiler from overlapping consecutive points, which the rheology loop then does."""
     n = variables.size
-    scratch = np.empty(2)
     state = np.empty((n, 4))
     for i in range(n):
-        state[i, 0], state[i, 1], state[i, 2], state[i, 3] = pair_state(physics, variables[i], dilute[i], scratch)
+        state[i, 0], state[i, 1], state[i, 2], state[i, 3] = pair_state(physics, variables[i], dilute[i])
     first, first_disc = -1, 0.0
     for i in range(n):
         disc = rheology_point(physics, state[i, 0], state[i, 1], state[i, 2], state[i, 3], out[i])
@@ -244,7 +251,7 @@ def evaluate_points(physics, variables, dilute, out):
 
 
 # -- the density inversion ------------------------------------------------------------------------------------
-@jit
+@inline
 def _hermite(table, log_F):
     """The cubic Hermite interpolant of log v against log F (``normal_stress._LogTable``)."""
     log_F_table, log_v, slope = table[0], table[1], table[2]
@@ -256,16 +263,16 @@ def _hermite(table, log_F):
                   + (3 * t2 - 2 * t3) * log_v[k + 1] + (t3 - t2) * h * slope[k + 1])
 
 
-@jit
+@inline
 def _clip(value, low, high):
     return np.minimum(np.maximum(value, low), high)
 
 
-@jit
-def _start(physics, table, target, guess, scratch):
+@inline
+def _start(table, target, guess, phi_of_guess):
     """The inversion's start at one point and whether it is on the dilute half, as
-    ``density_for_normal_stress``: a usable guess of chi (above chi_0), or the table (below it
-    F ~ 6 phi/pi, beyond it F ~ F_c chi); a dilute guess is kept above 1e-3 of the table's start."""
+    ``density_for_normal_stress``: a usable guess of chi (above chi_0; on the dilute half its phi,
+    kept above 1e-3 of the table's start), or the table (below it F ~ 6 phi/pi, beyond it F ~ F_c chi)."""
     dilute = target <= table.F_half
     usable = np.isfinite(guess) and guess > table.chi_0
     if not dilute and usable:
@@ -277,8 +284,7 @@ def _start(physics, table, target, guess, scratch):
         else:
             start = _hermite(table.dilute, log_F)
         if usable:
-            call_pair(physics.phi_of_chi, guess, physics.pair_parameters, scratch)
-            start = _clip(scratch[0], 1e-3 * start, table.phi_half)
+            start = _clip(phi_of_guess, 1e-3 * start, table.phi_half)
         return _clip(start, 0.0, table.phi_half), dilute
     last = table.dense.shape[1] - 1
     if log_F > table.dense[0, last]:
@@ -289,12 +295,12 @@ def _start(physics, table, target, guess, scratch):
 
 
 @jit
-def _dense_bracket(physics, v, target, chi_half, row, scratch):
+def _dense_bracket(physics, v, target, chi_half, row):
     """A chi with F >= target on the dense half, from max(2 v, 2 chi_half) grown by 4; with
     the status (NO_REAL_ROOT if an evaluation on the way has none, UNREACHABLE if 200 are short)."""
     high = np.maximum(2.0 * v, 2.0 * chi_half)
     for _ in range(200):
-        disc = evaluate(physics, high, False, row, scratch)
+        disc = evaluate(physics, high, False, row)
         if unusable(disc):
             return high, NO_REAL_ROOT, disc
         if not row[F] < target:
@@ -304,13 +310,13 @@ def _dense_bracket(physics, v, target, chi_half, row, scratch):
 
 
 @jit
-def _newton(physics, v, target, low, high, dilute, row, scratch):
+def _newton(physics, v, target, low, high, dilute, row):
     """Bracketed Newton for F(v) = target (``normal_stress._solve``, at one point), from v whose
     rheology is already in ``row``; ends with the rheology at the root in ``row``."""
     small_step = False
     for iteration in range(200):
         if iteration > 0:
-            disc = evaluate(physics, v, dilute, row, scratch)
+            disc = evaluate(physics, v, dilute, row)
             if unusable(disc):
                 return NO_REAL_ROOT, disc
         residual = row[F] - target
@@ -347,11 +353,14 @@ def invert_points(physics, table, targets, guesses, taylor_step, out):
     update finishes them all, otherwise each point is solved by bracketed Newton. Returns
     (status, index of the point, discriminant or target there)."""
     n = targets.size
-    scratch = np.empty(2)
     variables = np.empty(n)
     dilute = np.empty(n, dtype=np.bool_)
+    for i in range(n):                          # the pair function on its own: see evaluate_points
+        variables[i] = np.nan
+        if targets[i] <= table.F_half and np.isfinite(guesses[i]) and guesses[i] > table.chi_0:
+            variables[i] = call_pair(physics.phi_of_chi, guesses[i], physics.pair_parameters)[0]
     for i in range(n):
-        variables[i], dilute[i] = _start(physics, table, targets[i], guesses[i], scratch)
+        variables[i], dilute[i] = _start(table, targets[i], guesses[i], variables[i])
     first, disc = evaluate_points(physics, variables, dilute, out)
     if first >= 0:
         return NO_REAL_ROOT, first, disc
@@ -371,15 +380,14 @@ def invert_points(physics, table, targets, guesses, taylor_step, out):
         for i in range(n):                     # the brackets first: any failure decides, as in the reference
             high[i] = table.phi_half
             if not dilute[i]:
-                bracket, status, disc = _dense_bracket(physics, variables[i], targets[i], table.chi_half, row,
-                                                       scratch)
+                bracket, status, disc = _dense_bracket(physics, variables[i], targets[i], table.chi_half, row)
                 if status != OK:
                     return status, i, disc
                 high[i] = bracket
         for i in range(n):
             low = 0.0 if dilute[i] else table.chi_half
             v = _clip(variables[i], low, high[i])
-            status, disc = _newton(physics, v, targets[i], low, high[i], dilute[i], out[i], scratch)
+            status, disc = _newton(physics, v, targets[i], low, high[i], dilute[i], out[i])
             if status != OK:
                 return status, i, disc
     worst, worst_error = -1, 0.0
