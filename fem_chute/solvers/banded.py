@@ -68,7 +68,7 @@ def _band_solver(J: BandedJacobian, scale):
     layout = J.layout
     lower, upper, order = layout.lower, layout.upper, layout.order
     columns = np.empty((layout.n, 2 * lower + upper + 1))      # transposed: LAPACK's ab in Fortran order
-    columns[:, lower:] = J.data * scale[order][:, None]
+    np.multiply(J.data, scale[order][:, None], out=columns[:, lower:])
     lu, pivots, info = lapack.dgbtrf(columns.T, lower, upper, overwrite_ab=True)
     if info != 0 or not np.all(np.isfinite(lu[lower + upper])):
         raise np.linalg.LinAlgError("Factor is exactly singular" if info > 0 else f"dgbtrf failed (info {info})")
