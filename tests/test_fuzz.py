@@ -29,7 +29,9 @@ from fem_chute.solvers.layer import solve
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))   # the repository root holds validation/
 from validation import fuzz  # noqa: E402
 
-PER_SOLVE_SECONDS = 20.0
+#: a guard against hangs, not a speed requirement (no test asserts on wall time): on a machine shared
+#: with other jobs a solve of a few seconds can take several times longer
+PER_SOLVE_SECONDS = 120.0
 NO_FLOW_REASONS = {"below_h_stop", "no_boundary_layer", "beyond_fold", "stress_ratio_unattainable", "no_bulk_state"}
 
 e_t = st.one_of(st.sampled_from([-1.0, 1.0]), st.floats(-1.0, 1.0))
