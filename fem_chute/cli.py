@@ -169,7 +169,13 @@ def solution_lines(s: dict) -> list[str]:
         f"Froude {s['froude']:.4g}",
         f"  {s['n_elements']} elements of degree {s['order']}, {s['newton_iterations']} Newton iterations, "
         f"largest relative error estimate {worst:.2g} ({s['error_estimate_method']})",
+        *warning_lines(s.get("warnings", ())),
     ]
+
+
+def warning_lines(warnings) -> list[str]:
+    """One line per validity warning of a result ({code, message} each)."""
+    return [f"  warning ({w['code']}): {w['message']}" for w in warnings]
 
 
 def command_solve(args) -> int:

@@ -105,6 +105,24 @@ surface m = 0, where y is infinite, excluded); one array per entry of ``PROFILE_
 
 
 @dataclass(frozen=True)
+class ResultWarning:
+    """A note that a result, correct as computed, lies where the theory or the model is doubtful:
+    ``code`` (a short identifier, e.g. 'dilute_bulk') and ``message`` (what and why, with the
+    numbers). A warning never changes a number."""
+
+    code: str
+    message: str
+
+    def as_dict(self) -> dict:
+        return {"code": self.code, "message": self.message}
+
+
+def warnings_summary(warnings) -> list[dict]:
+    """The warnings of a result as plain data ({code, message} each; empty when none)."""
+    return [w.as_dict() for w in warnings]
+
+
+@dataclass(frozen=True)
 class ErrorEstimate:
     """Estimated absolute error of each reported scalar, and how it was obtained."""
 
@@ -127,6 +145,7 @@ def _summary(self) -> dict:
     out["error_estimate_method"] = self.error_estimate.method
     out["newton_iterations"] = int(sum(self.newton_iterations))
     out["verification"] = self.verification
+    out["warnings"] = warnings_summary(self.warnings)
     return out
 
 
@@ -135,7 +154,8 @@ LayerSolution = make_dataclass(
     [("scene", Scene), *((q.name, float) for q in SCALARS), ("beta", float), ("profiles", Profiles),
      ("error_estimate", ErrorEstimate), ("n_elements", int), ("order", int), ("formulation", str),
      ("newton_iterations", list), ("residual_history", list), ("refinement_history", list),
-     ("verification", dict), ("mesh_nodes", np.ndarray, field(repr=False)), ("tier", str, field(default="complete"))],
+     ("verification", dict), ("mesh_nodes", np.ndarray, field(repr=False)), ("tier", str, field(default="complete")),
+     ("warnings", tuple, field(default=()))],
     frozen=True, namespace={"status": property(_status), "summary": _summary, "__module__": __name__})
 LayerSolution.__doc__ = f"""A converged, verified flowing state of the complete model (``solvers.layer.solve``).
 
@@ -146,7 +166,8 @@ Scalars (``SCALARS``):
 and ``beta`` (the scene's), ``profiles`` (:class:`Profiles`), ``error_estimate`` (of the
 requested scalars), ``n_elements``, ``order``, ``formulation``, the Newton iterations and
 residual histories of every solve, the adaptive cycles (``refinement_history``), the checks
-passed (``verification``) and the final mesh's nodes in m (``mesh_nodes``).
+passed (``verification``), the final mesh's nodes in m (``mesh_nodes``) and ``warnings``
+(:class:`ResultWarning`: where the result leaves the range in which the theory holds).
 """
 
 
@@ -172,6 +193,7 @@ class HStopResult:
     parameters: dict = field(default_factory=dict)
     branch: list = field(default_factory=list, repr=False)
     seconds: float = 0.0
+    warnings: tuple = ()
 
     @property
     def relative_difference(self) -> float:
@@ -182,7 +204,8 @@ class HStopResult:
         return {"model": self.model, "h_stop": self.h_stop, "error_estimate": self.error_estimate,
                 "method": self.method, "closed_form": self.closed_form, "eigenproblem": self.eigenproblem,
                 "relative_difference": self.relative_difference, "M_stop": self.M_stop,
-                "compacted_thickness": self.compacted_thickness, "seconds": self.seconds, **self.parameters}
+                "compacted_thickness": self.compacted_thickness, "seconds": self.seconds, **self.parameters,
+                "warnings": warnings_summary(self.warnings)}
 
 
 #: how far outside [0, 1] a depth Y* may lie by rounding (m/M at the base) and still be evaluated
@@ -266,9 +289,10 @@ class TieredResult:
     decisions: list = field(default_factory=list)
     solution: object = field(default=None, repr=False)
     seconds: float = 0.0
+    warnings: tuple = ()
 
     def summary(self) -> dict:
         return {"tier": self.tier, "reason": self.reason, "tolerance": self.tolerance, "values": dict(self.values),
                 "error_estimate": dict(self.error_estimate), "seconds": self.seconds,
                 "decisions": [{"tier": d.tier, "estimate": d.estimate, "accepted": d.accepted, "reason": d.reason}
-                              for d in self.decisions]}
+                              for d in self.decisions], "warnings": warnings_summary(self.warnings)}

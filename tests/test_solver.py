@@ -198,3 +198,16 @@ def test_bulk_state_is_computed_once_per_material_and_inclination():
         with pytest.raises(NoBulkState):
             bulk_for(scene.with_changes(theta_deg=80.0))
     assert bulk_of.cache_info().misses == misses + 2
+
+
+def test_every_result_reports_its_validity_warnings_as_plain_data():
+    """warnings is a list of {code, message} in every summary (empty for the default scene)."""
+    import dataclasses
+
+    from fem_chute.results import ResultWarning
+
+    solution = solve(Scene())
+    assert solution.warnings == () and solution.summary()["warnings"] == []
+    noted = dataclasses.replace(solution, warnings=(ResultWarning("dilute_bulk", "phi_o below the dense range"),))
+    assert noted.summary()["warnings"] == [{"code": "dilute_bulk", "message": "phi_o below the dense range"}]
+    assert noted.T_base == solution.T_base
