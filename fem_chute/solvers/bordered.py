@@ -21,58 +21,80 @@ residual, linearize, admissible, scale and parameter_derivative(x, name).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
 from scipy.optimize import brentq
 
 from ..errors import ConvergenceError, InvalidInputError
-from .banded import bordered, solve
+from .banded import bordered, handles, solver
 from .newton import newton
+
+
+#: the default lower bound of the parameter's scale in Newton's step test (an absolute size: right for
+#: parameters of order one that may pass through zero, such as beta)
+PARAMETER_FLOOR = 1e-3
 
 
 @dataclass
 class AmplitudeProblem:
-    """Unknowns z = [x, p]; equations R(x, p) = 0 and ell . x = tau."""
+    """Unknowns z = [x, p]; equations R(x, p) = 0 and ell . x = tau. ``parameter_floor`` bounds the
+    scale of p in Newton's step test from below (a parameter that stays far from zero, such as a
+    tiny hold-up, needs a floor relative to its size: the default 1e-3 would accept any p below it)."""
 
     family: object
     name: str
     ell: np.ndarray
     tau: float
+    parameter_floor: float = PARAMETER_FLOOR
+    _equations: dict = field(default_factory=dict, init=False, repr=False)
 
     def split(self, z):
         return z[:-1], float(z[-1])
 
+    def equations(self, p: float):
+        """family(p), kept for the last few p: Newton asks for the same p in its admissibility test,
+        residual, scale and linearisation, and the equations keep their own memo of the residual."""
+        if p not in self._equations:
+            if len(self._equations) >= 4:
+                self._equations.pop(next(iter(self._equations)))
+            self._equations[p] = self.family(p)
+        return self._equations[p]
+
     def admissible(self, z) -> bool:
         x, p = self.split(z)
         try:
-            return bool(np.isfinite(p)) and self.family(p).admissible(x)
+            return bool(np.isfinite(p)) and self.equations(p).admissible(x)
         except InvalidInputError:      # the parameter itself left its range (e.g. h < 0)
             return False
 
     def scale(self, z) -> np.ndarray:
         x, p = self.split(z)
-        eq = self.family(p)
+        eq = self.equations(p)
         sx = eq.scale(x) if hasattr(eq, "scale") else np.abs(x)
-        return np.append(sx, max(abs(p), 1e-3))
+        return np.append(sx, max(abs(p), self.parameter_floor))
 
     def residual(self, z) -> np.ndarray:
         x, p = self.split(z)
-        return np.append(self.family(p).residual(x), self.ell @ x - self.tau)
+        return np.append(self.equations(p).residual(x), self.ell @ x - self.tau)
 
     def linearize(self, z):
         x, p = self.split(z)
-        eq = self.family(p)
+        eq = self.equations(p)
         r, J = eq.linearize(x)
         r_p = eq.parameter_derivative(x, self.name)
         return np.append(r, self.ell @ x - self.tau), bordered(J, r_p, self.ell)
 
     def tangent(self, z) -> tuple[np.ndarray, float]:
-        """(dx/dtau, dp/dtau) at a solution z."""
+        """(dx/dtau, dp/dtau) at a solution z, solved in Newton's scaled unknowns (on a branch of tiny
+        amplitude the unscaled matrix spans many decades, and its solve would lose the tangent)."""
         _, B = self.linearize(z)
         rhs = np.zeros(B.shape[0])
         rhs[-1] = 1.0
-        d = solve(B, rhs)
+        scale = self.scale(z)
+        d = scale * (solver(B, scale)(rhs) if handles(B) else spla.spsolve(sp.csc_matrix(B @ sp.diags(scale)), rhs))
         return d[:-1], float(d[-1])
 
 
@@ -83,17 +105,38 @@ class BranchPoint:
     tau: float
     x: np.ndarray
     p: float
-    dx_dtau: np.ndarray
+    dx_dtau: np.ndarray | None       # None (and dp_dtau nan) where the tangent was not computed
     dp_dtau: float
 
 
-def branch_point(family, name: str, ell, tau: float, x_guess, p_guess: float, **newton_options) -> BranchPoint:
-    """Solve the bordered system at amplitude tau and attach the tangent there."""
-    problem = AmplitudeProblem(family, name, np.asarray(ell, dtype=float), float(tau))
+def branch_point(family, name: str, ell, tau: float, x_guess, p_guess: float, *,
+                 parameter_floor: float = PARAMETER_FLOOR, tangent: bool = True, **newton_options) -> BranchPoint:
+    """Solve the bordered system at amplitude tau and attach the tangent there (unless ``tangent``
+    is False: it costs one more linearisation and factorisation)."""
+    problem = AmplitudeProblem(family, name, np.asarray(ell, dtype=float), float(tau), parameter_floor)
     result = newton(problem, np.append(x_guess, p_guess), **newton_options)
     x, p = problem.split(result.x)
-    dx, dp = problem.tangent(result.x)
+    dx, dp = problem.tangent(result.x) if tangent else (None, float("nan"))
     return BranchPoint(float(tau), x, p, dx, dp)
+
+
+def secant_prediction(previous: BranchPoint | None, point: BranchPoint, tau: float) -> tuple[np.ndarray, float]:
+    """(x, p) at amplitude tau without tangents, through the last two points: each unknown that kept
+    its sign as a power of tau (x = x_1 (tau/tau_1)^e, e from the secant in log-log form, clipped to
+    [-3, 3]; the power-law predictor's reasoning), the others and p linearly. With one point, x
+    proportional to tau (as next to the stop) and p unchanged."""
+    geometric = point.tau > 0 and tau > 0
+    if previous is None:
+        return point.x * (tau / point.tau if geometric else 1.0), point.p
+    x0, x1, t0, t1 = previous.x, point.x, previous.tau, point.tau
+    linear = x1 + (x1 - x0) * ((tau - t1) / (t1 - t0))
+    if geometric and previous.tau > 0:
+        with np.errstate(all="ignore"):
+            ratio = x1 / x0
+            exponent = np.clip(np.log(ratio) / np.log(t1 / t0), -3.0, 3.0)
+            powered = x1 * (tau / t1) ** exponent
+        linear = np.where((ratio > 0) & np.isfinite(powered), powered, linear)
+    return linear, point.p + (point.p - previous.p) * ((tau - t1) / (t1 - t0))
 
 
 def power_law_predictor(family, point: BranchPoint, tau: float) -> np.ndarray:
@@ -116,10 +159,12 @@ def power_law_predictor(family, point: BranchPoint, tau: float) -> np.ndarray:
 
 
 def follow_amplitude(family, name: str, ell, start: BranchPoint, tau_end: float, *, steps: int = 40,
-                     stop=None, **newton_options) -> list[BranchPoint]:
+                     stop=None, parameter_floor: float = PARAMETER_FLOOR, tangents: bool = True,
+                     **newton_options) -> list[BranchPoint]:
     """March the amplitude from start.tau to tau_end (geometric steps if both are positive).
 
-    ``power_law_predictor`` predicts each step; a correction that needs many
+    ``power_law_predictor`` predicts each step (``secant_prediction`` with ``tangents=False``,
+    which computes no tangents); a correction that needs many
     iterations or heavy damping counts as failed and halves the step (up to 20
     times, then ConvergenceError). ``stop(point)`` returning True ends the
     march early (e.g. once p has passed a target).
@@ -133,10 +178,15 @@ def follow_amplitude(family, name: str, ell, start: BranchPoint, tau_end: float,
         step = current.tau * (ratio - 1.0) if geometric else (tau_end - start.tau) / steps
         for _ in range(20):
             tau = current.tau + step
-            if (tau - tau_end) * (start.tau - tau_end) <= 0:
+            # land on tau_end exactly when the step reaches it (or falls short by rounding: a geometric
+            # march of ``steps`` steps ends a few ulps from it, and a sliver step would follow)
+            if (tau - tau_end) * (start.tau - tau_end) <= 0 or abs(tau - tau_end) <= 1e-9 * abs(tau_end):
                 tau = tau_end
-            guess_x = power_law_predictor(family, current, tau)
-            guess_p = current.p + current.dp_dtau * (tau - current.tau)
+            if current.dx_dtau is not None:
+                guess_x = power_law_predictor(family, current, tau)
+                guess_p = current.p + current.dp_dtau * (tau - current.tau)
+            else:
+                guess_x, guess_p = secant_prediction(points[-2] if len(points) > 1 else None, current, tau)
             try:
                 predicted_ok = family(guess_p).admissible(guess_x)
             except InvalidInputError:     # the predicted parameter left its range
@@ -144,7 +194,8 @@ def follow_amplitude(family, name: str, ell, start: BranchPoint, tau_end: float,
             if not predicted_ok:
                 guess_x, guess_p = current.x, current.p
             try:
-                point = branch_point(family, name, ell, tau, guess_x, guess_p, **newton_options)
+                point = branch_point(family, name, ell, tau, guess_x, guess_p, parameter_floor=parameter_floor,
+                                     tangent=tangents, **newton_options)
                 break
             except ConvergenceError:
                 step *= 0.5
@@ -160,14 +211,23 @@ def follow_amplitude(family, name: str, ell, start: BranchPoint, tau_end: float,
 
 
 def locate_fold(family, name: str, ell, a: BranchPoint, b: BranchPoint, *, rtol: float = 1e-12,
-                **newton_options) -> BranchPoint:
+                parameter_floor: float = PARAMETER_FLOOR, **newton_options) -> BranchPoint:
     """The fold between branch points whose dp/dtau differ in sign: the root of dp/dtau(tau)."""
     found = {}
 
     def dp_dtau(tau):
-        near = a if abs(tau - a.tau) <= abs(tau - b.tau) else b
-        point = branch_point(family, name, ell, tau, near.x + near.dx_dtau * (tau - near.tau),
-                             near.p + near.dp_dtau * (tau - near.tau), **newton_options)
+        if min(tau, a.tau, b.tau) > 0:      # amplitudes march geometrically: nearer in ln tau
+            near = a if abs(np.log(tau / a.tau)) <= abs(np.log(tau / b.tau)) else b
+        else:
+            near = a if abs(tau - a.tau) <= abs(tau - b.tau) else b
+        guess = power_law_predictor(family, near, tau)
+        try:
+            usable = family(near.p).admissible(guess)
+        except InvalidInputError:
+            usable = False
+        point = branch_point(family, name, ell, tau, guess if usable else near.x,
+                             near.p + near.dp_dtau * (tau - near.tau), parameter_floor=parameter_floor,
+                             **newton_options)
         found[tau] = point
         return point.dp_dtau
 
