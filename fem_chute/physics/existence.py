@@ -22,7 +22,7 @@ from ..errors import BelowHStop, InvalidInputError, NoBoundaryLayer, StressRatio
 from .base import DISSIPATIVE, BaseCondition, bulk_base_state
 from .bulk import BulkState
 from .constitutive import rheology, stress_ratio_discriminant
-from .hstop import dense_limit_hstop
+from .hstop import dense_limit_hstop, stop_criticality
 from .material import Material
 
 #: a stalled branch whose relative stress-ratio discriminant fell below this has reached the
@@ -173,11 +173,15 @@ def energy_bound(material, state: BulkState, beta: float) -> EnergyBound:
 
 def check_existence(material: Material, state: BulkState, base: BaseCondition, h: float) -> float | None:
     """Raise the NoSteadyFlow that the bulk state alone decides for a layer of height h (d) on
-    ``base``; else return the h_stop of the linear limit (None where it has none).
+    ``base``; else return the h_stop of the linear limit where it is h_stop (None elsewhere).
 
     * NoBoundaryLayer: R_c <= 0, no bottom boundary layer decays into the bulk (section 4);
-    * BelowHStop, kind 'closed_form': a dissipative base (at the base of the bulk layer) and
-      M = phi_o h <= M_stop of the linear limit (``physics.hstop.dense_limit_hstop``);
+    * BelowHStop, kind 'closed_form': a dissipative base (at the base of the bulk layer), a
+      supercritical stop (``physics.hstop.stop_criticality``: the flowing branch leaves the
+      bifurcation towards thicker layers) and M = phi_o h <= M_stop of the linear limit
+      (``physics.hstop.dense_limit_hstop``). Where the stop is subcritical, layers below M_stop can
+      flow (down to a fold of the branch, which the solve locates): nothing is decided here and None
+      is returned;
     * BelowHStop, kind 'energy_bound': a dissipative Robin-form base without a linear-limit stop,
       and h below ENERGY_BOUND_SAFETY times the :class:`EnergyBound`.
     """
@@ -196,6 +200,11 @@ def check_existence(material: Material, state: BulkState, base: BaseCondition, h
     except (StressRatioUnattainable, InvalidInputError):
         stop = None  # no bifurcation from the static state: decided by the solve
     if stop is not None:
+        criticality = stop_criticality(material, state, base)
+        if criticality is None or not criticality.supercritical:
+            # the branch leaves the bifurcation towards thinner layers (or may): layers below it can
+            # flow, down to a fold that only the solve finds
+            return None
         if mass <= stop.M_stop:
             raise BelowHStop(
                 f"h = {h:.6g} d is below h_stop = {stop.h_stop:.6g} d ({where}): the base dissipates more than "
