@@ -7,7 +7,9 @@ The public API, re-exported here (each object lives in the module named beside i
 * ``solve`` (solvers.layer): the complete model, mesh-adaptive, with error estimates.
 * ``solve_tiered`` (solvers.tiers.solve): the requested scalars from the cheapest model (bulk state,
   composite asymptotics, (6.4), complete model) whose error estimate meets a tolerance.
-* ``complete_hstop``, ``simplified_hstop_continuation`` (solvers.hstop): h_stop by continuation;
+* ``complete_hstop``, ``simplified_model_hstop`` (solvers.hstop): h_stop, the minimum flowing
+  thickness, of the complete model and of (6.4): the closed form where it is exact, else (or as
+  the check, ``method='continuation'``) by continuation of the flowing branch;
   ``simplified_hstop``, ``dense_limit_hstop`` (physics.hstop): the closed forms of the linear limit.
 * ``sweep``, ``grid`` (sweep): parameter grids through any concurrent.futures executor.
 * the exceptions of ``errors``.
@@ -23,14 +25,14 @@ from .physics.bulk import bulk_state
 from .physics.hstop import dense_limit_hstop, simplified_hstop
 from .physics.material import Material
 from .scene import Scene
-from .solvers.hstop import complete_hstop, simplified_hstop_continuation
+from .solvers.hstop import complete_hstop, simplified_model_hstop
 from .solvers.layer import solve
 from .solvers.tiers import solve as solve_tiered
 from .sweep import grid, sweep
 
 __version__ = "0.1.0"
 
-__all__ = ["Material", "Scene", "bulk_state", "solve", "solve_tiered", "complete_hstop", "simplified_hstop_continuation",
+__all__ = ["Material", "Scene", "bulk_state", "solve", "solve_tiered", "complete_hstop", "simplified_model_hstop",
            "simplified_hstop", "dense_limit_hstop", "sweep", "grid", "FemChuteError", "InvalidInputError",
            "NoSteadyFlow", "BelowHStop", "NoBoundaryLayer", "BeyondFold", "StressRatioUnattainable", "NoBulkState",
            "ConvergenceError", "SolveTimeout", "BranchEndsBeforeTarget"]

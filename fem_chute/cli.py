@@ -250,17 +250,23 @@ def command_hstop(args) -> int:
         record = hstop_record(scene, args.method)
         what = (f"complete model, {scene.model}, e_n = {scene.e_n:g}, e_t = {scene.e_t:g}, {scene.pair}, "
                 f"theta = {record['theta_deg']:.4f} deg (phi_o = {record['phi_o']:.6g}), beta d = {scene.beta:g}")
-    lines = [f"h_stop = {record['h_stop']:.10g} d  ({what})", f"  method: {record['method']}"]
-    if args.method == "continuation" and record["closed_form"] == record["closed_form"]:   # not nan
-        lines.append(f"  error estimate {record['error_estimate']:.2g} d; closed form of the linear limit "
-                     f"{record['closed_form']:.10g} d (relative difference {record['relative_difference']:.2g}); "
-                     f"finite element eigenproblem {record['eigenproblem']:.10g} d")
+    lines = [f"h_stop = {record['h_stop']:.10g} d  ({what})",
+             f"  method: {record['method']}: {record['description']}",
+             f"  error estimate {record['error_estimate']:.2g} d (relative {record['relative_error_estimate']:.2g})"]
+    if record["closed_form"] == record["closed_form"] and record["closed_form"] != record["h_stop"]:   # not nan
+        lines.append(f"  closed form of the linear limit (where the branch bifurcates from the static state): "
+                     f"{record['closed_form']:.10g} d")
+    if record["continuation"] == record["continuation"]:
+        lines.append(f"  continuation to the bifurcation {record['continuation']:.10g} d (estimate "
+                     f"{record['continuation_estimate']:.2g} d); closed form {record['closed_form']:.10g} d "
+                     f"(estimate {record['closed_form_estimate']:.2g} d)")
+    if record.get("criticality") == "subcritical":
+        lines.append("  the branch leaves the bifurcation towards thinner layers (subcritical): layers between h_stop "
+                     "and the closed form have a steady flowing state as well as the static one")
     if record["model"] == "complete":
         lines.append(f"  h_stop = M_stop/phi_o; hold-up M_stop = {record['M_stop']:.6g}, compacted thickness "
                      f"M_stop/phi_c = {record['compacted_thickness']:.6g} d")
-        if not record["boundary_layer_exists"]:
-            lines.append(f"  note: R_c = {record['R_c']:.4g} <= 0: no bottom boundary layer, so a layer of this "
-                         "material does not flow steadily at any height")
+    lines += warning_lines(record.get("warnings", ()))
     emit(args, record, lines)
     return EXIT_OK
 
@@ -447,9 +453,11 @@ def build_parser() -> argparse.ArgumentParser:
     add_beta_argument(p)
     p.add_argument("--simplified", action="store_true", help="the simplified equation (6.4) instead")
     p.add_argument("--A-d2", dest="A_d2", type=float, help="A d^2 of (6.4) (with --simplified)")
-    p.add_argument("--method", choices=HSTOP_METHODS, default="continuation",
-                   help="continuation to the stop, with the closed form beside it (default), or the "
-                        "closed form of the linear limit only")
+    p.add_argument("--method", choices=HSTOP_METHODS, default="auto",
+                   help="auto (default): the closed form of the linear limit where it is the minimum flowing "
+                        "thickness, else the fold of the flowing branch by continuation; continuation: the branch "
+                        "followed to its bifurcation and folds, checked against the closed form; closed-form: "
+                        "the closed form only, where it is h_stop")
     add_output_arguments(p, "", progress=False)
     p.set_defaults(run=command_hstop)
 

@@ -173,21 +173,30 @@ passed (``verification``), the final mesh's nodes in m (``mesh_nodes``) and ``wa
 
 @dataclass(frozen=True)
 class HStopResult:
-    """The minimum flowing thickness and how it was found (lengths in d).
+    """The minimum flowing thickness h_stop and how it was found (lengths in d; ``solvers.hstop``).
 
-    ``h_stop`` is the continuation value (for the complete model M_stop/phi_o, the
-    height used everywhere else; ``compacted_thickness`` = M_stop/phi_c is the
-    thickness of the jammed layer at the stop). ``closed_form`` and ``eigenproblem``
-    are the linear-limit values; ``branch`` lists the continuation points
-    (h, amplitude) towards the stop.
+    ``h_stop`` is the thinnest steady flow (for the complete model M_stop/phi_o, the height used
+    everywhere else; ``M_stop`` its hold-up, ``compacted_thickness`` = M_stop/phi_c the thickness of
+    the jammed layer). ``error_estimate`` is its estimated absolute error (d) and
+    ``relative_error_estimate`` that over h_stop. ``method`` is how it was found: 'closed_form' (the
+    Bessel relation of the linear limit, where it is h_stop), 'continuation' (the branch extrapolated
+    to its bifurcation from the static state) or 'fold' (the branch's fold below that bifurcation);
+    ``description`` says so in words. ``closed_form`` is the bifurcation of the linear limit
+    (nan where there is none) with its rounding estimate, ``continuation`` the continuation's value of
+    it with its estimate, ``eigenproblem`` the linear limit as a finite element eigenproblem (nan
+    where not computed); ``branch`` lists the continuation points (h, amplitude).
     """
 
     model: str
     h_stop: float
     error_estimate: float
     method: str
-    closed_form: float          # nan where the branch ends at a fold (no linear-limit stop)
-    eigenproblem: float
+    description: str
+    closed_form: float = float("nan")
+    closed_form_estimate: float = float("nan")
+    continuation: float = float("nan")
+    continuation_estimate: float = float("nan")
+    eigenproblem: float = float("nan")
     M_stop: float | None = None
     compacted_thickness: float | None = None
     parameters: dict = field(default_factory=dict)
@@ -196,13 +205,21 @@ class HStopResult:
     warnings: tuple = ()
 
     @property
+    def relative_error_estimate(self) -> float:
+        """error_estimate / h_stop (0 where h_stop = 0 exactly)."""
+        return 0.0 if self.h_stop == 0 else self.error_estimate / self.h_stop
+
+    @property
     def relative_difference(self) -> float:
-        """|h_stop - closed form| / closed form."""
-        return abs(self.h_stop - self.closed_form) / self.closed_form
+        """|continuation - closed form| / closed form (nan where either is missing)."""
+        return abs(self.continuation - self.closed_form) / self.closed_form if self.closed_form else float("nan")
 
     def summary(self) -> dict:
-        return {"model": self.model, "h_stop": self.h_stop, "error_estimate": self.error_estimate,
-                "method": self.method, "closed_form": self.closed_form, "eigenproblem": self.eigenproblem,
+        return {"status": "ok", "model": self.model, "h_stop": self.h_stop, "error_estimate": self.error_estimate,
+                "relative_error_estimate": self.relative_error_estimate, "method": self.method,
+                "description": self.description, "closed_form": self.closed_form,
+                "closed_form_estimate": self.closed_form_estimate, "continuation": self.continuation,
+                "continuation_estimate": self.continuation_estimate, "eigenproblem": self.eigenproblem,
                 "relative_difference": self.relative_difference, "M_stop": self.M_stop,
                 "compacted_thickness": self.compacted_thickness, "seconds": self.seconds, **self.parameters,
                 "warnings": warnings_summary(self.warnings)}

@@ -48,8 +48,7 @@ import numpy as np
 from tqdm import tqdm
 
 from .errors import ConvergenceError, InvalidInputError, NoSteadyFlow
-from .physics.hstop import dense_limit_hstop, simplified_hstop
-from .solvers.hstop import complete_hstop, simplified_hstop_continuation
+from .solvers.hstop import METHODS, complete_hstop, simplified_model_hstop
 from .results import LayerSolution
 from .scene import Scene, bulk_for
 from .solvers.layer import solve
@@ -124,45 +123,34 @@ def flatten_solution(solution: LayerSolution) -> dict:
     return out
 
 
-CLOSED_FORM_METHOD = ("closed form of the linear limit T -> 0: Bessel root of J1(k)/J0(k) = b by a bracketed "
-                      "search to machine precision (rtol 8.9e-16), so error_estimate = 0")
+HSTOP_METHODS = METHODS
 
 
-HSTOP_METHODS = ("continuation", "closed-form")
+def hstop_record(scene: Scene, method: str = "auto") -> dict:
+    """h_stop of the complete model for the scene's material, bulk state and base, as a flat record
+    (what ``fem-chute hstop`` prints; the scene's h is not used).
 
-
-def hstop_record(scene: Scene, method: str = "continuation") -> dict:
-    """h_stop of the complete model for the scene's material, bulk state and beta d, as a flat record.
-
-    ``method='continuation'`` follows the flowing branch to the stop
-    (:func:`fem_chute.solvers.hstop.complete_hstop`, about 1.5 s) and reports the
-    closed form beside it; ``'closed-form'`` evaluates only the linear limit (a
-    Bessel root, microseconds), which is what the continuation converges to where
-    the flow stops continuously. ``h_stop`` = M_stop/phi_o in d (the height
-    convention of every other output); ``compacted_thickness`` = M_stop/phi_c is
-    the layer's thickness as it stops; ``boundary_layer_exists`` says whether a
-    thick layer of this material flows at all (R_c > 0).
+    ``method`` (:func:`fem_chute.solvers.hstop.complete_hstop`): 'auto' - the closed form of the
+    linear limit where it is the minimum flowing thickness (microseconds), else the fold of the
+    flowing branch by continuation; 'continuation' - the branch followed to its bifurcation and
+    its folds, with the closed form beside it (tens of milliseconds); 'closed-form' - the closed
+    form only, where it is h_stop. ``h_stop`` = M_stop/phi_o in d (the height convention of every
+    other output); ``compacted_thickness`` = M_stop/phi_c is the layer's thickness as it stops;
+    ``boundary_layer_exists`` says whether a thick layer of this material flows at all (R_c > 0).
+    Where no h_stop exists the NoSteadyFlow that says why is raised.
     """
-    if method not in HSTOP_METHODS:
-        raise InvalidInputError(f"h_stop method must be one of {', '.join(HSTOP_METHODS)}, got {method!r}")
     state = bulk_for(scene)
     common = {"theta_deg": state.theta_deg, "phi_o": state.phi_o, "beta": scene.beta, "e_n": scene.e_n,
               "e_t": scene.e_t, "particle_model": scene.material.model.name, "pair": scene.material.pair.name,
               "boundary_layer_exists": bool(state.boundary_layer_exists), "R_c": state.R_c}
-    if method == "continuation":
-        result = complete_hstop(scene.material, phi_o=state.phi_o, beta=scene.base_condition)
-        summary = result.summary()
-        summary.pop("material", None)
-        return {"status": "ok", **summary, **common}
-    stop = dense_limit_hstop(scene.material, state, scene.base_condition)
-    return {"status": "ok", "model": "complete", "method": CLOSED_FORM_METHOD, "h_stop": stop.h_stop,
-            "closed_form": stop.h_stop, "error_estimate": 0.0, "M_stop": stop.M_stop,
-            "compacted_thickness": stop.compacted_thickness, "lambda": stop.lam, "k": stop.k, "Q_c": stop.Q_c,
-            "G_c": stop.G_c, **common}
+    summary = complete_hstop(scene.material, phi_o=state.phi_o, beta=scene.base_condition, method=method).summary()
+    summary.pop("material", None)
+    return {**summary, **common}
 
 
 def hstop_curve(base: Scene, name: str, values: Iterable[float], n: int = 60) -> list[tuple[float, float | None]]:
-    """h_stop (in d) of the complete model's closed form along one scene parameter.
+    """h_stop (in d) of the complete model along one scene parameter (``hstop_record``'s default method:
+    the closed form where it is h_stop, else the fold by continuation).
 
     ``name`` is phi_o, theta_deg, e_n, e_t or beta; ``n`` points span the range of
     ``values`` (geometrically when it is positive and spans a factor 4 or more).
@@ -180,21 +168,16 @@ def hstop_curve(base: Scene, name: str, values: Iterable[float], n: int = 60) ->
     out = []
     for value in grid:
         try:
-            out.append((float(value), hstop_record(base.with_changes(**{name: float(value)}), "closed-form")["h_stop"]))
-        except (NoSteadyFlow, InvalidInputError):
+            out.append((float(value), hstop_record(base.with_changes(**{name: float(value)}))["h_stop"]))
+        except (NoSteadyFlow, InvalidInputError, ConvergenceError):
             out.append((float(value), None))
     return out
 
 
-def simplified_hstop_record(A_d2: float, beta: float, method: str = "continuation") -> dict:
-    """h_stop (in d) of the simplified equation (6.4) for A d^2 and beta d, as a flat record."""
-    if method not in HSTOP_METHODS:
-        raise InvalidInputError(f"h_stop method must be one of {', '.join(HSTOP_METHODS)}, got {method!r}")
-    if method == "continuation":
-        return {"status": "ok", **simplified_hstop_continuation(A_d2, beta).summary()}
-    value = simplified_hstop(A_d2, beta)
-    return {"status": "ok", "model": "simplified", "method": CLOSED_FORM_METHOD, "h_stop": value,
-            "closed_form": value, "error_estimate": 0.0, "A_d2": float(A_d2), "beta": float(beta)}
+def simplified_hstop_record(A_d2: float, beta: float, method: str = "auto") -> dict:
+    """h_stop (in d) of the simplified equation (6.4) for A d^2 and beta d, as a flat record
+    (:func:`fem_chute.solvers.hstop.simplified_model_hstop`)."""
+    return {**simplified_model_hstop(A_d2, beta, method=method).summary(), "A_d2": float(A_d2), "beta": float(beta)}
 
 
 def evaluate_point(kind: str, base: dict, point: dict, max_seconds: float | None,
@@ -217,6 +200,8 @@ def evaluate_point(kind: str, base: dict, point: dict, max_seconds: float | None
                 values = hstop_record(scene)
     except Exception as exc:  # a sweep records every failure of a point, whatever it is
         values = outcome_of(exc)
+        if kind == "hstop" and isinstance(exc, NoSteadyFlow) and "h_end" in exc.details:
+            values["h_end"] = exc.details["h_end"]     # where the branch ends abruptly (no h_stop of T -> 0)
     record = {"kind": kind, **point, **NO_FAILURE, **values, "seconds": time.perf_counter() - start}
     record.update(point)  # the swept values exactly as given (a computed theta_deg may differ in the last bit)
     return record, (solution if keep_solution else None)

@@ -100,6 +100,7 @@ def test_simplified_form_assembles_like_scikit_fem(order):
     J_ref[i, i] += 0.5 * p.beta * p.h
     r, J = eq.linearize(x)
     assert np.allclose(r, r_ref, rtol=0, atol=1e-13 * np.abs(r).max())
+    J = J.tocsc()            # banded storage (fem.banded), compared entry by entry
     assert abs(J - J_ref.tocsc()).max() <= 1e-12 * abs(J).max()
     d_ref = -2.0 * p.A * p.h * assemble_with_scikit_fem(basis, simplified_source(v_q, Y))
     d_ref[i] += 0.5 * p.beta * x[i]

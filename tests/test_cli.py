@@ -106,9 +106,13 @@ def test_hstop_complete_and_simplified(capsys):
     code, out, _ = run(capsys, "hstop", "--e-n", "0.8", "--phi-o", "0.6", "--beta", "1", "--json")
     data = json.loads(out)
     assert code == EXIT_OK and HSTOP_KEYS <= set(data) and data["model"] == "complete"
-    assert data["h_stop"] == pytest.approx(data["closed_form"], rel=1e-8)
-    assert data["closed_form"] == pytest.approx(42.3807, abs=1e-4) and 0 < data["error_estimate"] < 1e-6
-    assert "continuation" in data["method"]
+    assert data["h_stop"] == data["closed_form"] and data["method"] == "closed_form"
+    assert data["closed_form"] == pytest.approx(42.3807, abs=1e-4) and 0 < data["error_estimate"] < 1e-9
+    code, out, _ = run(capsys, "hstop", "--e-n", "0.8", "--phi-o", "0.6", "--beta", "1", "--method", "continuation",
+                       "--json")
+    data = json.loads(out)
+    assert code == EXIT_OK and data["h_stop"] == data["closed_form"] and data["relative_difference"] < 1e-8
+    assert abs(data["continuation"] - data["closed_form"]) <= data["continuation_estimate"] + data["closed_form_estimate"]
     code, out, _ = run(capsys, "hstop", "--simplified", "--A-d2", "1", "--beta", "1e8", "--json")
     data = json.loads(out)
     assert code == EXIT_OK and data["model"] == "simplified" and data["h_stop"] == pytest.approx(2.404826, rel=1e-6)
@@ -122,12 +126,32 @@ def test_hstop_complete_and_simplified(capsys):
     (["--simplified", "--beta", "1"], EXIT_INVALID, "--simplified needs --A-d2 X and --beta B"),
     (["--A-d2", "1", "--beta", "1"], EXIT_INVALID, "--A-d2 belongs to the simplified model"),
     (["--simplified", "--A-d2", "1", "--beta", "1", "--e-n", "0.8"], EXIT_INVALID, "takes only --A-d2 and --beta"),
-    (["--beta", "0"], EXIT_INVALID, "h_stop exists only for a dissipative base"),
+    (["--beta=-1"], EXIT_INVALID, "h_stop exists only for a dissipative or adiabatic base"),
     (["--theta-deg", "40", "--beta", "1"], EXIT_NO_FLOW, "no steady flow (no_bulk_state)"),
 ])
 def test_hstop_errors(capsys, argv, code, message):
     got, _, err = run(capsys, "hstop", *argv)
     assert got == code and message in err
+
+
+def test_hstop_of_an_adiabatic_base_is_zero(capsys):
+    """Issue 14 item 5: --beta 0 was refused; (7.4) gives h_stop = 0 exactly."""
+    code, out, _ = run(capsys, "hstop", "--beta", "0", "--json")
+    data = json.loads(out)
+    assert code == EXIT_OK and data["h_stop"] == 0.0 and data["error_estimate"] == 0.0
+
+
+def test_hstop_without_a_stop_reports_no_flow_and_reads_no_h(capsys, tmp_path):
+    """Issue 17: `hstop --e-n 0.6 --phi-o 0.61 --beta 5` answered below_h_stop at the default scene's h;
+    no layer flows there, which is reported as a no-flow result (exit 3), the same with a scene file's h."""
+    code, out, err = run(capsys, "hstop", "--e-n", "0.6", "--phi-o", "0.61", "--beta", "5", "--json")
+    data = json.loads(out)
+    assert code == EXIT_NO_FLOW and data["status"] == "no_steady_flow" and data["reason"] == "stress_ratio_unattainable"
+    assert data["details"]["h_stop"] is None and "no h_stop" in data["message"] and "h" not in data
+    scene = tmp_path / "thick.toml"
+    scene.write_text("e_n = 0.6\nphi_o = 0.61\nh = 400.0\nbeta = 5.0\n")
+    code, out2, _ = run(capsys, "hstop", str(scene), "--json")
+    assert code == EXIT_NO_FLOW and json.loads(out2)["details"] == data["details"]
 
 
 def test_sweep_grid_json(capsys):

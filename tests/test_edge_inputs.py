@@ -215,8 +215,8 @@ def test_tiny_time_bound_raises_a_clear_timeout():
 def test_time_limit_bounds_h_stop_continuation_too(monkeypatch):
     """The amplitude march re-raises the timeout instead of taking it for a failed step. Newton's
     clock is replaced by one that advances 2 ms per reading, so the 50 ms bound is passed in the
-    middle of the march whatever the speed of the machine (the whole h_stop reads it 38 times, its
-    first solve a few)."""
+    middle of the march whatever the speed of the machine (the whole continuation reads it about
+    60 times, its first solve a few)."""
     import types
 
     from fem_chute.solvers import newton as newton_module
@@ -231,8 +231,37 @@ def test_time_limit_bounds_h_stop_continuation_too(monkeypatch):
     monkeypatch.setattr(newton_module, "time", types.SimpleNamespace(perf_counter=clock))
     with pytest.raises(SolveTimeout):
         with time_limit(0.05):
-            complete_hstop(Scene(**BASE).material, phi_o=0.6, beta=1.0)
+            complete_hstop(Scene(**BASE).material, phi_o=0.6, beta=1.0, method="continuation")
     assert len(readings) > 10
+
+
+def test_the_budget_stops_before_a_step_that_would_overrun_the_bound(monkeypatch):
+    """Issue 17: `solve --order 1 --rtol 1e-10 --max-seconds 0.5` stopped after 2.2 s - one Newton step on
+    a very fine mesh cannot be interrupted. The adaptive loop's Budget predicts each step from the last of
+    its kind (per unknown) and stops before one that would end past the bound. With a fake clock: a first
+    degree-(p+1) step of 100 unknowns takes 1 s; a refined solve of 300 (predicted 3 s, 5 s left) runs and
+    takes 1 s; the next degree-(p+1) step of 1000 is predicted from its own kind, 10 s, past the 4 s left."""
+    import types
+
+    from fem_chute.solvers import layer as layer_module
+    from fem_chute.solvers import newton as newton_module
+
+    now = [0.0]
+    clock = types.SimpleNamespace(perf_counter=lambda: now[0])
+    monkeypatch.setattr(newton_module, "time", clock)
+    monkeypatch.setattr(layer_module, "time", clock)
+    budget = layer_module.Budget()
+    passed = []
+    with pytest.raises(SolveTimeout, match="would take about 10 s, 4 s are left"):
+        with time_limit(6.0):
+            budget.check("richer", 100, "a degree-(p+1) step")
+            now[0] = 1.0
+            budget.check("refined", 300, "a refined step")
+            passed.append("refined")
+            now[0] = 2.0
+            budget.check("richer", 1000, "a degree-(p+1) step of 1000")
+            passed.append("richer")
+    assert passed == ["refined"]
 
 
 def test_energy_bound_is_void_where_the_principal_root_exists_at_every_density():

@@ -75,9 +75,9 @@ def test_hstop_kinds():
     big_beta, zero_beta, base_beta = simplified.records
     assert base_beta["beta"] == BASE.beta and base_beta["h_stop"] == pytest.approx(0.8960912687634909)
     assert big_beta["h_stop"] == pytest.approx(2.404825557695773, rel=1e-6)   # (7.3): j_01 A^(-1/2)
-    assert zero_beta["status"] == "invalid_input" and "dissipative base" in zero_beta["error_message"]
+    assert zero_beta["status"] == "ok" and zero_beta["h_stop"] == 0.0       # (7.4): an adiabatic base
     ok, no_bulk = complete.records
-    assert ok["h_stop"] == pytest.approx(42.3807, abs=1e-4) and 0 < ok["error_estimate"] < 1e-6
+    assert ok["h_stop"] == pytest.approx(42.3807, abs=1e-4) and 0 < ok["error_estimate"] < 1e-9
     assert ok["closed_form"] == pytest.approx(ok["h_stop"], rel=1e-8)
     assert (no_bulk["status"], no_bulk["reason"]) == ("no_steady_flow", "no_bulk_state")
 

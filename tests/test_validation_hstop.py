@@ -125,13 +125,14 @@ def test_run_all_finds_the_hstop_section():
 
 def test_committed_benchmark_is_consistent():
     data = json.loads(benchmark_hstop.RESULT.read_text())
-    assert data["min_seconds"] <= data["median_seconds"] <= data["max_seconds"]
+    for m in data["methods"].values():
+        assert m["min_seconds"] <= m["median_seconds"] <= m["max_seconds"]
     assert data["every_run_reaches_accuracy"]
-    assert data["h_stop"] == pytest.approx(data["closed_form"], rel=CONTINUATION)
+    assert data["continuation"] == pytest.approx(data["closed_form"], rel=CONTINUATION)
     assert data["profile"]["inclusive"]["march_to_stop"]["fraction"] <= 1.0
 
 
 def test_benchmark_measures_one_call():
     data = benchmark_hstop.measure(repeats=1, warm_up=False, profile=False)
-    assert data["repeats"] == 1 and data["every_run_reaches_accuracy"]
-    assert data["h_stop"] == pytest.approx(42.3807002662893, rel=CONTINUATION)
+    assert data["repeats"] == 1 and data["every_run_reaches_accuracy"] and set(data["methods"]) == {"auto", "continuation"}
+    assert data["h_stop"] == data["closed_form"] == pytest.approx(42.3807002662893, rel=CONTINUATION)

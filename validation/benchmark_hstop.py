@@ -1,20 +1,22 @@
-"""Benchmark: the wall time of one complete-model h_stop to 1e-8 (issue 4's target: well under a second
-on one core), and where that time goes.
+"""Benchmark: the wall time of one complete-model h_stop, by each method, and where the time goes.
 
 Case: the Fig. 10 scene (partially rough, e_n = 0.8, e_t = 1, Torquato, phi_o = 0.6, beta d = 1),
 whose h_stop is 42.3807 d (so the paper's h = 40 d does not flow). One call is
-``solvers.hstop.complete_hstop`` with its defaults (degree 4, four decades of amplitude
-continuation, the degree-5 re-solve for the error estimate, the closed form and the FE
-eigenproblem beside it): what ``fem-chute hstop`` runs.
+``solvers.hstop.complete_hstop`` as ``fem-chute hstop`` runs it: ``method='auto'`` (the default:
+the bulk state, the closed form of the linear limit and the criticality of the stop, which says
+the closed form is h_stop here; issue 13's target: under 1 ms) and ``method='continuation'`` (the
+check: the branch from next to the stop down to the bifurcation, extrapolated to 1e-10, the
+degree p + 1 re-solve, and up to twice the stop's hold-up; target: to 1e-8 in under 30 ms).
 
 Method: BLAS/OpenMP pools are limited to one thread (set before numpy is imported, when run as a
-script) so that "one core" holds; one untimed warm-up call (imports, first-call caches), then
-``repeats`` calls timed with ``time.perf_counter``; reported are the median, the minimum and
+script) so that "one core" holds; one untimed warm-up call of each (imports, first-call caches),
+then ``repeats`` rounds each timing one call of every method in turn (so that the machine's load
+falls on both alike) with ``time.perf_counter``; reported per method are the median, minimum and
 maximum, the quartiles and every time, with the load average before and after (the machine is
-shared, so the spread matters), and for every call its h_stop, error estimate and difference
-from the closed form (each call must reach 1e-8 relative). One more call under cProfile gives
-the profile: exclusive time grouped by source file, inclusive time of the functions that
-dominate, and the top entries.
+shared, so the spread matters), and for every continuation its h_stop, error estimate and
+difference from the closed form (each must reach 1e-8 relative). One more continuation under
+cProfile gives the profile: exclusive time grouped by source file, inclusive time of the functions
+that dominate, and the top entries.
 
 Run ``python3 -m validation.benchmark_hstop [--repeats N]``; it writes
 ``validation/results/benchmark_hstop.json`` (the committed table) unless ``--output`` says otherwise.
@@ -45,28 +47,28 @@ from fem_chute.physics.material import Material  # noqa: E402
 from fem_chute.solvers.hstop import complete_hstop  # noqa: E402
 
 CASE = dict(model="partially-rough", e_n=0.8, e_t=1.0, pair="torquato", phi_o=0.6, beta=1.0)
-TARGET_SECONDS = 1.0          # "well under a second": the median should be below this
-REQUIRED_ACCURACY = 1e-8      # relative, issue 4
-DEFAULT_REPEATS = 9
+#: issue 13: the default (closed form) under 1 ms, the continuation to 1e-8 under 30 ms (medians)
+TARGET_SECONDS = {"auto": 1e-3, "continuation": 30e-3}
+REQUIRED_ACCURACY = 1e-8      # relative
+DEFAULT_REPEATS = 15
 RESULT = Path(__file__).resolve().parent / "results" / "benchmark_hstop.json"
 
 #: inclusive time of these functions (they nest: not a partition)
 HOT_FUNCTIONS = {
-    "march_to_stop": "amplitude continuation towards the stop (march_to_stop)",
-    "discretisation_change": "degree p+1 re-solve for the error estimate",
-    "linear_limit_length": "linear-limit FE eigenproblem",
-    "density_for_normal_stress": "inverting F(chi) T = c m for chi at every quadrature point",
-    "rheology": "Table 1 rheology with derivatives (dual numbers)",
-    "assemble": "scikit-fem assembly",
-    "bmat": "building the bordered (amplitude) system, scipy.sparse.bmat",
-    "splu": "sparse LU factorisations",
-    "spsolve": "sparse direct solves",
+    "march_to_stop": "amplitude continuation down to the bifurcation (march_to_stop)",
+    "march_up": "the branch followed up to twice the stop's hold-up (march_up)",
+    "_richer_change": "degree p+1 re-solve for the error estimate",
+    "_start_on": "the first branch point, from the linear limit's eigenfunction",
+    "stop_criticality": "the first-order shift of the hold-up (criticality of the stop)",
+    "newton": "Newton's method (all bordered solves)",
+    "condensed_state": "compiled evaluation of the condensed equations",
+    "solver": "banded LU and the bordered block elimination",
 }
 
 
-def _one_call():
+def _one_call(method: str = "continuation"):
     material = Material(CASE["model"], CASE["e_n"], CASE["e_t"], CASE["pair"])
-    return complete_hstop(material, phi_o=CASE["phi_o"], beta=CASE["beta"])
+    return complete_hstop(material, phi_o=CASE["phi_o"], beta=CASE["beta"], method=method)
 
 
 def _group(filename: str) -> str:
@@ -108,25 +110,34 @@ def profile_call() -> dict:
 
 def measure(repeats: int = DEFAULT_REPEATS, *, warm_up: bool = True, profile: bool = True) -> dict:
     if warm_up:
-        _one_call()
+        for method in TARGET_SECONDS:
+            _one_call(method)
     load_before = os.getloadavg()
-    times, runs = [], []
+    times = {method: [] for method in TARGET_SECONDS}
+    runs = []
     for _ in range(repeats):
-        started = time.perf_counter()
-        result = _one_call()
-        times.append(time.perf_counter() - started)
-        runs.append({"h_stop": result.h_stop, "error_estimate": result.error_estimate,
-                     "relative_error_estimate": result.error_estimate / result.h_stop,
-                     "relative_difference_from_closed_form": result.relative_difference})
+        for method in TARGET_SECONDS:
+            started = time.perf_counter()
+            result = _one_call(method)
+            times[method].append(time.perf_counter() - started)
+            if method == "continuation":
+                runs.append({"h_stop": result.h_stop, "method": result.method, "continuation": result.continuation,
+                             "continuation_estimate": result.continuation_estimate,
+                             "relative_error_estimate": result.continuation_estimate / result.closed_form,
+                             "relative_difference_from_closed_form": result.relative_difference})
     load_after = os.getloadavg()
-    q1, median, q3 = (float(v) for v in np.percentile(times, [25, 50, 75]))
+    methods = {}
+    for method, seconds in times.items():
+        q1, median, q3 = (float(v) for v in np.percentile(seconds, [25, 50, 75]))
+        methods[method] = {"median_seconds": median, "min_seconds": min(seconds), "max_seconds": max(seconds),
+                           "quartiles_seconds": [q1, q3], "times_seconds": seconds,
+                           "target_seconds": TARGET_SECONDS[method], "meets_target": median < TARGET_SECONDS[method]}
     accurate = all(r["relative_error_estimate"] <= REQUIRED_ACCURACY
                    and r["relative_difference_from_closed_form"] <= REQUIRED_ACCURACY for r in runs)
     out = {
-        "case": CASE, "h_stop": runs[-1]["h_stop"], "closed_form": result.closed_form, "method": result.method,
-        "repeats": repeats, "median_seconds": median, "min_seconds": min(times), "max_seconds": max(times),
-        "quartiles_seconds": [q1, q3], "times_seconds": times,
-        "target_seconds": TARGET_SECONDS, "meets_target": median < TARGET_SECONDS,
+        "case": CASE, "h_stop": result.h_stop, "closed_form": result.closed_form, "continuation": result.continuation,
+        "repeats": repeats, "methods": methods, "median_ratio_continuation_over_auto":
+            methods["continuation"]["median_seconds"] / methods["auto"]["median_seconds"],
         "required_relative_accuracy": REQUIRED_ACCURACY, "every_run_reaches_accuracy": accurate, "runs": runs,
         "source": _source_state(),
         "environment": {"python": platform.python_version(), "numpy": np.__version__,
@@ -172,18 +183,20 @@ def _skfem_version() -> str:
 
 
 def report(result: dict) -> str:
-    lines = [f"complete-model h_stop (Fig. 10 scene) = {result['h_stop']:.10g} d "
-             f"(closed form {result['closed_form']:.10g} d)",
-             f"  {result['repeats']} runs: median {result['median_seconds']:.3f} s, min {result['min_seconds']:.3f} s, "
-             f"max {result['max_seconds']:.3f} s, quartiles {result['quartiles_seconds'][0]:.3f}-"
-             f"{result['quartiles_seconds'][1]:.3f} s (target < {result['target_seconds']:g} s: "
-             f"{'met' if result['meets_target'] else 'NOT met'})",
-             f"  every run within {result['required_relative_accuracy']:g} relative: {result['every_run_reaches_accuracy']}",
-             f"  load average before/after: {result['environment']['load_average_before'][0]:.2f} / "
-             f"{result['environment']['load_average_after'][0]:.2f} on {result['environment']['cpus']} CPUs"]
+    lines = [f"complete-model h_stop (Fig. 10 scene) = {result['h_stop']:.10g} d (closed form "
+             f"{result['closed_form']:.10g} d, continuation {result['continuation']:.10g} d)"]
+    for method, m in result["methods"].items():
+        lines.append(f"  {method}: {result['repeats']} runs, median {1e3 * m['median_seconds']:.3f} ms, min "
+                     f"{1e3 * m['min_seconds']:.3f} ms, max {1e3 * m['max_seconds']:.3f} ms, quartiles "
+                     f"{1e3 * m['quartiles_seconds'][0]:.3f}-{1e3 * m['quartiles_seconds'][1]:.3f} ms (target < "
+                     f"{1e3 * m['target_seconds']:g} ms: {'met' if m['meets_target'] else 'NOT met'})")
+    lines += [f"  every continuation within {result['required_relative_accuracy']:g} relative: "
+              f"{result['every_run_reaches_accuracy']}",
+              f"  load average before/after: {result['environment']['load_average_before'][0]:.2f} / "
+              f"{result['environment']['load_average_after'][0]:.2f} on {result['environment']['cpus']} CPUs"]
     if "profile" in result:
         p = result["profile"]
-        lines.append(f"  profile ({p['profiled_seconds']:.2f} s under cProfile), inclusive:")
+        lines.append(f"  continuation profile ({p['profiled_seconds'] * 1e3:.1f} ms under cProfile), inclusive:")
         for key, entry in p["inclusive"].items():
             lines.append(f"    {entry['fraction']:6.1%}  {entry['what']}")
         lines.append("  exclusive by file:")

@@ -81,7 +81,7 @@ from fem_chute.physics.bulk import (bulk_state, dense_limit, density_for_inclina
 from fem_chute.physics.hstop import J01, dense_limit_hstop, simplified_hstop
 from fem_chute.physics.material import Material
 from fem_chute.scene import Scene
-from fem_chute.solvers.hstop import complete_hstop, simplified_hstop_continuation
+from fem_chute.solvers.hstop import complete_hstop, simplified_model_hstop
 from fem_chute.solvers.layer import solve
 from fem_chute.solvers.simplified import solve_equation
 
@@ -166,9 +166,9 @@ def limits() -> dict:
 # Figs 18 and 19
 
 def _continuation_point(A: float, beta: float) -> dict:
-    r = simplified_hstop_continuation(A, beta)
-    return {"A": A, "beta": beta, "h_stop": r.h_stop, "closed_form": r.closed_form, "eigenproblem": r.eigenproblem,
-            "relative_difference": r.relative_difference, "error_estimate": r.error_estimate, "seconds": r.seconds}
+    r = simplified_model_hstop(A, beta, method="continuation")
+    return {"A": A, "beta": beta, "h_stop": r.continuation, "closed_form": r.closed_form, "eigenproblem": r.eigenproblem,
+            "relative_difference": r.relative_difference, "error_estimate": r.continuation_estimate, "seconds": r.seconds}
 
 
 def figures_18_19(quick: bool) -> dict:
@@ -348,11 +348,12 @@ def routes(mat: Material, consts: dict, state, beta: float) -> dict:
 
 
 def _complete_point(mat, phi_o, beta) -> dict:
-    """complete_hstop at one bulk state: the continuation value, or where its branch ends."""
+    """complete_hstop by continuation at one bulk state: the continuation's bifurcation (kind 'stop', with
+    h_stop beside it: the fold below it where the stop is subcritical), or where its branch ends."""
     state = bulk_state(mat, phi_o=phi_o)
     base = {"phi_o": phi_o, "tan_theta": state.tan_theta, "theta_deg": state.theta_deg, "beta": beta}
     try:
-        r = complete_hstop(mat, phi_o=phi_o, beta=beta)
+        r = complete_hstop(mat, phi_o=phi_o, beta=beta, method="continuation")
     except StressRatioUnattainable as exc:
         d = exc.details
         if "h_end" in d:
@@ -361,9 +362,10 @@ def _complete_point(mat, phi_o, beta) -> dict:
         return {**base, "kind": "no_flow_at_any_h", "beta_end": float(d.get("beta_end", float("nan"))),
                 "message": str(exc)}
     kind = "stop" if np.isfinite(r.closed_form) else "fold"
-    return {**base, "kind": kind, "h_stop": r.h_stop, "closed_form": r.closed_form,
+    return {**base, "kind": kind, "h_stop": r.continuation if kind == "stop" else r.h_stop, "closed_form": r.closed_form,
             "relative_difference": r.relative_difference if kind == "stop" else float("nan"),
-            "error_estimate": r.error_estimate, "seconds": r.seconds}
+            "error_estimate": r.continuation_estimate if kind == "stop" else r.error_estimate,
+            "minimum_flowing_height": r.h_stop, "method": r.method, "seconds": r.seconds}
 
 
 def figure_20(quick: bool) -> dict:
@@ -449,9 +451,9 @@ def slopes_near_critical(fig20: dict) -> dict:
 
 def complete_points_agree(fig20: dict, fig10: dict) -> dict:
     points = [p for e in fig20.values() for p in e["continuation"] if p["kind"] == "stop"]
-    points.append({"h_stop": fig10["complete"]["h_stop"], "closed_form": fig10["complete"]["closed_form"],
+    points.append({"h_stop": fig10["complete"]["continuation"], "closed_form": fig10["complete"]["closed_form"],
                    "relative_difference": fig10["complete"]["relative_difference"],
-                   "error_estimate": fig10["complete"]["error_estimate"]})
+                   "error_estimate": fig10["complete"]["continuation_estimate"]})
     return continuation_agrees(points)
 
 
@@ -516,7 +518,7 @@ def figure_10_scene() -> dict:
     e_n, e_t, phi_o, beta, h = (FIG10[k] for k in ("e_n", "e_t", "phi_o", "beta", "h"))
     mat = material(e_n, e_t)
     state = bulk_state(mat, phi_o=phi_o)
-    r = complete_hstop(mat, phi_o=phi_o, beta=beta)
+    r = complete_hstop(mat, phi_o=phi_o, beta=beta, method="continuation")
     try:
         solve(Scene(model=MODEL, e_n=e_n, e_t=e_t, pair=PAIR, phi_o=phi_o, h=h, beta=beta, formulation="condensed"))
         at_40 = {"reason": "flowing"}

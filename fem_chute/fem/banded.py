@@ -73,6 +73,18 @@ class BandedJacobian:
         self.layout, self.data = layout, data
         self.shape = (layout.n, layout.n)
 
+    @classmethod
+    def from_element_matrices(cls, layout: BandLayout, local: np.ndarray) -> "BandedJacobian":
+        """The one-field operator assembled from element matrices ``local[i, j, e]`` (test function
+        i, trial function j, as ``fem.space.QuadratureTables.element_matrices``)."""
+        if layout.n_fields != 1:
+            raise ValueError("element matrices of one field need a one-field layout")
+        rows = np.broadcast_to(layout.positions[:, None, :], local.shape).ravel()
+        cols = np.broadcast_to(layout.positions[None, :, :], local.shape).ravel()
+        data = np.zeros(layout.n * layout.rows)
+        np.add.at(data, cols * layout.rows + layout.upper + rows - cols, np.ravel(local))
+        return cls(layout, data.reshape(layout.n, layout.rows))
+
     def with_entries(self, entries) -> "BandedJacobian":
         """A copy with single entries [(row, col, value), ...] added (public numbering), which
         must lie in the band (e.g. the base condition's couplings at the base DOF)."""

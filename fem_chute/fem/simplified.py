@@ -27,6 +27,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from ..errors import InvalidInputError, check_range
+from .banded import BandedJacobian, band_layout
 from .space import LayerSpace
 
 
@@ -102,11 +103,12 @@ class SimplifiedEquations:
         return r
 
     def linearize(self, x):
-        """Residual and exact Jacobian (CSC) at x."""
+        """Residual and exact Jacobian (banded, ``fem.banded``) at x."""
         p, tables, i = self.parameters, self.space.tables, self.space.base_dof
         v, dv = tables.values(x)
         local = tables.element_matrices(**simplified_jacobian(v, tables.x, p.k2))
-        return self._residual(x, v, dv), self.space.pattern(1).matrix({(0, 0): local}, [(i, i, 0.5 * p.beta * p.h)])
+        J = BandedJacobian.from_element_matrices(band_layout(self.space, 1), local)
+        return self._residual(x, v, dv), J.with_entries([(i, i, 0.5 * p.beta * p.h)])
 
     def parameter_derivative(self, x, name: str) -> np.ndarray:
         """d residual / d parameter at fixed x, for name in {'h', 'beta'}."""

@@ -148,6 +148,17 @@ class LayerSpace:
         values = other.evaluation_matrix(X.ravel()) @ dofs
         return self.basis.project(values.reshape(X.shape))
 
+    def raised_order(self, lower: "LayerSpace", dofs) -> np.ndarray:
+        """An FE function of ``lower`` (same mesh, degree one less, both hierarchical: degree >= 3)
+        in this space, exactly and without projection: the hierarchical bubbles of degree <= p are
+        the same functions, so the DOFs are copied and the new bubble's are zero. Otherwise
+        ``transfer``."""
+        if not (lower.order >= 3 and self.order == lower.order + 1 and lower.mesh is self.mesh):
+            return self.transfer(lower, dofs)
+        out = np.zeros(self.N)
+        out[self.element_dofs[:-1]] = np.asarray(dofs)[lower.element_dofs]
+        return out
+
     def evaluation_matrix(self, points, derivative: bool = False) -> sp.csr_matrix:
         """Sparse matrix E with (E @ dofs)[i] = u(points[i]) (or du/dxi).
 
