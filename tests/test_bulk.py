@@ -58,6 +58,21 @@ def test_density_for_inclination_round_trips(model, e_n, e_t, pair):
         assert abs(density_for_inclination(m, inclination(m, phi_o)) - phi_o) < 1e-12
 
 
+def test_round_trip_next_to_a_minimum_of_theta():
+    """Issue 17: for (rough, e_n 0.7, e_t 0.9, Carnahan-Starling) bulk_state(phi_o=0.62) gives theta =
+    29.59208553 deg, and bulk_state(theta=that) raised NoBulkState although the range it quoted contained
+    it: the two roots next to the minimum of theta(phi) (phi ~ 0.6199) fell into one grid cell. The
+    extrema are searched too; theta -> phi_o -> theta closes to rounding around the minimum, and phi_o
+    to the few ulps of theta that theta'(phi) ~ 0 there amplifies."""
+    m = Material("rough", 0.7, 0.9, "carnahan-starling")
+    assert bulk_state(m, phi_o=0.62).theta_deg == pytest.approx(29.59208553, abs=1e-8)
+    for phi_o in (0.6190, 0.6195, 0.6198, 0.6199, 0.62):
+        theta = inclination(m, phi_o)
+        assert tan_inclination(m, phi_o).der < 0            # the dense, decreasing branch: the root returned
+        back = bulk_state(m, theta=theta)
+        assert back.theta == pytest.approx(theta, rel=1e-15) and back.phi_o == pytest.approx(phi_o, abs=1e-10)
+
+
 def test_density_for_inclination_out_of_range_raises_no_bulk_state():
     m = Material("partially-rough", 0.8, 1.0)
     with pytest.raises(NoBulkState, match="attainable range"):

@@ -233,21 +233,26 @@ def test_the_callers_progress_callback_exception_passes_through():
         solve(DEFAULT, progress=progress)
 
 
-@pytest.mark.parametrize("kwargs, phi_expected", [
+@pytest.mark.parametrize("kwargs, phi_expected, coarse_finds_it", [
     # attained only below phi = 1e-3, outside the range physics.bulk searches (fuzz scene 3064)
     (dict(model="rough", pair="carnahan-starling", e_n=0.6765006037063923, e_t=0.9384450124938286,
-          theta_deg=39.514377209576814), 5.463448540843703e-4),
-    # attained only inside one coarse cell of physics.bulk's grid, near a maximum of theta(phi) (scene 3702)
+          theta_deg=39.514377209576814), 5.463448540843703e-4, False),
+    # attained only inside one coarse cell of physics.bulk's grid, near a maximum of theta(phi) (scene 3702):
+    # the coarse search now brackets the roots on each side of the extremum as well (issue 17)
     (dict(model="partially-rough", pair="torquato", e_n=0.6900330985375381, e_t=0.35249351758036007,
-          theta_deg=42.66819797015793), 0.03727141804954316),
+          theta_deg=42.66819797015793), 0.03727141804954316, True),
 ])
-def test_inclinations_missed_by_the_coarse_bulk_search_are_found(kwargs, phi_expected):
+def test_inclinations_missed_by_the_coarse_bulk_search_are_found(kwargs, phi_expected, coarse_finds_it):
     from fem_chute.errors import NoBulkState
     from fem_chute.physics.bulk import bulk_state
 
     scene = Scene(**kwargs, h=100.0, beta=0.0)
-    with pytest.raises(NoBulkState):            # physics.bulk's own search misses it
-        bulk_state(scene.material, theta=np.radians(scene.theta_deg))
+    if coarse_finds_it:
+        assert bulk_state(scene.material, theta=np.radians(scene.theta_deg)).phi_o == pytest.approx(phi_expected,
+                                                                                                   rel=1e-6)
+    else:
+        with pytest.raises(NoBulkState):            # physics.bulk's own search misses it
+            bulk_state(scene.material, theta=np.radians(scene.theta_deg))
     state = bulk_for(scene)
     assert state.theta_deg == pytest.approx(kwargs["theta_deg"], abs=1e-9)
     assert state.phi_o == pytest.approx(phi_expected, rel=1e-6)

@@ -58,8 +58,8 @@ def density_for_inclination(material: Material, theta: float) -> float:
     """Bulk volume fraction phi_o at inclination theta (radians), by a bracketed root of (3.11).
 
     tan(theta(phi)) need not be monotone; every sign change on a grid of [1e-3, phi_max)
-    uniform in ln(phi_max - phi) (dense near close packing) is bracketed, and the root is
-    chosen by ``_bulk_root``. Raises :class:`NoBulkState` if theta is outside the range
+    uniform in ln(phi_max - phi) (dense near close packing), with the extrema of theta(phi)
+    between its points added, is bracketed, and the root is chosen by ``_bulk_root``. Raises :class:`NoBulkState` if theta is outside the range
     attained on that grid (``bulk_of`` then searches a finer, wider one).
     """
     theta = check_range("theta", theta, 0.0, np.pi / 2, unit="rad")
@@ -78,23 +78,51 @@ def density_for_inclination(material: Material, theta: float) -> float:
 def _bulk_root(material: Material, tan_theta: float, grid) -> float | None:
     """The bulk density at tan(theta) among the roots of (3.11) bracketed on ``grid`` (None if
     there is none): the densest on a branch where phi_o decreases with theta (by Theorem 1 the
-    only kind with a bottom boundary layer, hence a flowing layer), failing that the densest."""
+    only kind with a bottom boundary layer, hence a flowing layer), failing that the densest.
+
+    Roots are bracketed by the sign changes of tan(theta(phi)) - tan_theta between grid points
+    and, within a cell, on each side of an extremum of theta(phi) (located where d tan/d phi
+    changes sign): two roots close to a minimum or maximum can share one cell (issue 17:
+    rough, e_n 0.7, e_t 0.9, Carnahan-Starling, both near phi = 0.6199)."""
+    cells = _extremum_cells(material, grid)
+    extrema = [_extremum(material, a, b) for a, b in cells]
+    points = np.concatenate([grid, extrema])
+    order = np.argsort(points, kind="stable")
+    points = points[order]
     with np.errstate(all="ignore"):
-        f = np.asarray(value(tan_inclination(material, grid)), dtype=float) - tan_theta
+        f = np.asarray(value(tan_inclination(material, points)), dtype=float) - tan_theta
     finite = np.isfinite(f)
     crossings = [i for i in np.nonzero(np.sign(f[:-1]) * np.sign(f[1:]) <= 0)[0] if finite[i] and finite[i + 1]]
-    if not crossings:
-        return None
     g = lambda phi: float(value(tan_inclination(material, phi))) - tan_theta
-    roots = [brentq(g, grid[i], grid[i + 1], xtol=1e-300, rtol=8.9e-16, maxiter=200) for i in crossings]
+    roots = [points[i] if f[i] == 0 else points[i + 1] if f[i + 1] == 0 else
+             brentq(g, points[i], points[i + 1], xtol=1e-300, rtol=8.9e-16, maxiter=200) for i in crossings]
+    if not roots:
+        return None
     decreasing = [r for r in roots if tan_inclination(material, r).der < 0]
     return max(decreasing or roots)
 
 
-def _inclination_range(material: Material, grid) -> tuple[float, float]:
-    """(min, max) in degrees of the bulk inclination (3.11) over the densities of ``grid``."""
+def _extremum_cells(material: Material, grid) -> list[tuple[float, float]]:
+    """The cells of ``grid`` where d tan(theta)/d phi changes sign (an extremum of theta(phi) inside)."""
     with np.errstate(all="ignore"):
-        angles = np.degrees(np.arctan(np.asarray(value(tan_inclination(material, grid)), dtype=float)))
+        slope = np.asarray(tan_inclination(material, grid).der, dtype=float)
+    finite = np.isfinite(slope)
+    change = (np.sign(slope[:-1]) * np.sign(slope[1:]) < 0) & finite[:-1] & finite[1:]
+    return [(float(grid[i]), float(grid[i + 1])) for i in np.nonzero(change)[0]]
+
+
+def _extremum(material: Material, a: float, b: float) -> float:
+    """The density of the extremum of theta(phi) in [a, b], where d tan/d phi changes sign."""
+    return brentq(lambda phi: float(tan_inclination(material, phi).der), a, b, xtol=1e-300, rtol=8.9e-16,
+                  maxiter=200)
+
+
+def _inclination_range(material: Material, grid) -> tuple[float, float]:
+    """(min, max) in degrees of the bulk inclination (3.11) over the densities of ``grid`` and the
+    extrema of theta(phi) between them."""
+    points = np.concatenate([grid, [_extremum(material, a, b) for a, b in _extremum_cells(material, grid)]])
+    with np.errstate(all="ignore"):
+        angles = np.degrees(np.arctan(np.asarray(value(tan_inclination(material, points)), dtype=float)))
     angles = angles[np.isfinite(angles)]
     return float(angles.min()), float(angles.max())
 
@@ -115,9 +143,9 @@ def bulk_of(material: Material, phi_o: float | None, theta_deg: float | None) ->
     h, beta, rtol or the mesh solves (3.11) and its root search once per material and inclination.
 
     Where ``density_for_inclination`` finds no density on its grid (cells about 0.03 wide at the
-    dilute end, none below 1e-3), a grid of [1e-12, phi_max) with cells below 2e-4 is searched
-    by the same rule: some inclinations are attained only below phi = 1e-3, or only inside one
-    coarse cell near a maximum of theta(phi) (docs/errors.md).
+    dilute end, none below 1e-3; the extrema of theta(phi) between its points are searched too),
+    a grid of [1e-12, phi_max) with cells below 2e-4 is searched by the same rule: some
+    inclinations are attained only below phi = 1e-3 (docs/errors.md).
     """
     if phi_o is not None:
         return bulk_state(material, phi_o=phi_o)
