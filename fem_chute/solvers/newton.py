@@ -21,7 +21,8 @@ linear solves) raises :class:`ConvergenceError` with the residual and step
 histories, the parameters and the last iterate.
 
 Wall time: :func:`time_limit` bounds every Newton iteration started inside a
-``with`` block (nested blocks keep the earliest deadline), so callers bound code
+``with`` block (nested blocks keep the earliest deadline; :func:`check_budget` stops before
+work predicted to end past it), so callers bound code
 that calls Newton indirectly (continuation, h_stop, fallbacks) without threading
 a deadline through it. Past the bound Newton raises a private signal that is not
 an ``Exception``: no handler of numerical failures inside the block (a
@@ -89,6 +90,17 @@ def time_limit(seconds: float | None):
         raise signal.timeout from None
     finally:
         _DEADLINE.reset(token)
+
+
+def check_budget(seconds: float, what: str) -> None:
+    """Before work predicted to take ``seconds``: if it would end past the deadline of the enclosing
+    :func:`time_limit` block, stop now (the block raises SolveTimeout) instead of overrunning it -
+    one Newton step on a very fine mesh cannot be interrupted once it has begun."""
+    deadline = _DEADLINE.get()
+    now = time.perf_counter()
+    if deadline is not None and now + seconds > deadline:
+        raise _OutOfTime(SolveTimeout(f"{what} would take about {seconds:.2g} s, {max(deadline - now, 0.0):.2g} s "
+                                      "are left", parameters={"predicted_seconds": seconds}))
 
 
 @dataclass
