@@ -280,7 +280,7 @@ class TierDecision:
     """One tier considered: its relative error estimate per quantity and whether it met the tolerance."""
 
     tier: str
-    estimate: dict
+    relative_estimate: dict
     accepted: bool
     reason: str
 
@@ -289,11 +289,12 @@ class TierDecision:
 class TieredResult:
     """The answer of the cheapest adequate tier (``solvers.tiers.solve``).
 
-    ``values``: the requested scalars (units of :class:`LayerSolution`); ``error_estimate``:
-    their estimated relative errors; ``tier`` and ``reason``: which tier answered and why;
-    ``decisions``: every tier considered, in order; ``solution``: the tier's own result
-    (``LayerSolution`` for the complete model, ``SimplifiedSolution`` for (6.4), None for the
-    closed forms); ``seconds``: wall time.
+    ``values``: the requested scalars (units of :class:`LayerSolution`); ``error_estimate``: their
+    estimated absolute errors (the same meaning as ``LayerSolution.error_estimate.values``), and
+    ``relative_error_estimate`` the same over |value|; ``tier`` and ``reason``: which tier answered
+    and why; ``decisions``: every tier considered, in order, with its relative estimate;
+    ``solution``: the tier's own result (``LayerSolution`` for the complete model,
+    ``SimplifiedSolution`` for (6.4), None for the closed forms); ``seconds``: wall time.
     """
 
     scene: Scene
@@ -302,6 +303,7 @@ class TieredResult:
     tier: str
     values: dict
     error_estimate: dict
+    relative_error_estimate: dict
     reason: str
     decisions: list = field(default_factory=list)
     solution: object = field(default=None, repr=False)
@@ -310,6 +312,8 @@ class TieredResult:
 
     def summary(self) -> dict:
         return {"tier": self.tier, "reason": self.reason, "tolerance": self.tolerance, "values": dict(self.values),
-                "error_estimate": dict(self.error_estimate), "seconds": self.seconds,
-                "decisions": [{"tier": d.tier, "estimate": d.estimate, "accepted": d.accepted, "reason": d.reason}
-                              for d in self.decisions], "warnings": warnings_summary(self.warnings)}
+                "error_estimate": dict(self.error_estimate),
+                "relative_error_estimate": dict(self.relative_error_estimate), "seconds": self.seconds,
+                "decisions": [{"tier": d.tier, "relative_estimate": d.relative_estimate, "accepted": d.accepted,
+                               "reason": d.reason} for d in self.decisions],
+                "warnings": warnings_summary(self.warnings)}

@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 from fem_chute.errors import InvalidInputError
-from fem_chute.scene import QUANTITIES
-from fem_chute.solvers import tiers
+from fem_chute.scene import QUANTITIES, Scene
+from fem_chute.solvers import layer, tiers
 from validation.benchmark_scenes import SCENES
 
 
@@ -23,7 +23,9 @@ def test_true_error_never_exceeds_the_tolerance(name, tolerance, quantities):
     errors = relative_errors(result, bench.reference()["values"])
     assert set(errors) == set(quantities)
     assert all(e <= tolerance for e in errors.values()), (result.tier, errors)
-    assert all(result.error_estimate[q] >= errors[q] for q in quantities)
+    assert all(result.relative_error_estimate[q] >= errors[q] for q in quantities)
+    assert all(result.error_estimate[q] == pytest.approx(result.relative_error_estimate[q] * abs(result.values[q]),
+                                                         rel=1e-15) for q in quantities)     # absolute, as solve()'s
     assert result.tier in tiers.TIERS and result.reason and result.decisions[-1].accepted
 
 
@@ -37,7 +39,7 @@ def test_a_loose_tolerance_on_the_flow_rate_is_served_by_a_cheap_tier():
 
 def test_estimates_are_nested_cheapest_largest():
     result = tiers.solve(SCENES["thick"].scene, 1e-3)
-    by_tier = {d.tier: d.estimate for d in result.decisions}
+    by_tier = {d.tier: d.relative_estimate for d in result.decisions}
     assert result.tier == "complete"
     if "bulk" in by_tier:
         for q in QUANTITIES:
@@ -75,4 +77,38 @@ def test_the_public_api_exports_the_tiered_solver():
 
     assert fem_chute.solve_tiered is tiers.solve and "solve_tiered" in fem_chute.__all__
     result = fem_chute.solve_tiered(fem_chute.Scene(e_n=0.7, phi_o=0.6, h=400.0, beta=1.0), 0.1, ["flow_rate"])
-    assert result.tier == "bulk" and result.error_estimate["flow_rate"] <= 0.1
+    assert result.tier == "bulk" and result.relative_error_estimate["flow_rate"] <= 0.1
+
+
+ISSUE_17_NO_FLOW = Scene(model="partially-rough", e_n=0.6839593, e_t=0.8417456, pair="torquato", phi_o=0.5978046,
+                         h=44.43296, beta=0.05221558)
+ISSUE_17_BEYOND = Scene(model="rough", e_n=0.5894973, e_t=0.7728774, pair="torquato", phi_o=0.6256331, h=775.745,
+                        beta=1.386279)
+
+
+def test_a_dense_limit_without_a_stress_ratio_root_is_no_no_flow_result():
+    """Issue 17: solve_tiered(scene, 0.1, ['flow_rate']) raised StressRatioUnattainable where solve() flows
+    (T_base 0.43605, flow rate 659.98): the dense limit computed for the near-stop term escaped. Without a
+    closed-form stop the complete model answers."""
+    result = tiers.solve(ISSUE_17_NO_FLOW, 0.1, ["flow_rate"])
+    assert result.tier == "complete" and "no closed-form stop" in result.decisions[0].reason
+    assert result.values["flow_rate"] == pytest.approx(659.98, rel=1e-3)
+
+
+def test_the_simplified_tier_stays_within_its_estimate_on_a_strongly_dissipative_base():
+    """Issue 17: the (6.4) tier's T_base was 21 % off at a requested 10 % (rough, e_n 0.59, phi_o 0.6256,
+    h 775.7 d, beta d 1.386): its estimate now grows with what the bottom layer does to T_base."""
+    reference = layer.solve(ISSUE_17_BEYOND.with_changes(rtol=1e-8))
+    for tolerance in (0.3, 0.1):
+        result = tiers.solve(ISSUE_17_BEYOND, tolerance, ["flow_rate", "T_base"])
+        for q in ("flow_rate", "T_base"):
+            error = abs(result.values[q] - getattr(reference, q))
+            assert error <= result.error_estimate[q] and error <= tolerance * abs(getattr(reference, q))
+
+
+def test_a_subcritical_stop_below_its_bifurcation_goes_to_the_complete_model():
+    """Where the stop is subcritical, layers below the closed form flow (or not) as only the complete model
+    can tell: no cheap tier, and no no-flow result from the closed form."""
+    scene = Scene(model="rough", e_n=0.6935365, e_t=0.8936840, phi_o=0.5467576, beta=1.288901, h=500.0)
+    result = tiers.solve(scene, 0.3, ["flow_rate"])
+    assert result.tier == "complete" and "subcritical" in result.decisions[0].reason

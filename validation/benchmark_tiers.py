@@ -5,9 +5,10 @@ of calibration scenes solved here at rtol = 1e-9), every cheap tier is computed 
 composite (5.13), simplified (6.4) - with its estimate, and its true relative error measured:
 
 * the check ``estimate bounds the error``: est >= true error for every tier and quantity;
-* the constant S_q of est(simplified) needed by the data, chi (e_s - near-stop term) with
-  chi = min(chi_o, chi_base of (6.4)), against the one in use (``tiers.SIMPLIFIED_MODEL_ERROR``,
-  twice the largest measured);
+* the constant S_q of est(simplified) needed by the data, chi (e_s - near-stop term)/(1 + A) with
+  chi = min(chi_o, chi_base of (6.4)) and A the base's sensitivity for T_base and chi_base (1 for
+  the others), against the one in use (``tiers.SIMPLIFIED_MODEL_ERROR``, twice the largest measured
+  here and on the fuzz-box calibration of ``solvers.tiers``);
 * the tiered solver itself on the benchmark scenes at tolerances 0.5 ... 1e-8: which tier
   answered and whether its true error is within the tolerance.
 
@@ -42,13 +43,17 @@ QUANTITY_SETS = (QUANTITIES, ("flow_rate",), ("T_max", "flow_rate"))
 def tier_errors(scene: Scene, reference: dict) -> dict:
     """Values, estimates and true errors of the cheap tiers at one scene (None where (6.4) has no flow)."""
     ctx = tiers.TierContext(scene, layer.setup(scene))
+    excluded = tiers.eligibility(ctx)
+    if excluded is not None:          # the cheap tiers never answer here, and have no estimate
+        return {"scene": scene.to_dict(), "skipped": f"no cheap tier: {excluded}"}
     try:
         computed = tiers.cheap_tiers(ctx, QUANTITIES, simplified_rtol=1e-9)
     except NoSteadyFlow as exc:
         return {"scene": scene.to_dict(), "skipped": f"(6.4) has no flowing state: {exc.reason}"}
     chi_b = computed[-1][1]["chi_base"]
     chi = min(ctx.state.chi_o, chi_b)
-    near = tiers.simplified_model_error(ctx, QUANTITIES, chi_b)["T_base"] - tiers.SIMPLIFIED_MODEL_ERROR["T_base"] / chi
+    near = tiers.near_stop_term(ctx)
+    amplification = {q: (1.0 + tiers.base_sensitivity(ctx)) if q in tiers.BASE_VALUES else 1.0 for q in QUANTITIES}
     out = {"scene": scene.to_dict(), "chi_o": ctx.state.chi_o, "chi_base_simplified": chi_b,
            "near_stop_term": near, "tiers": {}}
     for tier, values, estimate, _ in computed:
@@ -56,7 +61,7 @@ def tier_errors(scene: Scene, reference: dict) -> dict:
         out["tiers"][tier] = {"error": error, "estimate": estimate,
                               "bounded": all(estimate[q] >= error[q] for q in QUANTITIES)}
     e_s = out["tiers"]["simplified"]["error"]
-    out["S_needed"] = {q: max(e_s[q] - near, 0.0) * chi for q in QUANTITIES}
+    out["S_needed"] = {q: max(e_s[q] - near, 0.0) * chi / amplification[q] for q in QUANTITIES}
     return out
 
 
@@ -68,7 +73,7 @@ def tiered_checks(name: str, scene: Scene, reference: dict) -> list[dict]:
             result = tiers.solve(scene, tolerance, quantities)
             error = {q: abs(result.values[q] - reference[q]) / abs(reference[q]) for q in result.values}
             rows.append({"scene": name, "quantities": list(quantities), "tolerance": tolerance, "tier": result.tier,
-                         "reason": result.reason, "error": error, "estimate": result.error_estimate,
+                         "reason": result.reason, "error": error, "estimate": result.relative_error_estimate,
                          "seconds": time.perf_counter() - start,
                          "within_tolerance": all(e <= tolerance for e in error.values())})
     return rows

@@ -12,43 +12,57 @@ M = phi_o h, c = 6 cos(theta)/pi, F_o the bulk normal-stress function):
 * ``complete``: the complete model (``solvers.layer.solve``) at rtol = tolerance/3 (at most
   0.1; its p-hierarchical estimate tracks the true error within a factor 3).
 
-Error estimates (relative, per quantity). The asymptotic theory orders the model errors:
+Error estimates (relative, per quantity; a result reports them absolute, ``error_estimate``,
+and relative, ``relative_error_estimate``). The asymptotic theory orders the model errors:
 (6.4) keeps the dense rheology (4.14) in the boundary layers, so it differs from the complete
 model by O(1/chi) at any h, chi the smaller of chi_o and the base value (an energising base
-is dilute, chi_base < chi_o); the composite differs from (6.4) by O(1/k), k = alpha h/delta
+is dilute, chi_base < chi_o), amplified at a strongly dissipative base by A = 4 c/(1 - c^2) (the
+sensitivity of T_base = T_bulk psi_b^2 to the bottom layer's constant c of (4.29): issue 17's
+strongly dissipative scene was 21 % off with an estimate of 10 % without it); the composite differs from (6.4) by O(1/k), k = alpha h/delta
 = A^(1/2) h (first order in the conduction length over the height); the bulk state omits the
 boundary layers altogether. Near the stop the amplitude of an approximate model is wrong in
-proportion to the difference of its h_stop from the complete model's (both closed forms,
-``physics.hstop``) over h - h_stop. So, with e_s the true error of (6.4),
+proportion to the difference of its h_stop from the complete model's over h - h_stop
+(``near_stop_term``). So, with e_s the true error of (6.4),
 
-    est(simplified) = S_q / min(chi_o, chi_base) + N |h_stop(6.4) - h_stop| / (h - h_stop),
+    est(simplified) = S_q (1 + A) / min(chi_o, chi_base) + near-stop term   (T_base, chi_base; T_max
+                      and the flow rate without 1 + A),
     est(composite)  = d_cs (1 + est(simplified)) + est(simplified),   d_cs = |composite - (6.4)|/|(6.4)|,
     est(bulk)       = d_bc (1 + est(composite)) + est(composite),     d_bc = |bulk - composite|/|composite|,
 
 the last two by the triangle inequality (they bound the true error whenever est(simplified)
-bounds e_s). S_q and N are the only measured constants: ``validation/benchmark_tiers.py``
-computes every tier against the complete model on the benchmark scenes and a set of
-calibration scenes (e_n 0.7-0.85, phi_o 0.58-0.63, h from 1.5 h_stop to 400 d, beta from -0.3
-to 10) and checks est >= true error; S_q is twice the largest chi (e_s - N near-stop term)
-measured there. The estimates are nested (est(bulk) >= est(composite) >= est(simplified)),
-so when the lower bound S_q/chi_o + N (...) of est(simplified) exceeds the tolerance no cheap
-tier is computed at all. An energising base (beta < 0) can fold - no steady state beyond
-beta_fold - which no cheap tier detects: there the complete model always answers.
+bounds e_s). Before any of them is computed, the bulk tier has an a-priori estimate from the
+asymptotics alone (``bulk_estimate``: the same chain with the composite's base value in closed
+form, psi_b^2 T_bulk and chi_o/psi_b^2, the layers' share of the integrals - twice the bottom
+layer's first-order flow-rate deficit 5 ln(1 + c)/(2^(1/2) k), which alone bounds the measured
+flow-rate errors where k >= 10, plus B_q/k + B2_q/k^2 - and est(simplified) at chi_o), so that a closed-form answer costs well under a millisecond: where it
+meets the tolerance it is returned at once. The measured constants (S_q, N, B_q, B2_q) are twice
+the largest needed on 213 calibration scenes (60 of the fuzz box, seed 101, and 153 of issue 17's
+denser box: e_n 0.5-0.9, e_t 0.5-1, phi_o 0.5-0.63, h 20-3000 d, beta d 0.05-20), and
+``validation/fuzz_tiers.py`` checks them on others. The estimates are nested (est(bulk) >= est(composite) >= est(simplified) >= its
+lower bound at chi_o), so when that lower bound exceeds the tolerance no cheap tier is
+computed at all.
+
+Where the cheap tiers cannot be trusted the complete model answers (``eligibility``): an
+energising base (the branch can fold, which no cheap tier detects), a base other than the
+Robin one with which they are posed, a dissipative base without a closed-form stop (the
+complete model's branch ends where only it can tell), or a subcritical stop (the branch folds
+below the closed form, ``physics.hstop.stop_criticality``) with h not above the closed form.
 """
 
 from __future__ import annotations
 
 import time
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 from scipy.optimize import minimize_scalar
 
-from ..errors import InvalidInputError, NoSteadyFlow, check_range
+from ..errors import InvalidInputError, NoSteadyFlow, StressRatioUnattainable, check_range
 from ..fem.mesh import graded_nodes
-from ..physics.asymptotics import composite_temperature
+from ..physics.asymptotics import composite_temperature, robin_constant
 from ..physics.base import Robin
-from ..physics.hstop import dense_limit_hstop, simplified_hstop
+from ..physics.hstop import dense_limit_hstop, simplified_hstop, stop_criticality
 from ..physics.normal_stress import density_for_normal_stress
 from ..results import TierDecision, TieredResult
 from ..scene import QUANTITIES, Scene
@@ -57,10 +71,22 @@ from .layer_setup import LayerSetup, setup
 from .top_layer import top_layer_w
 
 TIERS = ("bulk", "composite", "simplified", "complete")
-#: S_q of est(simplified): chi x the relative model error of (6.4), measured (safety 2 included)
-SIMPLIFIED_MODEL_ERROR = {"T_base": 5.0, "T_max": 5.0, "chi_base": 12.0, "flow_rate": 1.0}
+#: S_q of est(simplified): chi x the relative model error of (6.4), over (1 + A) for the base values,
+#: measured (safety 2 included)
+SIMPLIFIED_MODEL_ERROR = {"T_base": 5.5, "T_max": 1.3, "chi_base": 6.0, "flow_rate": 0.65}
+#: the quantities taken at the base, whose model error the base's sensitivity A amplifies
+BASE_VALUES = ("T_base", "chi_base")
 #: N of est(simplified): the amplitude error per unit of |h_stop(6.4) - h_stop|/(h - h_stop)
 NEAR_STOP_FACTOR = 3.0
+#: the bulk tier's a-priori estimate of the boundary layers' relative share of a quantity:
+#: (BOTTOM_LAYER_DEFICIT ln(1 + c) + B_q)/k + B2_q/k^2. The first is the bottom layer's first-order
+#: flow-rate deficit (the bulk against the composite, from theory): int_0^inf (psi - 1) dy =
+#: -(2 delta/(2^(1/2) alpha)) ln(1 + c), weighted by (5/2)/h, is -5 ln(1 + c)/(2^(1/2) k), which with
+#: est(simplified) bounds every measured flow-rate error of the bulk where k >= 10 (B_flow = 0); B_q and
+#: B2_q (the composite against the truth: second order, and thin layers, k ~ 3) are measured, safety 2
+BOTTOM_LAYER_DEFICIT = 5.0 / np.sqrt(2.0)
+BULK_LAYER_SHARE = {"T_base": 0.0, "T_max": 5.0, "chi_base": 0.0, "flow_rate": 0.0}
+BULK_THIN_LAYER_SHARE = {"T_base": 115.0, "T_max": 215.0, "chi_base": 115.0, "flow_rate": 45.0}
 #: the complete tier runs ``layer.solve`` at rtol = tolerance / COMPLETE_SAFETY
 COMPLETE_SAFETY = 3.0
 
@@ -80,6 +106,65 @@ class TierContext:
     def T_scale(self) -> float:
         """c M/F_o: the bulk temperature at the base."""
         return self.setup.parameters.c * self.setup.mass / self.state.F
+
+    @property
+    def k(self) -> float:
+        """k = A^(1/2) h: the height in conduction-layer thicknesses."""
+        return float(np.sqrt(self.state.A) * self.scene.h)
+
+    @cached_property
+    def stop(self) -> "Stop":
+        return _stop(self)
+
+
+@dataclass(frozen=True)
+class Stop:
+    """What the cheap tiers know of the complete model's stop: ``h_ref``, the height below which they
+    are not used and from which the near-stop term is measured (the closed form, 0 for an adiabatic
+    base); ``spread``, the largest distance of the complete model's h_stop from the height (6.4)
+    stops at that the near-stop term must cover; ``reason``: why no cheap tier applies (None if one may)."""
+
+    h_ref: float
+    spread: float
+    reason: str | None = None
+
+
+def _stop(ctx: TierContext) -> Stop:
+    scene, state = ctx.scene, ctx.state
+    h64 = simplified_hstop(state.A, max(scene.beta, 0.0))
+    try:
+        closed = dense_limit_hstop(scene.material, state, scene.base_condition)
+    except (StressRatioUnattainable, InvalidInputError):
+        return Stop(np.inf, np.inf, "no closed-form stop of the complete model (its dense-limit stress ratio has "
+                                    "no real root, or Q_c <= 0): where its branch ends only it can tell")
+    if scene.beta == 0.0:
+        return Stop(0.0, 0.0)
+    criticality = stop_criticality(scene.material, state, scene.base_condition)
+    if criticality is not None and criticality.supercritical:
+        return Stop(closed.h_stop, abs(h64 - closed.h_stop))
+    if scene.h <= closed.h_stop:
+        return Stop(closed.h_stop, np.inf, f"a subcritical stop: below its bifurcation h = {closed.h_stop:.6g} d the "
+                                           "complete model's branch folds, which only it locates")
+    # the complete model stops at a fold somewhere in (0, h_bifurcation)
+    return Stop(closed.h_stop, max(abs(h64 - closed.h_stop), closed.h_stop))
+
+
+def eligibility(ctx: TierContext) -> str | None:
+    """Why no cheap tier may answer the scene (None if they may)."""
+    if not isinstance(ctx.setup.base, Robin):
+        return (f"bulk, composite and (6.4) are posed with the Robin base dT/dy = beta T, not the "
+                f"{ctx.setup.base.name} base")
+    if ctx.scene.beta < 0:
+        return "energising base: the branch can fold (no steady state), which only the complete model detects"
+    return ctx.stop.reason
+
+
+def near_stop_term(ctx: TierContext) -> float:
+    """N spread/(h - h_ref): the amplitude error of a model whose stop differs from the complete model's."""
+    stop = ctx.stop
+    if stop.spread == 0.0:
+        return 0.0
+    return NEAR_STOP_FACTOR * stop.spread / (ctx.scene.h - stop.h_ref)
 
 
 def bulk_values(ctx: TierContext) -> dict:
@@ -123,20 +208,40 @@ def simplified_values(ctx: TierContext, rtol: float) -> tuple[dict, object]:
     return values, sol
 
 
+def base_sensitivity(ctx: TierContext) -> float:
+    """A = 4 c/(1 - c^2), c of (4.29): d ln psi_b^2 / d ln c at the base, how much a relative error of
+    the bottom layer (c) grows in T_base = T_bulk psi_b^2; 0 on an adiabatic base, unbounded as c -> 1."""
+    c = robin_constant(np.sqrt(ctx.state.A), ctx.scene.beta)
+    return 4.0 * c / (1.0 - c * c)
+
+
 def simplified_model_error(ctx: TierContext, quantities, chi_base: float | None = None) -> dict:
-    """est(simplified): the O(1/chi) rheology term plus the h_stop mismatch near the stop.
+    """est(simplified): the O(1/chi) rheology term, for the base values amplified by the base's
+    sensitivity (1 + A, ``base_sensitivity``), plus the near-stop term.
 
     Without ``chi_base`` (the (6.4) base value, known once it is solved) chi_o is used: a
     lower bound of the estimate."""
-    scene, state = ctx.scene, ctx.state
-    near_stop = 0.0
-    if scene.beta > 0 and state.A:
-        h_stop = ctx.setup.h_stop
-        if h_stop is None:
-            h_stop = dense_limit_hstop(scene.material, state, scene.beta).h_stop
-        near_stop = NEAR_STOP_FACTOR * abs(simplified_hstop(state.A, scene.beta) - h_stop) / (scene.h - h_stop)
-    chi = state.chi_o if chi_base is None else min(state.chi_o, chi_base)
-    return {q: SIMPLIFIED_MODEL_ERROR[q] / chi + near_stop for q in quantities}
+    near_stop = near_stop_term(ctx)
+    chi = ctx.state.chi_o if chi_base is None else min(ctx.state.chi_o, chi_base)
+    at_base = 1.0 + base_sensitivity(ctx)
+    return {q: SIMPLIFIED_MODEL_ERROR[q] * (at_base if q in BASE_VALUES else 1.0) / chi + near_stop for q in quantities}
+
+
+def bulk_estimate(ctx: TierContext, quantities) -> dict:
+    """The bulk tier's a-priori estimate, the chain of the module docstring with the composite's base
+    in closed form: the bottom layer scales T at the base by psi_b^2 = ((1 - c)/(1 + c))^2 (c of
+    (4.29)) and chi by its inverse, d = 1/psi_b^2 - 1 and 1 - psi_b^2 from the bulk; the composite
+    differs from the truth by the layers' share of the quantity (twice the bottom layer's first-order
+    flow-rate deficit 5 ln(1 + c)/(2^(1/2) k), plus B_q/k + B2_q/k^2) plus (6.4)'s own model error at
+    chi_o. T_max and the flow rate differ from the bulk by
+    the layers' share alone."""
+    c = robin_constant(np.sqrt(ctx.state.A), ctx.scene.beta)
+    psi2 = ((1.0 - c) / (1.0 + c)) ** 2
+    d = {"T_base": 1.0 / psi2 - 1.0, "chi_base": 1.0 - psi2, "T_max": 0.0, "flow_rate": 0.0}
+    own = simplified_model_error(ctx, quantities)
+    k, deficit = ctx.k, BOTTOM_LAYER_DEFICIT * np.log1p(c)
+    composite = {q: (deficit + BULK_LAYER_SHARE[q]) / k + BULK_THIN_LAYER_SHARE[q] / k**2 + own[q] for q in quantities}
+    return {q: d[q] * (1.0 + composite[q]) + composite[q] for q in quantities}
 
 
 def relative_difference(a: dict, b: dict, quantities) -> dict:
@@ -145,7 +250,8 @@ def relative_difference(a: dict, b: dict, quantities) -> dict:
 
 def cheap_tiers(ctx: TierContext, quantities, simplified_rtol: float) -> list[tuple]:
     """(tier, values, estimate, solution) of the bulk, composite and (6.4) tiers, cheapest
-    first; raises the NoSteadyFlow of (6.4) when it has no flowing state."""
+    first, the estimates from their differences (module docstring); raises the NoSteadyFlow of
+    (6.4) when it has no flowing state."""
     simple, simple_solution = simplified_values(ctx, simplified_rtol)
     est_simple = simplified_model_error(ctx, quantities, simple["chi_base"])
     composite = composite_values(ctx)
@@ -180,25 +286,29 @@ def solve(scene: Scene, tolerance: float | None = None, quantities=None) -> Tier
     ctx = TierContext(scene, setup(scene))
     decisions = []
 
-    def finish(tier, values, estimate, reason, solution=None):
-        return TieredResult(scene, tolerance, quantities, tier, {q: values[q] for q in quantities},
-                            {q: estimate[q] for q in quantities}, reason, decisions, solution,
+    def finish(tier, values, relative, reason, solution=None):
+        values = {q: float(values[q]) for q in quantities}
+        return TieredResult(scene, tolerance, quantities, tier, values,
+                            {q: float(relative[q]) * abs(values[q]) for q in quantities},
+                            {q: float(relative[q]) for q in quantities}, reason, decisions, solution,
                             time.perf_counter() - started)
 
     cheap = None
-    if not isinstance(ctx.setup.base, Robin):
-        decisions.append(TierDecision("simplified", {}, False,
-                                      f"bulk, composite and (6.4) are posed with the Robin base dT/dy = beta T, not "
-                                      f"the {ctx.setup.base.name} base"))
-    elif scene.beta < 0:
-        decisions.append(TierDecision("simplified", simplified_model_error(ctx, quantities), False,
-                                      "energising base: the branch can fold (no steady state), which only the "
-                                      "complete model detects"))
+    excluded = eligibility(ctx)
+    if excluded is not None:
+        decisions.append(TierDecision("simplified", {}, False, excluded))
     elif not _passes(lower_bound := simplified_model_error(ctx, quantities), tolerance):
         decisions.append(TierDecision("simplified", lower_bound, False,
                                       f"model error of (6.4) >= {max(lower_bound.values()):.2g} > tolerance "
                                       f"{tolerance:.2g}: bulk, composite and (6.4) skipped (their estimates are larger)"))
+    elif _passes(a_priori := bulk_estimate(ctx, quantities), tolerance):
+        reason = (f"a-priori estimated error {max(a_priori.values()):.2g} <= tolerance {tolerance:.2g} (bottom layer "
+                  "at the base, the layers' share O(1/k), (6.4)'s model error)")
+        decisions.append(TierDecision("bulk", a_priori, True, reason))
+        return finish("bulk", bulk_values(ctx), a_priori, reason)
     else:
+        decisions.append(TierDecision("bulk", a_priori, False, f"a-priori estimated error {max(a_priori.values()):.2g}"
+                                                               " > tolerance: the tiers computed"))
         try:
             cheap = cheap_tiers(ctx, quantities, simplified_rtol=max(0.1 * min(lower_bound.values()), 1e-12))
         except NoSteadyFlow as exc:
