@@ -131,6 +131,18 @@ def test_branch_is_linear_in_h_minus_h_stop_with_a_tau2_log_tau_correction():
     assert abs(extrapolate_to_zero(tail[-4:], 1.0) - M0) < 1e-10 * M0
 
 
+def test_slow_convergence_in_degree_is_within_the_continuations_estimate():
+    """fuzz_hstop (seed 8, dense scene 16): the continuation raised 'disagree beyond both estimates' with
+    its bifurcation 9e-11 below the closed form 46.57227019563 d. On the near-stop mesh the degree
+    converges slowly there (degrees 4, 5, 6: -9.1e-11, -5.8e-11, -3.5e-11 relative), so the change with
+    degree p + 1 alone (of one point, 3e-12) understated the error; the estimate now takes the change
+    of the extrapolated bifurcation with degrees p + 1 and p + 2, over 1 - their ratio."""
+    r, _ = continued("rough", 0.9, 0.694473036540393, "torquato", 0.5417544728777727, 0.6822058206188509)
+    assert r.method == "closed_form" and r.closed_form == pytest.approx(46.57227019563, abs=1e-10)
+    assert agrees_within_estimates(r) and r.relative_difference < 1e-8
+    assert r.continuation_estimate < 1e-9 * r.closed_form           # still a sharp estimate
+
+
 def test_carnahan_starling_stop_is_a_series_in_tau_to_the_third_and_subcritical():
     """With Carnahan-Starling 1 - phi ~ chi^(-1/3): M - M_stop ~ a tau^(1/3), here with a < 0: the
     branch folds below the closed form (10.913 d), at h_stop = 10.195 d (default scene's material)."""

@@ -57,7 +57,7 @@ RESULT = Path(__file__).resolve().parent / "results" / "benchmark_hstop.json"
 HOT_FUNCTIONS = {
     "march_to_stop": "amplitude continuation down to the bifurcation (march_to_stop)",
     "march_up": "the branch followed up to twice the stop's hold-up (march_up)",
-    "_richer_change": "degree p+1 re-solve for the error estimate",
+    "_degree_error": "degree p+1 and p+2 re-solves for the error estimate",
     "_start_on": "the first branch point, from the linear limit's eigenfunction",
     "stop_criticality": "the first-order shift of the hold-up (criticality of the stop)",
     "newton": "Newton's method (all bordered solves)",

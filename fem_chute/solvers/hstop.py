@@ -18,8 +18,9 @@ Methods (``METHODS``):
   (``extrapolate_to_zero``) until two successive changes of the extrapolation are below 1e-10;
   up in tau it follows the branch to twice the bifurcation's hold-up, locating every fold on the
   way (``bordered.locate_fold``). h_stop is the thinnest state found: the lowest fold, or the
-  bifurcation. Estimates: the last changes of the extrapolation plus the change with degree p + 1
-  at the last point (at a fold, at the fold's amplitude). The closed form is reported beside it;
+  bifurcation. Estimates: the last changes of the extrapolation plus its discretisation error (the
+  changes with degrees p + 1 and p + 2 at the same amplitudes over 1 - their ratio, ``_degree_error``;
+  at a fold, at the fold's amplitude). The closed form is reported beside it;
   the reported h_stop is the value with the smaller estimate, and a continuation whose bifurcation
   differs from the closed form by more than both estimates raises ConvergenceError. (6.4) also
   reports the linear limit solved as a finite element eigenproblem (``linear_limit_length``).
@@ -34,7 +35,7 @@ why is raised. An adiabatic base (beta d = 0) has h_stop = 0 exactly ((7.4), k =
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 import scipy.linalg
@@ -269,13 +270,30 @@ def _lowest_fold(family, name: str, ell, points: list[BranchPoint], parameter_fl
     return min(folds, key=lambda fold: fold.p, default=None)
 
 
-def _richer_change(equations, point: BranchPoint, parameter_floor: float) -> float:
-    """The change of the hold-up at ``point``'s amplitude with degree p + 1 on the same mesh."""
-    richer = equations.with_space(LayerSpace(equations.space.mesh, equations.space.order + 1))
-    return discretisation_change(lambda M: equations.with_parameters(mass=M),
-                                 lambda M: richer.with_parameters(mass=M), "mass",
-                                 richer.amplitude_functional("mean_temperature"), point,
-                                 richer.space.raised_order(equations.space, point.x), parameter_floor)
+#: the ratio of successive degree changes taken as at most this in ``_degree_error``
+DEGREE_RATIO_CAP = 0.9
+
+
+def _degree_error(equations, points: list[BranchPoint], parameter_floor: float, combine=None) -> float:
+    """The discretisation error in degree p of ``combine`` (the hold-ups at ``points`` -> a number; the
+    one point's hold-up by default): the same at degrees p + 1 and p + 2 at the same amplitudes (so an
+    extrapolation's own error cancels in the differences) gives the changes d1, d2. Near the stop the
+    degree converges slowly on the near-stop mesh (observed r = d2/d1 = 0.64: the change d1 = e_p (1 - r)
+    alone understated e_p threefold, and the change at one point tenfold that of the extrapolation
+    through four), so the error is taken as d1/(1 - r), r capped at DEGREE_RATIO_CAP."""
+    combine = combine or (lambda values: values[0])
+    values, lower, xs = [combine([point.p for point in points])], equations, [point.x for point in points]
+    for _ in range(2):
+        richer = lower.with_space(LayerSpace(lower.space.mesh, lower.space.order + 1))
+        ell = richer.amplitude_functional("mean_temperature")
+        raised = [branch_point(lambda M: richer.with_parameters(mass=M), "mass", ell, point.tau,
+                               richer.space.raised_order(lower.space, x), point.p, parameter_floor=parameter_floor,
+                               tangent=False) for point, x in zip(points, xs)]
+        values.append(combine([point.p for point in raised]))
+        lower, xs = richer, [point.x for point in raised]
+    d1, d2 = abs(values[1] - values[0]), abs(values[2] - values[1])
+    ratio = min(d2 / d1, DEGREE_RATIO_CAP) if d1 > 0 else (0.0 if d2 == 0 else DEGREE_RATIO_CAP)
+    return max(d1, d2) / (1.0 - ratio)
 
 
 def _branch(material: Material, state, base: BaseCondition, stop: DenseStop, criticality, *, order: int,
@@ -295,13 +313,16 @@ def _branch(material: Material, state, base: BaseCondition, stop: DenseStop, cri
         M_bif, extrapolation_change, down = march_to_stop(
             family, "mass", ell, start, power=criticality.exponent, log_term=criticality.exponent == 1.0,
             parameter_floor=floor, callback=callback)
-        bif_estimate = extrapolation_change + _richer_change(equations, down[-1], floor)
+        power, log_term = criticality.exponent, criticality.exponent == 1.0
+        bif_estimate = extrapolation_change + _degree_error(
+            equations, down[-4:], floor, lambda values: extrapolate_to_zero(
+                [replace(point, p=p) for point, p in zip(down[-4:], values)], power, log_term))
     # a thick layer's mean temperature is about c M/(2 F_o) (the bulk's T = c m/F_o): a hundred times
     # that at TOP_FACTOR M_stop bounds the march
     up = march_up(family, "mass", ell, start, 50.0 * parameters.c * TOP_FACTOR * M0 / state.F, TOP_FACTOR * M0, floor,
                   callback)
     fold = _lowest_fold(family, "mass", ell, down[:0:-1] + up, floor)
-    fold_estimate = np.nan if fold is None else _richer_change(equations, fold, floor)
+    fold_estimate = np.nan if fold is None else _degree_error(equations, [fold], floor)
     return _Branch(M_bif, bif_estimate, fold, fold_estimate, down[:0:-1] + up, space.n_elements, order)
 
 
