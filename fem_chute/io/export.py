@@ -27,7 +27,7 @@ from ..results import LayerSolution, Profiles
 from .jsonio import write_json
 
 PROFILE_UNITS = {
-    "m": "particle masses per d^2 (overburden, 0 at the free surface)",
+    "m": "d (overburden: solid volume per area above the level, mass/rho_s; 0 at the free surface)",
     "y": "d (height above the base)",
     "phi": "1 (volume fraction)",
     "chi": "1 (pair distribution function at contact)",
