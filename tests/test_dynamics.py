@@ -58,10 +58,9 @@ def test_local_state_derivatives_are_those_of_its_values():
 
 
 def test_enthalpy_limits_dense_and_dilute():
-    """(D8): as T -> 0 with phi -> phi_c, P V -> P/phi_c + (c_T/phi_c^2)(p_c T - B_c chi w^2 phi_c^2/chi ...):
-    at fixed shear d(PV)/dT -> c_T p_c/phi_c^2, and along steady shear (w = G_c T^(1/2)/phi_c)
-    d(PV)/dT -> c_T F_c/phi_c^2; (D7): at the free surface (P -> 0) the gas is ideal,
-    P V -> rho_s T (c_p = c_v + rho_s)."""
+    """(D8): as T -> 0 with phi -> phi_c, P V -> P/phi_c + (c_T/phi_c^2)(p_c T - B_c phi_c^2 w^2): at fixed
+    shear d(PV)/dT -> c_T p_c/phi_c^2, along steady shear (w = G_c T^(1/2)/phi_c) c_T F_c/phi_c^2; at
+    the free surface (P -> 0) the gas is ideal, P V -> rho_s T (c_p = c_v + rho_s)."""
     limit = dense_limit(MATERIAL, STATE.tan_theta, MATERIAL.pair.phi_c)
     F_c = limit.p_c - limit.B_c * limit.G_c**2
     c_T = MATERIAL.pair.c_T
@@ -74,6 +73,19 @@ def test_enthalpy_limits_dense_and_dilute():
     gas = local_state(MATERIAL, 1e-10, 1.0, 0.0)
     assert 1e-10 * gas.V.val == pytest.approx(RHO_S * 1.0, rel=1e-8)
     assert 1e-10 * gas.V.T == pytest.approx(RHO_S, rel=1e-8)
+
+
+def test_shear_margin_dense_limit():
+    """(D3a): d ln sigma/d ln w at fixed P, T in the dense limit is (p_c + B_c G^2)/(p_c - B_c G^2),
+    0.137 at the default material's G_c and zero at the double root of (3.6)."""
+    limit = dense_limit(MATERIAL, STATE.tan_theta, MATERIAL.pair.phi_c)
+    P, T, phi_c = C * 30.0, 1e-10, MATERIAL.pair.phi_c
+    for G in (limit.G_c, 0.5 * limit.G_c, np.sqrt(-limit.p_c / limit.B_c)):
+        w = G * np.sqrt(T) / phi_c
+        s = local_state(MATERIAL, P, T, w)
+        expected = (limit.p_c + limit.B_c * G**2) / (limit.p_c - limit.B_c * G**2)
+        assert s.sigma.w * w / s.sigma.val == pytest.approx(expected, abs=1e-6)
+    assert (limit.p_c + limit.B_c * limit.G_c**2) / (limit.p_c - limit.B_c * limit.G_c**2) == pytest.approx(0.137, abs=1e-3)
 
 
 def test_local_state_refuses_states_outside_the_model():

@@ -155,17 +155,31 @@ class LayerDynamics:
         return DynamicState(u, du, T, dT, w, P, quadrature, base, T_b, w_b)
 
     def admissible(self, y) -> bool:
-        """T finite and positive at the vertices and quadrature points, u finite, and a density
-        carrying the load (D3) at every point."""
+        """T finite and positive at the vertices and quadrature points, u finite, a density
+        carrying the load (D3) at every point, and a well-posed momentum equation there:
+        dsigma/dw > 0 at fixed P and T (see ``shear_margin``)."""
         u_dofs, T_dofs = self.split(y)
         if not (np.all(np.isfinite(y)) and np.all(T_dofs[self.space.vertex_dofs] > 0)
                 and np.all(self.space.tables.values(T_dofs)[0] > 0)):
             return False
         try:
-            self.state(y)
+            s = self.state(y)
         except NoDensityForLoad:
             return False
-        return True
+        return bool(np.all(s.local.sigma.w > 0) and np.all(s.base.sigma.w > 0))
+
+    def shear_margin(self, y) -> tuple[float, float]:
+        """(min, where in xi) of d ln sigma / d ln w at fixed P, T over the quadrature points: 1 for
+        a Newtonian viscosity; the Burnett normal stress with B_phi < 0 dilates a sheared layer at
+        fixed load and lowers it, and at 0 the momentum equation (D1) loses its parabolicity
+        (negative viscosity: the model is ill-posed beyond, (D3a))."""
+        s = self.state(y)
+        sheared = s.w != 0
+        if not np.any(sheared):
+            return 1.0, 0.0
+        margin = np.where(sheared, s.local.sigma.w * s.w / np.where(sheared, s.local.sigma.val, 1.0), np.inf)
+        k = np.unravel_index(np.argmin(margin), margin.shape)
+        return float(margin[k]), float(self.space.tables.x[k])
 
     def scale(self, y) -> np.ndarray:
         """Magnitudes for Newton's scaling: |y| (bubbles: their element's vertex size), floored

@@ -1,0 +1,322 @@
+"""Time integration of a layer from a given start until it is steady, arrested or out of time.
+
+``evolve(scene, initial=...)`` integrates the semi-discrete layer of ``fem.dynamics`` with the
+adaptive L-stable ESDIRK3(2) of ``solvers.timestepping`` from one of three starts:
+
+* ``'steady'``: the steady state of the time-dependent discretisation next to
+  ``fem_chute.solve(scene)`` (``solvers.dynamic_setup``), its temperature multiplied by
+  1 + perturb;
+* ``'bagnold'``: the outer solution of section 3 through the whole layer, phi = phi_o,
+  T = c m/F_o (T* = 1 - y/h), gamma_dot = G_o T^(1/2), u = 0 at the base; T is floored at
+  its value at the top conduction layer's depth phi_o delta/alpha (the outer solution's T -> 0
+  at the free surface, where the kinetic theory needs T > 0);
+* ``'rest'``: the static layer with a small temperature, at most T = perturb (g d, default 1e-4),
+  of the shape of its slowest mode and in momentum balance (``rest_state``).
+
+Ends (``EvolveResult.status``):
+
+* ``'steady'``: the largest relative rate of change max |dy_i/dt|/(|y_i| + atol_i) (|y_i| of a
+  hierarchical bubble: its element's vertex values) fell below
+  ``steady_rate`` and Newton from there converged to a steady state R(y) = 0, which is
+  reported (with its distance from the last integrated state);
+* ``'arrested'``: the kinetic energy fell below ``arrest_threshold`` times that of the
+  Bagnold flow of the same layer and the largest temperature below ``arrest_threshold``
+  times the Bagnold base temperature c M/F_o. Near arrest the layer is dense and
+  quasi-static, T^(1/2) and u fall linearly to zero in a finite time (docs/derivations.md,
+  (D9)), so the time at which any small threshold is crossed is the arrest time to within
+  a fraction ~threshold^(1/2) of the final decline; ``arrest_time`` extrapolates
+  E_kin^(1/2) linearly to zero from the last two steps. A steady flow close to h_stop has
+  E_kin/E_kin,Bagnold ~ (h/h_stop - 1), so the default 1e-8 misclassifies no flow with
+  h/h_stop - 1 above about 1e-8;
+* ``'running'``: t_end reached; ``'failed'``: the integrator failed (``reason``), in particular
+  ``'ill_posed: ...'`` where the state approached d ln sigma/d ln w = 0 (negative viscosity
+  beyond: the Burnett normal stress, (D3a); ``LayerDynamics.shear_margin``).
+
+The record: scalars at every accepted step (``series``), states for the time series output
+(``snapshots``), the energy budget E(t) - E(0) - int (gravity - dissipation - base loss) dt
+(E = E_kin + E_th + E_pot, (D7)) with the time integral by the method's own quadrature, its
+largest value relative to E_kin + E_th and to the largest change of E, and the vertical acceleration of the centre of mass
+relative to g cos(theta), which the quasi-static normal stress P = c m neglects: its largest
+value and the time after which it stays below QUASI_STATIC_LIMIT (a start that violates the
+base condition or the momentum balance, as the Bagnold profile does, has rates that diverge
+as t -> 0, so P = c m is wrong there for a short initial time).
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.optimize import brentq
+from scipy.special import j0, j1
+from tqdm import tqdm
+
+from ..errors import ConvergenceError, InvalidInputError, check_range
+from ..fem.dynamics import RHO_S, LayerDynamics
+from ..scene import Scene
+from ..physics.hstop import J01
+from ..physics.normal_stress import density_for_normal_stress
+from .dynamic_setup import dynamics_for, scene_bulk, solve_steady, state_from_profiles, steady_dynamics
+from .timestepping import integrate, time_derivative
+
+INITIAL_STATES = ("steady", "bagnold", "rest")
+#: kinetic energy and peak temperature, relative to the Bagnold flow's, below which a layer is arrested
+ARREST_THRESHOLD = 1e-8
+#: a failed run whose last state has d ln sigma/d ln w below this is reported as ill-posed
+ILL_POSED_MARGIN = 0.05
+#: vertical acceleration of the centre of mass, relative to g cos(theta), above which the
+#: quasi-static normal stress P = c m is in error by more than 1 %
+QUASI_STATIC_LIMIT = 1e-2
+
+
+@dataclass
+class EvolveResult:
+    """Outcome of ``evolve`` (units: time in (d/g)^(1/2), T in g d, Q in d^2 (g d)^(1/2),
+    energies per unit area in particle mass g d / d^2)."""
+
+    status: str
+    reason: str
+    t_end: float
+    T_base: float
+    T_max: float
+    flow_rate: float
+    kinetic_energy: float
+    dynamics: LayerDynamics
+    y: np.ndarray
+    initial: str
+    series: dict[str, np.ndarray]
+    snapshots: tuple[np.ndarray, list[np.ndarray]]
+    energy_budget: dict[str, float]
+    vertical_inertia: dict[str, float]
+    statistics: dict[str, int]
+    arrest_time: float | None = None
+    steady: dict | None = None
+    references: dict[str, float] = field(default_factory=dict)
+
+    def summary(self) -> dict:
+        """The scalars as plain numbers (for JSON)."""
+        keys = ("status", "reason", "initial", "t_end", "T_base", "T_max", "flow_rate", "kinetic_energy",
+                "arrest_time", "energy_budget", "vertical_inertia", "statistics", "steady", "references")
+        out = {k: getattr(self, k) for k in keys}
+        out["mass"] = {"M": self.dynamics.parameters.mass,
+                       "note": "exact: the unknowns live on the fixed overburden (mass) coordinate"}
+        return out
+
+
+def bagnold_state(dynamics: LayerDynamics, scene: Scene) -> np.ndarray:
+    """The outer solution of section 3 through the whole layer as unknowns [u, T]."""
+    state = scene_bulk(scene)
+    p = dynamics.parameters
+    a = p.c / state.F                                     # T = a m
+    m_floor = state.phi_o * state.delta / state.alpha if state.alpha else state.phi_o * state.delta
+    T = lambda xi: a * np.maximum(p.mass * xi, m_floor)
+    rate = state.G * np.sqrt(a) / state.phi_o              # w = G_o T^(1/2)/phi_o = rate m^(1/2)
+    u = lambda xi: (2.0 / 3.0) * rate * (p.mass**1.5 - (p.mass * xi) ** 1.5)
+    return dynamics.join(dynamics.space.project(u), dynamics.space.project(T))
+
+
+def static_mode(dynamics: LayerDynamics, xi) -> np.ndarray:
+    """Shape of the static layer's slowest temperature mode, (D9): s = T^(1/2) = J0(kappa m) with
+    kappa J1(kappa M)/J0(kappa M) = beta/(2 phi_c), the Robin condition at the base (a uniform
+    s where beta <= 0), normalised to 1 at its maximum (the free surface)."""
+    p = dynamics.parameters
+    if p.beta <= 0:
+        return np.ones_like(np.asarray(xi, dtype=float))
+    b = p.beta * p.mass / (2.0 * p.material.pair.phi_c)
+    k = brentq(lambda k: k * j1(k) - b * j0(k), 1e-300, J01 * (1 - 1e-15))
+    return j0(k * np.asarray(xi, dtype=float))
+
+
+def rest_state(dynamics: LayerDynamics, temperature: float) -> np.ndarray:
+    """The static layer with a small temperature: T = temperature * static_mode^2 (the T -> 0 limit's
+    slowest mode, which satisfies the base condition), sheared at the stress ratio's rate so that
+    it is in momentum balance: gamma_dot = G T^(1/2) (3.6) with the density of P = F T, and u -> 0
+    with T^(1/2). (A layer with u = 0 exactly carries no shear stress and one with a uniform T
+    violates the base condition; either transient cools the base at fixed shear within a time
+    ~ T^(1/2), which pushes it past the well-posedness limit (D3a) where the bulk is near it.)"""
+    p = dynamics.parameters
+    xi = np.linspace(0.0, 1.0, 4001)
+    T = temperature * static_mode(dynamics, xi) ** 2
+    rheology = density_for_normal_stress(p.material, p.tan_theta, p.c * p.mass * xi[1:] / T[1:]).rheology
+    w = rheology.G.val * np.sqrt(T[1:]) / rheology.phi.val
+    w = np.concatenate([[w[0]], w])                            # w stays finite at the free surface
+    pieces = 0.5 * p.mass * (w[1:] + w[:-1]) * np.diff(xi)     # u(m) = int_m^M w dm', trapezoidal
+    u = np.append(np.cumsum(pieces[::-1])[::-1], 0.0)
+    return state_from_profiles(dynamics, p.mass * xi, T, u)
+
+
+def _bagnold_references(dynamics: LayerDynamics, scene: Scene) -> dict[str, float]:
+    """Kinetic energy of the Bagnold flow and its base temperature c M/F_o: the arrest scales."""
+    y = bagnold_state(dynamics, scene)
+    u = dynamics.space.tables.values(dynamics.split(y)[0])[0]
+    kinetic = float(dynamics.parameters.mass * np.sum(0.5 * RHO_S * u**2 * dynamics.space.tables.dx))
+    return {"kinetic_energy": kinetic, "T_base": dynamics.parameters.c * dynamics.parameters.mass / scene_bulk(scene).F}
+
+
+def initial_state(scene: Scene, initial: str, perturb: float | None, *, resolution: float = 1.0):
+    """(dynamics, y0, steady state or None) for one of INITIAL_STATES (see module doc)."""
+    if initial not in INITIAL_STATES:
+        raise InvalidInputError(f"initial must be one of {', '.join(INITIAL_STATES)}, got {initial!r}")
+    if initial == "steady":
+        from .. import solve
+
+        steady = steady_dynamics(solve(scene))
+        y = steady.y.copy()
+        if perturb:
+            y[steady.dynamics.T_slice] *= 1.0 + perturb
+        return steady.dynamics, y, steady.y
+    from .dynamic_setup import scene_nodes
+
+    dynamics = dynamics_for(scene, scene_nodes(scene, resolution))
+    if initial == "bagnold":
+        return dynamics, bagnold_state(dynamics, scene), None
+    temperature = 1e-4 if perturb is None else check_range("perturb", perturb, 0.0, np.inf, unit="g d")
+    return dynamics, rest_state(dynamics, temperature), None
+
+
+def _scalars(dynamics: LayerDynamics, y) -> dict[str, float]:
+    e = dynamics.energies(y)
+    T_dofs = dynamics.split(y)[1]
+    T_q = dynamics.state(y).T
+    return {"T_base": float(T_dofs[dynamics.space.base_dof]),
+            "T_max": float(max(np.max(T_dofs[dynamics.space.vertex_dofs]), np.max(T_q))),
+            "flow_rate": dynamics.flow_rate(y),
+            "surface_velocity": float(dynamics.split(y)[0][dynamics.space.top_dof]),
+            "kinetic_energy": e["kinetic"], "thermal_energy": e["thermal"], "potential_energy": e["potential"],
+            "centre_of_mass_height": dynamics.centre_of_mass_height(y),
+            "centre_of_mass_velocity": dynamics.centre_of_mass_velocity(y, time_derivative(dynamics, y)),
+            "shear_margin": dynamics.shear_margin(y)[0]}
+
+
+def evolve(scene: Scene, initial: str = "steady", *, perturb: float | None = None, t_end: float | None = None,
+           until_steady: bool = False, rtol: float = 1e-6, atol_fraction: float = 1e-6,
+           steady_rate: float = 1e-7, arrest_threshold: float = ARREST_THRESHOLD, max_steps: int = 200000,
+           max_seconds: float | None = None, max_snapshots: int = 400, resolution: float = 1.0,
+           start: tuple[LayerDynamics, np.ndarray] | None = None, progress: bool = False) -> EvolveResult:
+    """Integrate the layer of ``scene`` from ``initial`` (see the module docstring).
+
+    ``t_end`` (in (d/g)^(1/2)) bounds the time; ``until_steady`` stops at a steady state (one of
+    the two must be given). ``rtol`` is the integrator's tolerance, ``atol_fraction`` times each
+    field's largest initial magnitude (or the Bagnold scales) its absolute tolerance.
+    ``start=(dynamics, y0)`` replaces the initial state. ``progress``: a tqdm bar on stderr.
+    """
+    if not isinstance(scene, Scene):
+        raise InvalidInputError(f"evolve() needs a Scene, got {type(scene).__name__}")
+    if t_end is None and not until_steady:
+        raise InvalidInputError("give t_end (a time in (d/g)^(1/2)) or until_steady=True")
+    t_stop = np.inf if t_end is None else check_range("t_end", t_end, 0.0, np.inf, unit="(d/g)^(1/2)")
+    rtol = check_range("rtol", rtol, 1e-12, 0.1, low_open=False, high_open=False)
+    if start is not None:
+        dynamics, y0 = start
+        steady_start = None
+    else:
+        dynamics, y0, steady_start = initial_state(scene, initial, perturb, resolution=resolution)
+    references = _bagnold_references(dynamics, scene)
+    u0, T0 = dynamics.split(y0)
+    u_scale = max(np.max(np.abs(u0)), np.sqrt(2.0 * references["kinetic_energy"] / (RHO_S * dynamics.parameters.mass)))
+    T_scale = max(np.max(T0), references["T_base"])
+    atol = np.concatenate([np.full(dynamics.N, atol_fraction * u_scale), np.full(dynamics.N, atol_fraction * T_scale)])
+    atol[dynamics.T_slice] = np.minimum(atol[dynamics.T_slice], 1e-3 * arrest_threshold * references["T_base"])
+
+    record = {k: [v] for k, v in {"t": 0.0, "h": 0.0, **_scalars(dynamics, y0)}.items()}
+    budget0 = record["kinetic_energy"][0] + record["thermal_energy"][0] + record["potential_energy"][0]
+    record["budget_residual"] = [0.0]
+    snapshots_t, snapshots_y = [0.0], [y0.copy()]
+    previous = {"y": y0}
+    stop_reason = {}
+
+    def on_step(t, y, h, integrals):
+        scalars = _scalars(dynamics, y)
+        for k, v in {"t": t, "h": h, **scalars}.items():
+            record[k].append(v)
+        energy = scalars["kinetic_energy"] + scalars["thermal_energy"] + scalars["potential_energy"]
+        record["budget_residual"].append(energy - budget0 - float(integrals[0] - integrals[1] - integrals[2]))
+        snapshots_t.append(t)
+        snapshots_y.append(y.copy())
+        bar.update(min(h, bar.total - bar.n) if bar.total else h)
+        rate = float(np.max(np.abs(y - previous["y"]) / h / (dynamics.scale(y) + atol)))
+        previous["y"] = y
+        bar.set_postfix(T_max=f"{scalars['T_max']:.3g}", rate=f"{rate:.2g}", refresh=False)
+        if (scalars["kinetic_energy"] < arrest_threshold * references["kinetic_energy"]
+                and scalars["T_max"] < arrest_threshold * references["T_base"]):
+            return "arrested"
+        if until_steady and rate < steady_rate:
+            try:
+                stop_reason["steady"] = solve_steady(dynamics, y)
+                return "steady"
+            except ConvergenceError:
+                return None
+        return None
+
+    powers = lambda y: (lambda w: np.array([w["gravity"], w["dissipation"], w["base_loss"]]))(dynamics.powers(y))
+    deadline = None if max_seconds is None else time.perf_counter() + max_seconds
+    with tqdm(total=None if not np.isfinite(t_stop) else t_stop, desc=f"evolve from {initial}", unit="t",
+              disable=not progress, file=sys.stderr) as bar:
+        with np.errstate(divide="ignore", over="ignore", invalid="ignore"):
+            run = integrate(dynamics, y0, 0.0, t_stop if np.isfinite(t_stop) else 1e300, rtol=rtol, atol=atol,
+                            max_steps=max_steps, integrand=powers, callback=on_step, deadline=deadline)
+    series = {k: np.asarray(v) for k, v in record.items()}
+    status = {"finished": "running", "failed": "failed"}.get(run.status, run.reason)
+    reason = run.reason if status == "failed" else ""
+    if status == "failed" and series["shear_margin"][-1] < ILL_POSED_MARGIN:
+        margin, where = dynamics.shear_margin(run.y)
+        reason = (f"ill_posed: at t = {run.t:.6g} the shear stress barely grows with the shear at fixed load "
+                  f"and temperature (d ln sigma/d ln w = {margin:.3g} at m/M = {where:.4g}; the Burnett normal "
+                  f"stress with B_phi < 0 dilates a sheared layer, and at 0 the momentum equation loses its "
+                  f"parabolicity, docs/derivations.md (D3a)); the integrator stopped: {run.reason}")
+    y_final = run.y
+    steady = None
+    if status == "steady":
+        y_star = stop_reason["steady"].y
+        weights = atol + rtol * np.abs(y_star)
+        steady = {"distance_from_integrated": float(np.max(np.abs(y_final - y_star) / weights)) * rtol,
+                  "newton_iterations": stop_reason["steady"].newton_iterations}
+        if steady_start is not None:
+            steady["distance_from_initial_steady"] = float(np.max(np.abs(y_star - steady_start)
+                                                                 / (np.abs(steady_start) + atol)))
+        y_final = y_star
+    final = _scalars(dynamics, y_final)
+    arrest_time = None
+    if status == "arrested" and series["t"].size >= 2:
+        s1, s0 = np.sqrt(series["kinetic_energy"][-1]), np.sqrt(series["kinetic_energy"][-2])
+        t1, t0 = series["t"][-1], series["t"][-2]
+        arrest_time = float(t1 + s1 * (t1 - t0) / (s0 - s1)) if s0 > s1 else float(t1)
+    content = series["kinetic_energy"] + series["thermal_energy"]
+    change = np.abs(content + series["potential_energy"] - content[0] - series["potential_energy"][0])
+    worst = float(np.max(np.abs(series["budget_residual"])))
+    budget = {"residual": float(series["budget_residual"][-1]), "largest_residual": worst,
+              "relative_to_energy": worst / float(np.max(content)),
+              "relative_to_change": worst / max(float(np.max(change)), 1e-300)}
+    return EvolveResult(
+        status=status, reason=reason, t_end=float(run.t),
+        T_base=final["T_base"], T_max=final["T_max"], flow_rate=final["flow_rate"],
+        kinetic_energy=final["kinetic_energy"], dynamics=dynamics, y=y_final, initial=initial, series=series,
+        snapshots=_thinned(np.asarray(snapshots_t), snapshots_y, max_snapshots),
+        energy_budget=budget, vertical_inertia=_vertical_inertia(series, dynamics),
+        statistics={"accepted_steps": run.accepted, "rejected_steps": run.rejected,
+                    "newton_iterations": run.newton_iterations, "factorizations": run.factorizations},
+        arrest_time=arrest_time, steady=steady, references=references)
+
+
+def _thinned(t, ys, most: int):
+    """At most ``most`` snapshots, evenly spread over the steps, always with the first and last."""
+    if t.size <= most:
+        return t, ys
+    keep = np.unique(np.linspace(0, t.size - 1, most).round().astype(int))
+    return t[keep], [ys[k] for k in keep]
+
+
+def _vertical_inertia(series, dynamics: LayerDynamics) -> dict[str, float]:
+    """max |d^2 y_cm/dt^2| / (g cos theta), and when: the quasi-static P = c m neglects it. The
+    centre of mass moves at int P dV/dt dm/(c M), exact at each step; its acceleration is the
+    difference quotient over each step."""
+    t, v = series["t"], series["centre_of_mass_velocity"]
+    if t.size < 2:
+        return {"max_relative_acceleration": 0.0, "at_t": 0.0, "quasi_static_after": 0.0}
+    relative = np.abs(np.diff(v) / np.diff(t)) / dynamics.parameters.cos_theta
+    k = int(np.argmax(relative))
+    above = np.nonzero(relative > QUASI_STATIC_LIMIT)[0]
+    return {"max_relative_acceleration": float(relative[k]), "at_t": float(t[k + 1]),
+            "quasi_static_after": float(t[above[-1] + 1]) if above.size else 0.0}

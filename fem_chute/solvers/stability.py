@@ -1,0 +1,157 @@
+"""Linear stability of steady layers to x-independent perturbations: J v = s B v.
+
+Linearising d/dt Phi(y) + R(y) = 0 (``fem.dynamics``) about a steady state y* (R(y*) = 0),
+a perturbation y* + v e^(s t) grows at rate s where
+
+    -dR/dy(y*) v = s B(y*) v,        B = dPhi/dy,
+
+a generalised eigenproblem; B is singular on the no-slip row (one infinite eigenvalue,
+discarded). It is solved densely (LAPACK ggev through ``scipy.linalg.eig``): the layer has a
+few hundred unknowns, and the dense solve returns the whole spectrum, so "largest real part"
+is never missed by a shift. Units: s in (g/d)^(1/2). The state is stable when every finite
+eigenvalue has a negative real part.
+
+Accuracy: the leading eigenvalues are recomputed with degree p + 1 on the same mesh (the
+steady state re-solved there; ARPACK in shift-invert mode next to the leading eigenvalue), and
+|s_p - s_(p+1)| is their error estimate (as the steady
+solver estimates its scalars). Eigenvectors are returned as profiles of (u, T, phi) against m,
+normalised so that the largest |delta T| is 1.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg as la
+import scipy.sparse.linalg as spla
+
+from ..errors import ConvergenceError, InvalidInputError
+from ..fem.dynamics import LayerDynamics
+from ..fem.space import LayerSpace
+from ..results import LayerSolution
+from .dynamic_setup import SteadyDynamics, solve_steady, steady_dynamics
+
+#: eigenvalues larger than this times the largest finite |s| of the spectrum are the
+#: algebraic row's infinite eigenvalue, rounded
+_INFINITE = 1e12
+
+
+@dataclass(frozen=True)
+class Mode:
+    """One eigenpair: s (complex, (g/d)^(1/2)) and its eigenvector as profiles at the levels m
+    (base upwards): delta u, delta T and delta phi (= phi_T dT + phi_w dw, from (D3))."""
+
+    s: complex
+    m: np.ndarray
+    u: np.ndarray
+    T: np.ndarray
+    phi: np.ndarray
+
+
+@dataclass(frozen=True)
+class StabilityResult:
+    """Leading eigenvalues (largest real part first), their error estimates, the modes, and
+    whether the state is stable."""
+
+    eigenvalues: np.ndarray
+    error_estimate: np.ndarray | None
+    modes: list[Mode]
+    stable: bool
+    steady: SteadyDynamics
+
+    @property
+    def leading(self) -> complex:
+        return complex(self.eigenvalues[0])
+
+    def summary(self) -> dict:
+        out = {"eigenvalues": [{"re": float(s.real), "im": float(s.imag)} for s in self.eigenvalues],
+               "stable": bool(self.stable), "leading": {"re": self.leading.real, "im": self.leading.imag}}
+        if self.error_estimate is not None:
+            out["error_estimate"] = [float(e) for e in self.error_estimate]
+        dynamics, y = self.steady.dynamics, self.steady.y
+        out["state"] = {"T_base": float(y[dynamics.T_base]), "flow_rate": dynamics.flow_rate(y),
+                        "n_elements": dynamics.space.n_elements, "order": dynamics.space.order}
+        return out
+
+
+def spectrum(dynamics: LayerDynamics, y) -> tuple[np.ndarray, np.ndarray]:
+    """All finite eigenvalues s of -J v = s B v at y (sorted by decreasing real part) and their
+    eigenvectors (columns, in the unknowns of ``dynamics``)."""
+    A = -dynamics.jacobian(y).toarray()
+    B = dynamics.mass_matrix(y).toarray()
+    with np.errstate(divide="ignore", invalid="ignore"):
+        s, V = la.eig(A, B)
+    finite = np.isfinite(s)
+    finite &= np.abs(s) < _INFINITE * max(1.0, np.median(np.abs(s[finite])) if np.any(finite) else 1.0)
+    s, V = s[finite], V[:, finite]
+    order = np.argsort(-s.real, kind="stable")
+    return s[order], V[:, order]
+
+
+def nearest_eigenvalues(dynamics: LayerDynamics, y, sigma: float, k: int) -> np.ndarray:
+    """The k eigenvalues nearest the real shift sigma, by ARPACK on (A - sigma B)^(-1) B, A = -J
+    (its eigenvalues are 1/(s - sigma); B may be non-symmetric and singular)."""
+    A, B = -dynamics.jacobian(y), dynamics.mass_matrix(y)
+    lu = spla.splu((A - sigma * B).tocsc())
+    operator = spla.LinearOperator(A.shape, matvec=lambda x: lu.solve(B @ x), dtype=float)
+    nu = spla.eigs(operator, k=min(k, A.shape[0] - 2), which="LM", return_eigenvectors=False, tol=1e-13)
+    return sigma + 1.0 / nu[nu != 0]
+
+
+def mode_profiles(dynamics: LayerDynamics, y, s: complex, v) -> Mode:
+    """An eigenvector as profiles at the quadrature points, base upwards, max |delta T| = 1."""
+    state = dynamics.state(y)
+    tables = dynamics.space.tables
+    du_dofs, dT_dofs = dynamics.split(v)
+    du = np.einsum("ie,ieq->eq", du_dofs[tables.dofs], tables.phi)
+    dT = np.einsum("ie,ieq->eq", dT_dofs[tables.dofs], tables.phi)
+    ddu = np.einsum("ie,ieq->eq", du_dofs[tables.dofs], tables.dphi)
+    dphi = state.local.phi.T * dT + state.local.phi.w * (-ddu / dynamics.parameters.mass)
+    m = dynamics.parameters.mass * tables.x.ravel()
+    order = np.argsort(-m)
+    scale = dT.ravel()[np.argmax(np.abs(dT.ravel()))]
+    if scale == 0:
+        scale = du.ravel()[np.argmax(np.abs(du.ravel()))]
+    return Mode(complex(s), m[order], (du.ravel() / scale)[order], (dT.ravel() / scale)[order],
+                (dphi.ravel() / scale)[order])
+
+
+def stability_of(steady: SteadyDynamics, n: int = 10, estimate: bool = True) -> StabilityResult:
+    """The leading ``n`` eigenvalues and modes at a steady state of the time-dependent
+    discretisation, with their p-hierarchical error estimates when ``estimate``."""
+    dynamics, y = steady.dynamics, steady.y
+    s, V = spectrum(dynamics, y)
+    n = min(n, s.size)
+    modes = [mode_profiles(dynamics, y, s[k], V[:, k]) for k in range(n)]
+    error = None
+    if estimate:
+        richer = LayerSpace(dynamics.space.mesh, dynamics.space.order + 1)
+        rich = LayerDynamics(richer, dynamics.parameters)
+        guess = np.concatenate([richer.transfer(dynamics.space, part) for part in dynamics.split(y)])
+        rich_steady = solve_steady(rich, guess)
+        # shifted just above the leading eigenvalue, so that (A - sigma B) stays regular
+        sigma = float(s[0].real) + 1e-3 * max(abs(s[0]), 1e-12)
+        s_rich = nearest_eigenvalues(rich, rich_steady.y, sigma, n + 4)
+        error = np.array([np.min(np.abs(s_rich - s[k])) for k in range(n)])
+    return StabilityResult(s[:n], error, modes, bool(s[0].real < 0), steady)
+
+
+def linear_stability(solution, n: int = 10, estimate: bool = True) -> StabilityResult:
+    """Stability of a steady state: a ``LayerSolution`` of ``fem_chute.solve`` (any branch; its
+    time-dependent counterpart is found on the same mesh and degree) or a ``SteadyDynamics``."""
+    if isinstance(solution, LayerSolution):
+        steady = steady_dynamics(solution)
+    elif isinstance(solution, SteadyDynamics):
+        steady = solution
+    else:
+        raise InvalidInputError(f"linear_stability needs a LayerSolution or a SteadyDynamics, "
+                                f"got {type(solution).__name__}")
+    n = int(n)
+    if n < 1:
+        raise InvalidInputError(f"n (the number of eigenvalues) must be at least 1, got {n}")
+    try:
+        return stability_of(steady, n, estimate)
+    except ConvergenceError as exc:
+        raise ConvergenceError(f"the eigenvalues' error estimate needs the steady state with degree p + 1: {exc}",
+                               residual_history=exc.residual_history, parameters=exc.parameters) from exc
