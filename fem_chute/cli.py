@@ -1,7 +1,8 @@
 """The ``fem-chute`` command line.
 
 Subcommands: ``solve`` (one layer), ``hstop`` (minimum flowing height),
-``bulk`` (bulk state), ``sweep`` (a parameter grid), ``validate`` (the
+``bulk`` (bulk state), ``stability`` (eigenvalues of the steady layer), ``evolve``
+(time integration), ``sweep`` (a parameter grid), ``validate`` (the
 repository's validation suite), ``export`` (VTU, XDMF, CSV, JSON of a profile).
 Each takes ``--json`` (one JSON object on stdout) and prints a human summary
 otherwise; diagnostics and progress bars go to stderr.
@@ -261,6 +262,53 @@ def command_bulk(args) -> int:
     return EXIT_OK
 
 
+# --- stability and evolve ----------------------------------------------------------------------------------
+
+def command_stability(args) -> int:
+    from .solvers.stability import linear_stability
+
+    scene = scene_from_args(args)
+    try:
+        result = linear_stability(solve_scene(args, scene), n=args.n)
+    except NoSteadyFlow as exc:
+        return report_no_flow(args, exc, **scene_context(scene))
+    report = {**result.summary(), "units": "(g/d)^(1/2)", "scene": scene.to_dict()}
+    lines = [f"{'stable' if result.stable else 'UNSTABLE'}: leading eigenvalue s = {result.leading.real:.6g}"
+             f"{result.leading.imag:+.3g}i (g/d)^(1/2) (x-independent perturbations ~ e^(s t))"]
+    lines += [f"  s_{k} = {s.real:.6g}{s.imag:+.3g}i  (error estimate {e:.2g})"
+              for k, (s, e) in enumerate(zip(result.eigenvalues, result.error_estimate))]
+    emit(args, report, lines)
+    return EXIT_OK
+
+
+def command_evolve(args) -> int:
+    from .io.timeseries import write_evolution
+    from .solvers.dynamic_setup import scene_bulk
+    from .solvers.evolve import evolve
+
+    scene = scene_from_args(args)
+    if args.t_end is None and not args.until_steady:
+        raise InvalidInputError("give --t-end T (in (d/g)^(1/2)) or --until-steady (or both: then T bounds the run)")
+    try:
+        result = evolve(scene, args.initial, perturb=args.perturb, t_end=args.t_end, until_steady=args.until_steady,
+                        max_seconds=args.max_seconds, progress=show_progress(args))
+    except NoSteadyFlow as exc:                # --initial steady where the scene has no steady flow
+        return report_no_flow(args, exc, **scene_context(scene))
+    report = {**result.summary(), "scene": scene.to_dict()}
+    lines = [f"{result.status} at t = {result.t_end:.6g} (d/g)^(1/2) from {args.initial}"
+             + (f": {result.reason}" if result.reason else ""),
+             f"  T_base = {result.T_base:.6g} g d, T_max = {result.T_max:.6g} g d, flow rate Q = "
+             f"{result.flow_rate:.6g} d^2 (g d)^(1/2)",
+             f"  {result.statistics['accepted_steps']} steps ({result.statistics['rejected_steps']} rejected), "
+             f"energy budget closed to {result.energy_budget['relative_to_energy']:.2g} of E_kin + E_th"]
+    if args.output:
+        files = write_evolution(result, args.output, scene, scene_bulk(scene).phi_o)
+        report["output_files"] = {k: str(v) for k, v in files.items()}
+        lines.append(files_line(files.values()))
+    emit(args, report, lines)
+    return EXIT_NOT_CONVERGED if result.status == "failed" else EXIT_OK
+
+
 # --- sweep -------------------------------------------------------------------------------------------------
 
 def sweep_points(args, table: dict | None) -> tuple[str, list[dict]]:
@@ -429,6 +477,32 @@ def build_parser() -> argparse.ArgumentParser:
     add_material_arguments(p)
     add_output_arguments(p, "", progress=False)
     p.set_defaults(run=command_bulk)
+
+    p = sub.add_parser("stability", help="linear stability of the steady layer",
+                       description="Eigenvalues s of x-independent perturbations ~ e^(s t) of the steady state "
+                                   "(generalised eigenproblem of the time-dependent discretisation), largest real "
+                                   "part first, in (g/d)^(1/2), with error estimates from degree p + 1.")
+    add_scene_argument(p)
+    add_material_arguments(p)
+    add_layer_arguments(p)
+    p.add_argument("--n", type=int, default=10, help="how many leading eigenvalues (default 10)")
+    add_output_arguments(p, "")
+    p.set_defaults(run=command_stability)
+
+    p = sub.add_parser("evolve", help="time integration of the layer",
+                       description="Integrate the time-dependent layer (adaptive L-stable ESDIRK3(2)) from the steady "
+                                   "state (--perturb: relative change of T), the Bagnold profile or a static layer "
+                                   "(--perturb: its largest T, default 1e-4 g d). Ends steady, arrested, running at "
+                                   "--t-end, or failed (exit 4) with the reason.")
+    add_scene_argument(p)
+    add_material_arguments(p)
+    add_layer_arguments(p)
+    p.add_argument("--initial", choices=("steady", "bagnold", "rest"), default="steady", help="start (default steady)")
+    p.add_argument("--perturb", type=float, metavar="EPS", help="perturbation of the start (see above)")
+    p.add_argument("--t-end", type=float, metavar="T", help="end time in (d/g)^(1/2)")
+    p.add_argument("--until-steady", action="store_true", help="stop at a (stable) steady state")
+    add_output_arguments(p, "write evolution.xdmf/.h5 (ParaView), scalars.csv, evolution.png/.pdf, summary.json")
+    p.set_defaults(run=command_evolve)
 
     p = sub.add_parser("sweep", help="a parameter grid, locally or on a dask cluster",
                        description="Evaluate a kind of computation over a grid around a scene. Failed points are "

@@ -16,9 +16,11 @@ adaptive L-stable ESDIRK3(2) of ``solvers.timestepping`` from one of three start
 Ends (``EvolveResult.status``):
 
 * ``'steady'``: the largest relative rate of change max |dy_i/dt|/(|y_i| + atol_i) (|y_i| of a
-  hierarchical bubble: its element's vertex values) fell below
-  ``steady_rate`` and Newton from there converged to a steady state R(y) = 0, which is
-  reported (with its distance from the last integrated state);
+  hierarchical bubble: its element's vertex values) fell below ``steady_rate``, Newton from
+  there converged to a steady state R(y) = 0 and that state is linearly stable
+  (``solvers.stability``); it is reported, with its distance from the last integrated state and
+  its leading eigenvalue. Unstable steady states met on the way (a slowly changing state near
+  one whose unstable mode is still small) are listed in ``steady['unstable_states_passed']``;
 * ``'arrested'``: the kinetic energy fell below ``arrest_threshold`` times that of the
   Bagnold flow of the same layer and the largest temperature below ``arrest_threshold``
   times the Bagnold base temperature c M/F_o. Near arrest the layer is dense and
@@ -59,6 +61,7 @@ from ..scene import Scene
 from ..physics.hstop import J01
 from ..physics.normal_stress import density_for_normal_stress
 from .dynamic_setup import dynamics_for, scene_bulk, solve_steady, state_from_profiles, steady_dynamics
+from .stability import spectrum
 from .timestepping import integrate, time_derivative
 
 INITIAL_STATES = ("steady", "bagnold", "rest")
@@ -243,11 +246,7 @@ def evolve(scene: Scene, initial: str = "steady", *, perturb: float | None = Non
                 and scalars["T_max"] < arrest_threshold * references["T_base"]):
             return "arrested"
         if until_steady and rate < steady_rate:
-            try:
-                stop_reason["steady"] = solve_steady(dynamics, y)
-                return "steady"
-            except ConvergenceError:
-                return None
+            return _steady_end(dynamics, y, stop_reason, atol, rtol)
         return None
 
     powers = lambda y: (lambda w: np.array([w["gravity"], w["dissipation"], w["base_loss"]]))(dynamics.powers(y))
@@ -272,12 +271,15 @@ def evolve(scene: Scene, initial: str = "steady", *, perturb: float | None = Non
         y_star = stop_reason["steady"].y
         weights = atol + rtol * np.abs(y_star)
         steady = {"distance_from_integrated": float(np.max(np.abs(y_final - y_star) / weights)) * rtol,
-                  "newton_iterations": stop_reason["steady"].newton_iterations}
+                  "newton_iterations": stop_reason["steady"].newton_iterations,
+                  "leading_eigenvalue": {"re": stop_reason["leading"].real, "im": stop_reason["leading"].imag}}
         if steady_start is not None:
             steady["distance_from_initial_steady"] = float(np.max(np.abs(y_star - steady_start)
                                                                  / (np.abs(steady_start) + atol)))
         y_final = y_star
     final = _scalars(dynamics, y_final)
+    if "passed_unstable" in stop_reason:
+        steady = {**(steady or {}), "unstable_states_passed": stop_reason["passed_unstable"]}
     arrest_time = None
     if status == "arrested" and series["t"].size >= 2:
         s1, s0 = np.sqrt(series["kinetic_energy"][-1]), np.sqrt(series["kinetic_energy"][-2])
@@ -298,6 +300,32 @@ def evolve(scene: Scene, initial: str = "steady", *, perturb: float | None = Non
         statistics={"accepted_steps": run.accepted, "rejected_steps": run.rejected,
                     "newton_iterations": run.newton_iterations, "factorizations": run.factorizations},
         arrest_time=arrest_time, steady=steady, references=references)
+
+
+def _steady_end(dynamics: LayerDynamics, y, found: dict, atol, rtol) -> str | None:
+    """'steady' if Newton from y reaches a steady state that is linearly stable (its leading
+    eigenvalue has a negative real part): a slowly changing state near an unstable steady state
+    (whose unstable mode is still small) is not an end. An unstable one is remembered and not
+    tried again until the state has moved ten times further from it than when it was found."""
+    weights = atol + rtol * dynamics.scale(y)
+    unstable = found.get("unstable")
+    if unstable is not None:
+        distance = float(np.max(np.abs(y - unstable["y"]) / weights))
+        if distance < 10.0 * unstable["distance"]:
+            return None
+    try:
+        steady = solve_steady(dynamics, y)
+    except ConvergenceError:
+        return None
+    leading = complex(spectrum(dynamics, steady.y)[0][0])
+    if leading.real < 0:
+        found["steady"], found["leading"] = steady, leading
+        return "steady"
+    found["unstable"] = {"y": steady.y, "distance": float(np.max(np.abs(y - steady.y) / weights)),
+                         "leading": leading}
+    found.setdefault("passed_unstable", []).append({"T_base": float(steady.y[dynamics.T_base]),
+                                                    "leading_eigenvalue": {"re": leading.real, "im": leading.imag}})
+    return None
 
 
 def _thinned(t, ys, most: int):

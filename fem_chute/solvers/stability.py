@@ -8,7 +8,7 @@ a perturbation y* + v e^(s t) grows at rate s where
 a generalised eigenproblem; B is singular on the no-slip row (one infinite eigenvalue,
 discarded). It is solved densely (LAPACK ggev through ``scipy.linalg.eig``): the layer has a
 few hundred unknowns, and the dense solve returns the whole spectrum, so "largest real part"
-is never missed by a shift. Units: s in (g/d)^(1/2). The state is stable when every finite
+is never missed by a shift; eigenvectors of the leading ones come from sparse inverse iteration. Units: s in (g/d)^(1/2). The state is stable when every finite
 eigenvalue has a negative real part.
 
 Accuracy: the leading eigenvalues are recomputed with degree p + 1 on the same mesh (the
@@ -75,18 +75,33 @@ class StabilityResult:
         return out
 
 
-def spectrum(dynamics: LayerDynamics, y) -> tuple[np.ndarray, np.ndarray]:
-    """All finite eigenvalues s of -J v = s B v at y (sorted by decreasing real part) and their
-    eigenvectors (columns, in the unknowns of ``dynamics``)."""
-    A = -dynamics.jacobian(y).toarray()
-    B = dynamics.mass_matrix(y).toarray()
+def spectrum(dynamics: LayerDynamics, y, vectors: int = 0) -> tuple[np.ndarray, np.ndarray | None]:
+    """All finite eigenvalues s of -J v = s B v at y, sorted by decreasing real part (dense QZ:
+    none is missed), and the eigenvectors of the first ``vectors`` of them (columns, by inverse
+    iteration with a sparse factorisation), or None."""
+    A, B = -dynamics.jacobian(y), dynamics.mass_matrix(y)
     with np.errstate(divide="ignore", invalid="ignore"):
-        s, V = la.eig(A, B)
+        s = la.eigvals(A.toarray(), B.toarray(), check_finite=False)
     finite = np.isfinite(s)
     finite &= np.abs(s) < _INFINITE * max(1.0, np.median(np.abs(s[finite])) if np.any(finite) else 1.0)
-    s, V = s[finite], V[:, finite]
-    order = np.argsort(-s.real, kind="stable")
-    return s[order], V[:, order]
+    s = s[finite]
+    s = s[np.argsort(-s.real, kind="stable")]
+    if not vectors:
+        return s, None
+    return s, np.column_stack([_eigenvector(A, B, value) for value in s[:vectors]])
+
+
+def _eigenvector(A, B, s: complex, iterations: int = 4) -> np.ndarray:
+    """The eigenvector of the eigenvalue s by inverse iteration, shifted by a relative 1e-9 so
+    that A - sigma B stays regular (the convergence factor is then ~1e-9 per iteration)."""
+    sigma = s * (1 + 1e-9) + 1e-15 * (1 + abs(s))
+    dtype = complex if np.iscomplexobj(sigma) and sigma.imag != 0 else float
+    lu = spla.splu((A - (sigma if dtype is complex else sigma.real) * B).astype(dtype).tocsc())
+    v = np.ones(A.shape[0], dtype=dtype) + np.linspace(0.0, 1.0, A.shape[0])
+    for _ in range(iterations):
+        v = lu.solve(B @ v)
+        v /= np.linalg.norm(v)
+    return v
 
 
 def nearest_eigenvalues(dynamics: LayerDynamics, y, sigma: float, k: int) -> np.ndarray:
@@ -121,7 +136,7 @@ def stability_of(steady: SteadyDynamics, n: int = 10, estimate: bool = True) -> 
     """The leading ``n`` eigenvalues and modes at a steady state of the time-dependent
     discretisation, with their p-hierarchical error estimates when ``estimate``."""
     dynamics, y = steady.dynamics, steady.y
-    s, V = spectrum(dynamics, y)
+    s, V = spectrum(dynamics, y, vectors=n)
     n = min(n, s.size)
     modes = [mode_profiles(dynamics, y, s[k], V[:, k]) for k in range(n)]
     error = None
