@@ -158,21 +158,22 @@ def _bagnold_references(dynamics: LayerDynamics, scene: Scene) -> dict[str, floa
     return {"kinetic_energy": kinetic, "T_base": dynamics.parameters.c * dynamics.parameters.mass / scene_bulk(scene).F}
 
 
-def initial_state(scene: Scene, initial: str, perturb: float | None, *, resolution: float = 1.0):
+def initial_state(scene: Scene, initial: str, perturb: float | None, *, resolution: float = 1.0,
+                  heat_capacity: float = 1.5):
     """(dynamics, y0, steady state or None) for one of INITIAL_STATES (see module doc)."""
     if initial not in INITIAL_STATES:
         raise InvalidInputError(f"initial must be one of {', '.join(INITIAL_STATES)}, got {initial!r}")
     if initial == "steady":
         from .. import solve
 
-        steady = steady_dynamics(solve(scene))
+        steady = steady_dynamics(solve(scene), heat_capacity=heat_capacity)
         y = steady.y.copy()
         if perturb:
             y[steady.dynamics.T_slice] *= 1.0 + perturb
         return steady.dynamics, y, steady.y
     from .dynamic_setup import scene_nodes
 
-    dynamics = dynamics_for(scene, scene_nodes(scene, resolution))
+    dynamics = dynamics_for(scene, scene_nodes(scene, resolution), heat_capacity=heat_capacity)
     if initial == "bagnold":
         return dynamics, bagnold_state(dynamics, scene), None
     temperature = 1e-4 if perturb is None else check_range("perturb", perturb, 0.0, np.inf, unit="g d")
@@ -197,25 +198,31 @@ def evolve(scene: Scene, initial: str = "steady", *, perturb: float | None = Non
            until_steady: bool = False, rtol: float = 1e-6, atol_fraction: float = 1e-6,
            steady_rate: float = 1e-7, arrest_threshold: float = ARREST_THRESHOLD, max_steps: int = 200000,
            max_seconds: float | None = None, max_snapshots: int = 400, resolution: float = 1.0,
-           start: tuple[LayerDynamics, np.ndarray] | None = None, progress: bool = False) -> EvolveResult:
+           start: tuple[LayerDynamics, np.ndarray] | None = None, heat_capacity: float = 1.5,
+           progress: bool = False) -> EvolveResult:
     """Integrate the layer of ``scene`` from ``initial`` (see the module docstring).
 
     ``t_end`` (in (d/g)^(1/2)) bounds the time; ``until_steady`` stops at a steady state (one of
     the two must be given). ``rtol`` is the integrator's tolerance, ``atol_fraction`` times each
     field's largest initial magnitude (or the Bagnold scales) its absolute tolerance.
-    ``start=(dynamics, y0)`` replaces the initial state. ``progress``: a tqdm bar on stderr.
+    ``start=(dynamics, y0)`` replaces the initial state; ``heat_capacity`` is kappa of (D4) (3/2:
+    translational fluctuations only); ``resolution`` refines the graded mesh of the Bagnold and
+    static starts. ``progress``: a tqdm bar on stderr.
     """
     if not isinstance(scene, Scene):
         raise InvalidInputError(f"evolve() needs a Scene, got {type(scene).__name__}")
     if t_end is None and not until_steady:
         raise InvalidInputError("give t_end (a time in (d/g)^(1/2)) or until_steady=True")
     t_stop = np.inf if t_end is None else check_range("t_end", t_end, 0.0, np.inf, unit="(d/g)^(1/2)")
-    rtol = check_range("rtol", rtol, 1e-12, 0.1, low_open=False, high_open=False)
+    # below 1e-10 the stage equations cannot be solved to the tolerance asked: the residual's own
+    # rounding (the density inverted to 1e-13, P V large beside its changes) is about 1e-12
+    rtol = check_range("rtol", rtol, 1e-10, 0.1, low_open=False, high_open=False)
     if start is not None:
         dynamics, y0 = start
         steady_start = None
     else:
-        dynamics, y0, steady_start = initial_state(scene, initial, perturb, resolution=resolution)
+        dynamics, y0, steady_start = initial_state(scene, initial, perturb, resolution=resolution,
+                                                   heat_capacity=heat_capacity)
     references = _bagnold_references(dynamics, scene)
     u0, T0 = dynamics.split(y0)
     u_scale = max(np.max(np.abs(u0)), np.sqrt(2.0 * references["kinetic_energy"] / (RHO_S * dynamics.parameters.mass)))

@@ -8,7 +8,8 @@ a perturbation y* + v e^(s t) grows at rate s where
 a generalised eigenproblem; B is singular on the no-slip row (one infinite eigenvalue,
 discarded). It is solved densely (LAPACK ggev through ``scipy.linalg.eig``): the layer has a
 few hundred unknowns, and the dense solve returns the whole spectrum, so "largest real part"
-is never missed by a shift; eigenvectors of the leading ones come from sparse inverse iteration. Units: s in (g/d)^(1/2). The state is stable when every finite
+is never missed by a shift; the leading ones are then polished, with their eigenvectors, by
+sparse shifted inverse iteration. Units: s in (g/d)^(1/2). The state is stable when every finite
 eigenvalue has a negative real part.
 
 Accuracy: the leading eigenvalues are recomputed with degree p + 1 on the same mesh (the
@@ -75,10 +76,11 @@ class StabilityResult:
         return out
 
 
-def spectrum(dynamics: LayerDynamics, y, vectors: int = 0) -> tuple[np.ndarray, np.ndarray | None]:
+def spectrum(dynamics: LayerDynamics, y, vectors: int = 0, refine: int = 6) -> tuple[np.ndarray, np.ndarray | None]:
     """All finite eigenvalues s of -J v = s B v at y, sorted by decreasing real part (dense QZ:
-    none is missed), and the eigenvectors of the first ``vectors`` of them (columns, by inverse
-    iteration with a sparse factorisation), or None."""
+    none is missed), the first ``refine`` of them polished by shifted inverse iteration (QZ's
+    absolute error, ~1e-16 times the largest |s|, ~1e6 here, is not small beside the slowest
+    modes), and the eigenvectors of the first ``vectors`` (columns), or None."""
     A, B = -dynamics.jacobian(y), dynamics.mass_matrix(y)
     with np.errstate(divide="ignore", invalid="ignore"):
         s = la.eigvals(A.toarray(), B.toarray(), check_finite=False)
@@ -86,22 +88,31 @@ def spectrum(dynamics: LayerDynamics, y, vectors: int = 0) -> tuple[np.ndarray, 
     finite &= np.abs(s) < _INFINITE * max(1.0, np.median(np.abs(s[finite])) if np.any(finite) else 1.0)
     s = s[finite]
     s = s[np.argsort(-s.real, kind="stable")]
+    polished = [_inverse_iteration(A, B, value) for value in s[:max(refine, vectors)]]
+    for k, (value, _) in enumerate(polished):
+        s[k] = value
     if not vectors:
         return s, None
-    return s, np.column_stack([_eigenvector(A, B, value) for value in s[:vectors]])
+    return s, np.column_stack([v for _, v in polished[:vectors]])
 
 
-def _eigenvector(A, B, s: complex, iterations: int = 4) -> np.ndarray:
-    """The eigenvector of the eigenvalue s by inverse iteration, shifted by a relative 1e-9 so
-    that A - sigma B stays regular (the convergence factor is then ~1e-9 per iteration)."""
+def _inverse_iteration(A, B, s: complex, iterations: int = 4) -> tuple[complex, np.ndarray]:
+    """(eigenvalue, eigenvector) next to the estimate s: inverse iteration with the shift
+    sigma = s (1 + 1e-9), which keeps A - sigma B regular and converges by ~1e-9 per iteration;
+    the eigenvalue is sigma + 1/nu with nu the Rayleigh quotient of (A - sigma B)^(-1) B."""
     sigma = s * (1 + 1e-9) + 1e-15 * (1 + abs(s))
-    dtype = complex if np.iscomplexobj(sigma) and sigma.imag != 0 else float
-    lu = spla.splu((A - (sigma if dtype is complex else sigma.real) * B).astype(dtype).tocsc())
-    v = np.ones(A.shape[0], dtype=dtype) + np.linspace(0.0, 1.0, A.shape[0])
+    complex_shift = np.iscomplexobj(sigma) and sigma.imag != 0
+    dtype = complex if complex_shift else float
+    shift = sigma if complex_shift else float(np.real(sigma))
+    lu = spla.splu((A - shift * B).astype(dtype).tocsc())
+    v = (np.ones(A.shape[0]) + np.linspace(0.0, 1.0, A.shape[0])).astype(dtype)
+    v /= np.linalg.norm(v)
     for _ in range(iterations):
-        v = lu.solve(B @ v)
-        v /= np.linalg.norm(v)
-    return v
+        w = lu.solve(B @ v)
+        nu = np.vdot(v, w)
+        v = w / np.linalg.norm(w)
+    value = shift + 1.0 / nu
+    return (value if complex_shift else complex(np.real(value))), v
 
 
 def nearest_eigenvalues(dynamics: LayerDynamics, y, sigma: float, k: int) -> np.ndarray:
