@@ -10,6 +10,8 @@ The public API, re-exported here (each object lives in the module named beside i
 * ``complete_hstop``, ``simplified_hstop_continuation`` (solvers.hstop): h_stop by continuation;
   ``simplified_hstop``, ``dense_limit_hstop`` (physics.hstop): the closed forms of the linear limit.
 * ``sweep``, ``grid`` (sweep): parameter grids through any concurrent.futures executor.
+* ``evolve`` (solvers.evolve): time integration of a layer; ``linear_stability``
+  (solvers.stability): eigenvalues of a steady layer (docs/derivations.md, (D1)-(D11)).
 * the exceptions of ``errors``.
 
 Units: particle mass = diameter d = g = 1; beta means beta d; angles in radians in the
@@ -27,10 +29,12 @@ from .solvers.hstop import complete_hstop, simplified_hstop_continuation
 from .solvers.layer import solve
 from .solvers.tiers import solve as solve_tiered
 from .sweep import grid, sweep
+from .solvers.evolve import evolve
+from .solvers.stability import linear_stability
 
 __version__ = "0.1.0"
 
 __all__ = ["Material", "Scene", "bulk_state", "solve", "solve_tiered", "complete_hstop", "simplified_hstop_continuation",
-           "simplified_hstop", "dense_limit_hstop", "sweep", "grid", "FemChuteError", "InvalidInputError",
+           "simplified_hstop", "dense_limit_hstop", "sweep", "grid", "evolve", "linear_stability", "FemChuteError", "InvalidInputError",
            "NoSteadyFlow", "BelowHStop", "NoBoundaryLayer", "BeyondFold", "StressRatioUnattainable", "NoBulkState",
            "ConvergenceError", "SolveTimeout", "BranchEndsBeforeTarget"]

@@ -31,7 +31,11 @@ What each check tests, and why its tolerance is what it is:
   h_stop arrests (in finite time) and above it reaches the steady state. The dynamic threshold is
   bracketed at h/h_stop = 1 -+ 0.005 for the paper's four materials at beta d = 1, from the
   Bagnold start where that start is well posed and from the static layer for all; k does not
-  depend on the initial temperature.
+  depend on the initial temperature. Near h_stop the amplitude follows the normal form (D11)
+  ds/dt = k - b s^2 (s = T_max^(1/2)): the steady flow above h_stop has s*^2 = k/b, and below it a
+  flow arrests after the bottleneck time (pi/2)(|k| b)^(-1/2) ~ (1 - h/h_stop)^(-1/2): predicted
+  with k measured at the same h from the static start and b = k/s*^2 at 1.01 h_stop, within 5 %
+  at h/h_stop = 0.98, 0.99 (measured 1.4 %, 1.9 %; the normal form is asymptotic, 11 % at 0.9).
 
 ``python3 -m validation.dynamics`` (about 20 minutes on 2 cores) writes the figures and
 ``dynamics.json`` to validation/output/dynamics/ and copies them to validation/results/;
@@ -266,16 +270,27 @@ def arrest_study(quick: bool) -> tuple[dict, list]:
         run = evolve(scene.with_changes(h=f * hs), "bagnold", t_end=1e9, until_steady=True)
         arrest[f] = run.arrest_time if run.status == "arrested" else float("nan")
     out["arrest_times"] = arrest
-    growth = {}
+    growth, steady_T_max = {}, {}
     for f in (0.9, 0.95, 0.98, 0.99, 1.01, 1.02, 1.05, 1.1):
-        growth[f] = growth_rate(evolve(scene.with_changes(h=f * hs), "rest", perturb=1e-6, t_end=1e8, until_steady=True))
+        run = evolve(scene.with_changes(h=f * hs), "rest", perturb=1e-6, t_end=1e9, until_steady=True)
+        growth[f] = growth_rate(run)
+        if run.status == "steady":
+            steady_T_max[f] = run.T_max
     independent = growth_rate(evolve(scene.with_changes(h=1.05 * hs), "rest", perturb=1e-8, t_end=1e8, until_steady=True))
-    out["growth"] = {"e_n=0.8": growth, "T0=1e-8 at 1.05": independent}
+    # (D11): ds/dt = k - b s^2 near the static state, b = k/s*^2 from the steady state just above h_stop
+    b = growth[1.01] / steady_T_max[1.01]
+    predicted = {f: 0.5 * np.pi / np.sqrt(-growth[f] * b) for f in arrest if f in growth}
+    out["growth"] = {"e_n=0.8": growth, "T0=1e-8 at 1.05": independent, "steady_T_max": steady_T_max, "b": b,
+                     "predicted_arrest_times": predicted}
     signs = all(np.sign(k) == np.sign(f - 1) for f, k in growth.items())
     checks.append(check("static layer unstable exactly above h_stop: sign(k) = sign(h - h_stop), no hysteresis",
                         signs, rates=growth))
     checks.append(check("growth rate independent of the initial temperature (degenerate, (D9))",
                         abs(independent / growth[1.05] - 1) < 0.05, T0_1e6=growth[1.05], T0_1e8=independent))
+    near = [f for f in predicted if f >= 0.98]
+    checks.append(check("arrest time near h_stop = (pi/2)(|k| b)^(-1/2) of the normal form (D11), within 5 %",
+                        all(abs(arrest[f] / predicted[f] - 1) < 0.05 for f in near),
+                        measured={f: arrest[f] for f in predicted}, predicted=predicted))
     return out, checks
 
 

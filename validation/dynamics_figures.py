@@ -113,7 +113,9 @@ def _arrest(results, outdir) -> list:
     times = {f: v for f, v in a["arrest_times"].items() if np.isfinite(v)}
     x = 1 - np.array(list(times))
     bx.loglog(x, list(times.values()), "o-", label="arrest time (Bagnold start)")
-    bx.loglog(x, times[min(times)] * (x / x[0]) ** -1.0, "k:", label="~ (1 - h/h_stop)^(-1)")
+    predicted = a["growth"]["predicted_arrest_times"]
+    bx.loglog([1 - f for f in predicted], list(predicted.values()), "k^:",
+              label="(pi/2)(|k| b)^(-1/2), normal form (D11)")
     bx.set_xlabel("1 - h/h_stop")
     bx.set_ylabel("t_arrest (d/g)^(1/2)")
     bx.legend(fontsize=7)

@@ -195,7 +195,7 @@ def _scalars(dynamics: LayerDynamics, y) -> dict[str, float]:
 
 
 def evolve(scene: Scene, initial: str = "steady", *, perturb: float | None = None, t_end: float | None = None,
-           until_steady: bool = False, rtol: float = 1e-6, atol_fraction: float = 1e-6,
+           until_steady: bool = False, rtol: float | None = None, atol_fraction: float = 1e-6,
            steady_rate: float = 1e-7, arrest_threshold: float = ARREST_THRESHOLD, max_steps: int = 200000,
            max_seconds: float | None = None, max_snapshots: int = 400, resolution: float = 1.0,
            start: tuple[LayerDynamics, np.ndarray] | None = None, heat_capacity: float = 1.5,
@@ -203,8 +203,9 @@ def evolve(scene: Scene, initial: str = "steady", *, perturb: float | None = Non
     """Integrate the layer of ``scene`` from ``initial`` (see the module docstring).
 
     ``t_end`` (in (d/g)^(1/2)) bounds the time; ``until_steady`` stops at a steady state (one of
-    the two must be given). ``rtol`` is the integrator's tolerance, ``atol_fraction`` times each
-    field's largest initial magnitude (or the Bagnold scales) its absolute tolerance.
+    the two must be given). ``rtol`` is the integrator's tolerance (default the scene's, at least
+    1e-10), ``atol_fraction`` times each field's largest initial magnitude (or the Bagnold scales)
+    its absolute tolerance.
     ``start=(dynamics, y0)`` replaces the initial state; ``heat_capacity`` is kappa of (D4) (3/2:
     translational fluctuations only); ``resolution`` refines the graded mesh of the Bagnold and
     static starts. ``progress``: a tqdm bar on stderr.
@@ -216,7 +217,8 @@ def evolve(scene: Scene, initial: str = "steady", *, perturb: float | None = Non
     t_stop = np.inf if t_end is None else check_range("t_end", t_end, 0.0, np.inf, unit="(d/g)^(1/2)")
     # below 1e-10 the stage equations cannot be solved to the tolerance asked: the residual's own
     # rounding (the density inverted to 1e-13, P V large beside its changes) is about 1e-12
-    rtol = check_range("rtol", rtol, 1e-10, 0.1, low_open=False, high_open=False)
+    rtol = check_range("rtol", max(scene.rtol, 1e-10) if rtol is None else rtol, 1e-10, 0.1, low_open=False,
+                       high_open=False)
     if start is not None:
         dynamics, y0 = start
         steady_start = None
