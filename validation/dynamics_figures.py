@@ -108,7 +108,8 @@ def _arrest(results, outdir) -> list:
     ax.plot(t, np.sqrt(np.asarray(run["T_max"]) / run["T_max"][0]), label="(T_max/T_max(0))^(1/2)")
     ax.axvline(run["arrest_time"], color="k", lw=0.5)
     ax.set_xlabel("t (d/g)^(1/2)")
-    ax.set_title(f"Fig. 10 scene, h = 40 d, Bagnold start: arrested at t = {run['arrest_time']:.5g}", fontsize=8)
+    ax.set_title(f"Fig. 10 scene, h = 40 d, Bagnold start: arrested at t = {run['arrest_time']:.5g}\n"
+                 "(both fall linearly to zero at the end, (D9))", fontsize=8)
     ax.legend(fontsize=7)
     times = {f: v for f, v in a["arrest_times"].items() if np.isfinite(v)}
     x = 1 - np.array(list(times))
@@ -128,7 +129,7 @@ def _arrest(results, outdir) -> list:
     cx.set_ylabel("k = d(T_max^(1/2))/dt (g)")
     cx.set_title("static layer with T_max = 1e-6 g d: T^(1/2) grows/decays linearly (D9)", fontsize=8)
     dx.axis("off")
-    rows = [["e_n", "e_t", "h_stop (d)", "Bagnold: 0.98 .995 1.005 1.02", "static: 0.98 .995 1.005 1.02"]]
+    rows = [["e_n", "e_t", "h_stop (d)", "Bagnold start", "static start"]]
     short = {"arrested": "A", "steady": "S", "running": "R", "ill_posed": "ill"}
     for row in a["thresholds"]:
         rows.append([f"{row['e_n']:g}", f"{row['e_t']:g}", f"{row['h_stop']:.4g}",
@@ -137,7 +138,8 @@ def _arrest(results, outdir) -> list:
     table = dx.table(cellText=rows, loc="center", cellLoc="center")
     table.auto_set_font_size(False)
     table.set_fontsize(7)
-    dx.set_title("outcome at h/h_stop (A arrested, S steady, ill: ill-posed start)", fontsize=8)
+    dx.set_title("outcome at h/h_stop = 0.98, 0.995, 1.005, 1.02, beta d = 1, phi_o = 0.6\n"
+                 "(A arrested, S steady, ill: the start is ill-posed, (D3a))", fontsize=8)
     return save_figure(fig, Path(outdir) / "dynamics_arrest")
 
 

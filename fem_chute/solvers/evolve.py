@@ -254,8 +254,10 @@ def evolve(scene: Scene, initial: str = "steady", *, perturb: float | None = Non
         if (scalars["kinetic_energy"] < arrest_threshold * references["kinetic_energy"]
                 and scalars["T_max"] < arrest_threshold * references["T_base"]):
             return "arrested"
-        if until_steady and rate < steady_rate:
-            return _steady_end(dynamics, y, stop_reason, atol, rtol)
+        if "step_cap" in stop_reason and np.max(np.abs(y - stop_reason["unstable"]) / dynamics.scale(y)) > 0.1:
+            del stop_reason["step_cap"]        # 10 % away from the unstable state: its mode has grown
+        if rate < steady_rate:
+            return _near_steady(dynamics, y, stop_reason, atol, rtol, until_steady)
         return None
 
     powers = lambda y: (lambda w: np.array([w["gravity"], w["dissipation"], w["base_loss"]]))(dynamics.powers(y))
@@ -264,7 +266,8 @@ def evolve(scene: Scene, initial: str = "steady", *, perturb: float | None = Non
               disable=not progress, file=sys.stderr) as bar:
         with np.errstate(divide="ignore", over="ignore", invalid="ignore"):
             run = integrate(dynamics, y0, 0.0, t_stop if np.isfinite(t_stop) else 1e300, rtol=rtol, atol=atol,
-                            max_steps=max_steps, integrand=powers, callback=on_step, deadline=deadline)
+                            max_steps=max_steps, integrand=powers, callback=on_step, deadline=deadline,
+                            h_max=lambda: stop_reason.get("step_cap", np.inf))
     series = {k: np.asarray(v) for k, v in record.items()}
     status = {"finished": "running", "failed": "failed"}.get(run.status, run.reason)
     reason = run.reason if status == "failed" else ""
@@ -276,7 +279,7 @@ def evolve(scene: Scene, initial: str = "steady", *, perturb: float | None = Non
                   f"parabolicity, docs/derivations.md (D3a)); the integrator stopped: {run.reason}")
     y_final = run.y
     steady = None
-    if status == "steady":
+    if status == "steady" and until_steady:
         y_star = stop_reason["steady"].y
         weights = atol + rtol * np.abs(y_star)
         steady = {"distance_from_integrated": float(np.max(np.abs(y_final - y_star) / weights)) * rtol,
@@ -311,27 +314,31 @@ def evolve(scene: Scene, initial: str = "steady", *, perturb: float | None = Non
         arrest_time=arrest_time, steady=steady, references=references)
 
 
-def _steady_end(dynamics: LayerDynamics, y, found: dict, atol, rtol) -> str | None:
-    """'steady' if Newton from y reaches a steady state that is linearly stable (its leading
-    eigenvalue has a negative real part): a slowly changing state near an unstable steady state
-    (whose unstable mode is still small) is not an end. An unstable one is remembered and not
-    tried again until the state has moved ten times further from it than when it was found."""
+def _near_steady(dynamics: LayerDynamics, y, found: dict, atol, rtol, until_steady: bool) -> str | None:
+    """At a slowly changing state: Newton to the nearby steady state and its stability.
+
+    A linearly stable one (leading eigenvalue with a negative real part) ends the run with
+    'steady' if ``until_steady``. An unstable one is not an end: it is listed, and the step size
+    is capped at 0.5/Re(s_+) (``found['step_cap']``) until the run is 10 % away from it - an
+    L-stable method damps every mode with |s h| >> 1, a growing one too, so with large steps it
+    would sit on the unstable state while its unstable mode is still below the error tolerance. A state already examined
+    is not tried again until the run has moved ten times further from it than when it was found.
+    """
     weights = atol + rtol * dynamics.scale(y)
-    unstable = found.get("unstable")
-    if unstable is not None:
-        distance = float(np.max(np.abs(y - unstable["y"]) / weights))
-        if distance < 10.0 * unstable["distance"]:
-            return None
+    seen = found.get("seen")
+    if seen is not None and float(np.max(np.abs(y - seen["y"]) / weights)) < 10.0 * seen["distance"]:
+        return None
     try:
         steady = solve_steady(dynamics, y)
     except ConvergenceError:
         return None
     leading = complex(spectrum(dynamics, steady.y)[0][0])
+    found["seen"] = {"y": steady.y, "distance": max(float(np.max(np.abs(y - steady.y) / weights)), 1.0)}
     if leading.real < 0:
         found["steady"], found["leading"] = steady, leading
-        return "steady"
-    found["unstable"] = {"y": steady.y, "distance": float(np.max(np.abs(y - steady.y) / weights)),
-                         "leading": leading}
+        return "steady" if until_steady else None
+    found["step_cap"] = min(found.get("step_cap", np.inf), 0.5 / leading.real)
+    found["unstable"] = steady.y
     found.setdefault("passed_unstable", []).append({"T_base": float(steady.y[dynamics.T_base]),
                                                     "leading_eigenvalue": {"re": leading.real, "im": leading.imag}})
     return None

@@ -178,12 +178,14 @@ def _solve_stage(problem, rhs, start, matrix: _StageMatrix, weights, tolerance, 
 
 
 def integrate(problem, y0, t0: float, t_end: float, *, rtol: float = 1e-6, atol=1e-9, h0: float | None = None,
-              h_max: float = np.inf, h_min: float = 1e-14, fixed_step: float | None = None,
+              h_max=np.inf, h_min: float = 1e-14, fixed_step: float | None = None,
               max_steps: int = 100000, integrand=None, callback=None, deadline: float | None = None,
               tableau: ESDIRKTableau = ESDIRK32, newton_tolerance: float = 0.03) -> IntegrationResult:
     """Integrate from (t0, y0) to t_end (see the module docstring).
 
-    ``atol``: scalar or per-unknown array. ``integrand(y)``: a vector function whose time
+    ``atol``: scalar or per-unknown array. ``h_max``: a bound on the step, or a callable
+    returning it (read before every step: a caller may tighten it as it learns, e.g. of an
+    unstable mode that the step must resolve). ``integrand(y)``: a vector function whose time
     integral is accumulated with the method's own weights (sum h b_j g(Y_j)), returned in
     ``integrals``. ``callback(t, y, h, integrals)`` after each accepted step may return a reason
     string to stop. ``deadline``: a time.perf_counter() value (status 'failed', reason 'timeout').
@@ -193,6 +195,7 @@ def integrate(problem, y0, t0: float, t_end: float, *, rtol: float = 1e-6, atol=
         raise ConvergenceError("the initial state is not admissible (T <= 0 or no density carries the load)")
     atol = np.broadcast_to(np.asarray(atol, dtype=float), y.shape)
     t, A, b, b_hat, gamma = float(t0), tableau.A, tableau.b, tableau.b_hat, tableau.gamma
+    step_bound = h_max if callable(h_max) else (lambda: h_max)
     result = IntegrationResult(t, y, "finished", "")
     g_n = None if integrand is None else np.asarray(integrand(y), dtype=float)
     result.integrals = None if integrand is None else np.zeros_like(g_n)
@@ -205,8 +208,8 @@ def integrate(problem, y0, t0: float, t_end: float, *, rtol: float = 1e-6, atol=
         h = float(h0)
     else:          # the initial rate: from B ydot = -R(y0), a step changing y by about rtol
         rate = weighted_rms(time_derivative(problem, y, K_n), weights)
-        h = 0.01 / rate if rate > 0 else h_max
-    h = min(h, h_max, t_end - t)
+        h = 0.01 / rate if rate > 0 else step_bound()
+    h = min(h, step_bound(), t_end - t)
     hold = False
     while t < t_end:
         if result.accepted + result.rejected >= max_steps:
@@ -215,7 +218,7 @@ def integrate(problem, y0, t0: float, t_end: float, *, rtol: float = 1e-6, atol=
         if deadline is not None and time.perf_counter() > deadline:
             result.status, result.reason = "failed", "timeout"
             break
-        h = min(h, t_end - t)
+        h = min(h, step_bound(), t_end - t)
         final = t + h >= t_end * (1 - 1e-15) if t_end > 0 else t + h >= t_end
         matrix = None
         try:
@@ -274,7 +277,6 @@ def integrate(problem, y0, t0: float, t_end: float, *, rtol: float = 1e-6, atol=
             # after a failed Newton iteration the step is not enlarged again at once
             grow = 1.0 if hold else 4.0
             h *= min(grow, max(0.2, 0.9 * max(err, 1e-10) ** (-1.0 / (tableau.embedded_order + 1))))
-            h = min(h, h_max)
             hold = False
     result.t, result.y = t, y
     return result
