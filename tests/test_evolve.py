@@ -80,6 +80,10 @@ def test_bad_arguments():
         evolve(Scene(), "bagnold")
     with pytest.raises(InvalidInputError, match="t_end"):
         evolve(Scene(), "bagnold", t_end=-1.0)
+    with pytest.raises(InvalidInputError, match="Bagnold"):
+        evolve(Scene(), "bagnold", perturb=0.1, t_end=1.0)
+    with pytest.raises(InvalidInputError, match="perturb"):
+        evolve(Scene(), "steady", perturb=-2.0, t_end=1.0)
 
 
 @pytest.mark.slow

@@ -163,6 +163,11 @@ def initial_state(scene: Scene, initial: str, perturb: float | None, *, resoluti
     """(dynamics, y0, steady state or None) for one of INITIAL_STATES (see module doc)."""
     if initial not in INITIAL_STATES:
         raise InvalidInputError(f"initial must be one of {', '.join(INITIAL_STATES)}, got {initial!r}")
+    if initial == "bagnold" and perturb is not None:
+        raise InvalidInputError("perturb applies to the steady start (relative change of T, > -1) and the rest "
+                                "start (its largest T in g d, > 0), not to the Bagnold start")
+    if initial == "steady" and perturb is not None:
+        check_range("perturb", perturb, -1.0, np.inf)
     if initial == "steady":
         from .. import solve
 
