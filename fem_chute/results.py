@@ -46,7 +46,8 @@ class Quantity:
 
 
 PROFILE_FIELDS = (
-    Quantity("m", "particle masses per d^2", "overburden, the mass above the level (0 at the free surface)"),
+    Quantity("m", "d", "overburden: the solid volume per unit area above the level, int phi dy (the mass above it "
+                       "is (6/pi) m; 0 at the free surface)"),
     Quantity("y", "d", "height above the base"),
     Quantity("phi", "1", "volume fraction"),
     Quantity("chi", "1", "pair distribution function at contact"),
@@ -65,7 +66,7 @@ SCALARS = (
     Quantity("phi_o", "1", "bulk volume fraction"),
     Quantity("chi_o", "1", "bulk pair distribution function"),
     Quantity("h", "d", "layer height M/phi_o"),
-    Quantity("M", "particle masses per d^2", "hold-up, the mass per unit area"),
+    Quantity("M", "d", "hold-up: the solid volume per unit area, int phi dy over the layer (mass per area (6/pi) M)"),
     Quantity("T_base", "g d", "temperature at the base"),
     Quantity("T_top", "g d", "temperature at the free surface"),
     Quantity("T_max", "g d", "largest temperature"),
