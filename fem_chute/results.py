@@ -104,3 +104,31 @@ class LayerSolution:
         out["newton_iterations"] = int(sum(self.newton_iterations))
         out["verification"] = self.verification
         return out
+
+
+@dataclass(frozen=True)
+class FixedTopSolution(LayerSolution):
+    """A flowing state of the paper's fixed-top problem on a stated mesh (``solvers.fixed_top``).
+
+    Here ``h`` is the height of the top (the paper's h, geometric) and ``M`` the mass the layer
+    holds, an outcome; ``T_top`` is T at y = h (0 for 'fixed-zero-temperature'),
+    ``top_heat_flux`` the heat leaving through the top; ``vacuum_depth`` the depth below the top
+    of the empty elements above the layer (d); ``h_stop_of_mesh`` the h at which this mesh's
+    branch of flowing states ends (None where not followed there). The problem has no
+    mesh-independent limit: ``error_estimate`` and ``mesh_dependence`` give the change of every
+    scalar on a mesh whose top element is ``mesh_dependence['top_sizes'][1]`` d instead of
+    ``mesh['top_size']`` (``docs/derivations.md``, "The paper's fixed top").
+    """
+
+    top: str = "fixed-zero-flux"
+    top_heat_flux: float = 0.0
+    vacuum_depth: float = 0.0
+    h_stop_of_mesh: float | None = None
+    mesh: dict = field(default_factory=dict)
+    mesh_dependence: dict = field(default_factory=dict)
+
+    def summary(self) -> dict:
+        out = super().summary()
+        out.update(top=self.top, top_heat_flux=self.top_heat_flux, vacuum_depth=self.vacuum_depth,
+                   h_stop_of_mesh=self.h_stop_of_mesh, mesh=dict(self.mesh), mesh_dependence=dict(self.mesh_dependence))
+        return out
