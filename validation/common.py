@@ -118,8 +118,9 @@ def solve_or_reason(scene):
         return None, {"reason": exc.reason, "message": str(exc).split("\n")[0], **exc.details}
 
 
-def main(compute, make_figures, name: str) -> None:
-    """Command line of a validation script: compute, write figures and a JSON summary."""
+def main(compute, make_figures, name: str) -> dict:
+    """Command line of a validation script: compute, write figures and a JSON summary; returns
+    the results."""
     parser = argparse.ArgumentParser(prog=f"python3 -m validation.{name}")
     parser.add_argument("--quick", action="store_true", help="the fast subset (as in the test suite)")
     parser.add_argument("--output", default=f"validation/output/{name}", help="folder for figures and JSON")
@@ -134,3 +135,4 @@ def main(compute, make_figures, name: str) -> None:
           f"in {time.perf_counter() - start:.1f} s; output in {outdir}/")
     for c in failed:
         print(f"  FAILED: {c}")
+    return results

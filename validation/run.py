@@ -1,7 +1,7 @@
 """Run every validation script: figures per section and one JSON summary (``fem-chute validate``).
 
 ``run_all(quick, outdir)`` imports the section modules (bulk, bottom_layer, top_layer, uniform
-and, when present, hstop), calls ``compute(quick)`` and ``make_figures(results, outdir/<name>)``
+and, when present, hstop and fixed_top), calls ``compute(quick)`` and ``make_figures(results, outdir/<name>)``
 for each, and writes ``outdir/validation_summary.json`` with every section's summary, checks and
 wall time. ``passed`` is True when every check of every section passed.
 """
@@ -15,8 +15,8 @@ from pathlib import Path
 
 from fem_chute.io.jsonio import write_json
 
-SECTIONS = ("bulk", "bottom_layer", "top_layer", "uniform", "hstop")
-OPTIONAL = ("hstop",)   # the h_stop script (issue 4) is run when it exists
+SECTIONS = ("bulk", "bottom_layer", "top_layer", "uniform", "hstop", "fixed_top")
+OPTIONAL = ("hstop", "fixed_top")   # the h_stop script (issue 4) and the fixed top (issue 14) are run when they exist
 
 
 def _section(name: str):
