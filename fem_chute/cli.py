@@ -30,7 +30,7 @@ from .io.plots import plot_existence_map, plot_hstop_curves, plot_profiles, poin
 from .io.scenefile import read_scene_file, write_scene_file
 from .physics.models import PARTICLE_MODELS
 from .physics.pair import PAIR_FUNCTIONS
-from .scene import Scene
+from .scene import TOPS, Scene
 from .solvers.layer import bulk_for, solve
 from .sweep import HSTOP_METHODS, KINDS, grid, hstop_record, outcome_of, parse_axis, points_from_table, simplified_hstop_record, sweep
 
@@ -40,7 +40,7 @@ DEFAULT = Scene()
 # More profile curves than this in one figure cannot be told apart.
 MAX_PROFILE_CURVES = 12
 # Scene entries that can be given as flags; a flag that is given overrides the scene file.
-SCENE_FLAGS = ("model", "e_n", "e_t", "pair", "phi_o", "theta_deg", "h", "beta", "rtol", "order", "mesh")
+SCENE_FLAGS = ("model", "e_n", "e_t", "pair", "phi_o", "theta_deg", "h", "beta", "rtol", "order", "mesh", "top")
 
 
 # --- arguments ---------------------------------------------------------------------------------------------
@@ -72,6 +72,10 @@ def add_layer_arguments(parser: argparse.ArgumentParser) -> None:
                        help=f"relative tolerance on the reported quantities (default {DEFAULT.rtol:g})")
     group.add_argument("--order", type=int, help=f"finite element degree, 1 to 10 (default {DEFAULT.order})")
     group.add_argument("--mesh", help="initial mesh file (any meshio format, e.g. meshes/uniform_32.vtu)")
+    group.add_argument("--top", choices=TOPS,
+                       help="the top of the layer: a free surface (default) or the paper's fixed top at y = h with "
+                            "T = 0 or zero heat flux (no mesh-independent solution: solved on the paper's "
+                            "resolution, with its mesh dependence; docs/derivations.md)")
     group.add_argument("--max-seconds", type=float, help="wall-time bound of one solve, in s")
 
 
@@ -144,6 +148,8 @@ def solve_scene(args, scene: Scene):
 
 
 def solution_lines(s: dict) -> list[str]:
+    if s.get("top", "free") != "free":
+        return fixed_top_lines(s)
     worst = max((v / abs(s[k]) for k, v in s["error_estimate"].items() if s.get(k)), default=0.0)
     return [
         f"flowing state: theta = {s['theta_deg']:.4f} deg, phi_o = {s['phi_o']:.6g}, chi_o = {s['chi_o']:.6g}",
@@ -154,6 +160,28 @@ def solution_lines(s: dict) -> list[str]:
         f"Froude {s['froude']:.4g}",
         f"  {s['n_elements']} elements of degree {s['order']}, {s['newton_iterations']} Newton iterations, "
         f"largest relative error estimate {worst:.2g} ({s['error_estimate_method']})",
+    ]
+
+
+def fixed_top_lines(s: dict) -> list[str]:
+    """The human summary of a fixed-top solution: its scalars and how they move on a finer top."""
+    change = s["mesh_dependence"].get("relative_change") or {}
+    moved = ", ".join(f"{k} {100 * v:+.2g} %" for k, v in change.items() if v is not None and k in ("T_max", "flow_rate"))
+    refined = s["mesh_dependence"]["top_sizes"][1]
+    stop = "" if s["h_stop_of_mesh"] is None else f" (this mesh's h_stop {s['h_stop_of_mesh']:.6g} d)"
+    return [
+        f"flowing state: theta = {s['theta_deg']:.4f} deg, phi_o = {s['phi_o']:.6g}, chi_o = {s['chi_o']:.6g}",
+        f"  layer: fixed top ({s['top']}) at h = {s['h']:.6g} d holding M = {s['M']:.6g} (M/phi_o = "
+        f"{s['M'] / s['phi_o']:.6g} d), beta d = {s['beta']:g}",
+        f"  base: T = {s['T_base']:.6g} g d, phi = {s['phi_base']:.6g}, chi = {s['chi_base']:.6g}",
+        f"  T_max = {s['T_max']:.6g} g d at y = {s['y_T_max']:.4g} d; T at the top {s['T_top']:.6g} g d, heat "
+        f"through the top {s['top_heat_flux']:.3g}",
+        f"  flow rate Q = {s['flow_rate']:.6g} d^2 (g d)^(1/2), mean velocity {s['mean_velocity']:.6g} (g d)^(1/2), "
+        f"Froude {s['froude']:.4g}",
+        f"  {s['n_elements']} elements of degree {s['order']}, top element {s['mesh']['top_size']:g} d{stop}; on a "
+        f"top element of {refined:g} d: "
+        + (moved or str(s["mesh_dependence"].get("refined"))),
+        "  (the fixed top has no mesh-independent solution: docs/derivations.md, \"The paper's fixed top\")",
     ]
 
 
@@ -168,7 +196,7 @@ def command_solve(args) -> int:
             path = write_json(no_flow_report(exc, **context), outdir / "summary.json")
             print(f"fem-chute: {files_line([path])}", file=sys.stderr)
         return report_no_flow(args, exc, **context)
-    report = {**solution.summary(), "scene": scene.to_dict()}
+    report = {"top": scene.top, **solution.summary(), "scene": scene.to_dict()}
     lines = solution_lines(report)
     if outdir is not None:
         data = ProfileData.from_solution(solution)
@@ -185,9 +213,10 @@ def command_solve(args) -> int:
 
 def scene_title(summary: dict) -> str:
     scene = summary["scene"]
+    top = "" if scene.get("top", "free") == "free" else f", fixed top: {scene['top']}"
     return (f"{scene['model']}, e_n = {scene['e_n']:g}, e_t = {scene['e_t']:g}, {scene['pair']}: "
             f"phi_o = {summary['phi_o']:.4g}, theta = {summary['theta_deg']:.3f} deg, h = {summary['h']:.4g} d, "
-            f"beta d = {summary['beta']:g}")
+            f"beta d = {summary['beta']:g}{top}")
 
 
 def command_export(args) -> int:

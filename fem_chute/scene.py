@@ -16,6 +16,8 @@ from .physics.material import Material
 
 QUANTITIES = ("T_base", "T_max", "chi_base", "flow_rate")
 FORMULATIONS = ("mixed", "condensed")
+#: the top of the layer: a free surface, or the paper's fixed top at y = h (``solvers.fixed_top``)
+TOPS = ("free", "fixed-zero-temperature", "fixed-zero-flux")
 
 
 @dataclass(frozen=True)
@@ -50,6 +52,13 @@ class Scene:
         balance is L2-projected. 'condensed': T is the only field and chi follows
         from the momentum balance exactly at each quadrature point (nodal values then
         superconverge at order 2p; see ``fem.condensed``).
+    top : {'free', 'fixed-zero-temperature', 'fixed-zero-flux'}
+        'free' (default): the layer is its hold-up M = phi_o h and ends in a free surface. The
+        others: the paper's fixed top at y = h with T(h) = 0 or zero heat flux, both with
+        P(h) = 0 (``solvers.fixed_top``), a problem without a mesh-independent solution: it is
+        solved on the paper's resolution, with the change on a finer top as its error
+        estimate; ``rtol``, ``order``, ``mesh``, ``quantities`` and ``formulation`` apply to
+        the free surface only.
     """
 
     model: str = "partially-rough"
@@ -65,6 +74,7 @@ class Scene:
     mesh: str | None = None
     quantities: tuple[str, ...] = QUANTITIES
     formulation: str = "mixed"
+    top: str = "free"
 
     def __post_init__(self):
         if self.phi_o is not None and self.theta_deg is not None:
@@ -98,6 +108,11 @@ class Scene:
             raise InvalidInputError(f"formulation must be one of {', '.join(FORMULATIONS)}, got {self.formulation!r}")
         if self.mesh is not None and not isinstance(self.mesh, str):
             raise InvalidInputError(f"mesh must be a file path, got {self.mesh!r}")
+        if self.top not in TOPS:
+            raise InvalidInputError(f"top must be one of {', '.join(TOPS)}, got {self.top!r}")
+        if self.top != "free" and self.mesh is not None:
+            raise InvalidInputError(f"a mesh file is for the free-surface model; top = {self.top!r} builds its own "
+                                    "mesh (fem_chute.solvers.fixed_top)")
 
     @cached_property
     def material(self) -> Material:

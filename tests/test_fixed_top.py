@@ -11,16 +11,20 @@ M_stop/phi_c, and its flow at h = 40 d is the free-surface flow of the same hold
 zero-temperature top does not flow there.
 """
 
+import json
+
 import numpy as np
 import pytest
 
-from fem_chute.errors import BelowHStop, InvalidInputError
-from fem_chute.fem.fixed_top import DILUTE_FLOOR, FixedTopEquations, FixedTopParameters, height_point_coefficients
+from fem_chute import solve
+from fem_chute.cli import EXIT_NO_FLOW, EXIT_OK, main
+from fem_chute.errors import InvalidInputError
+from fem_chute.fem.fixed_top import DILUTE_FLOOR, FIXED_TOPS, FixedTopEquations, FixedTopParameters, height_point_coefficients
 from fem_chute.fem.mesh import layer_mesh
 from fem_chute.fem.space import LayerSpace
 from fem_chute.physics.hstop import dense_limit_hstop
 from fem_chute.physics.material import Material
-from fem_chute.scene import Scene
+from fem_chute.scene import TOPS, Scene
 from fem_chute.solvers import fixed_top
 from fem_chute.solvers.layer import bulk_of, solve as solve_free
 from fem_chute.solvers.newton import newton
@@ -142,8 +146,18 @@ def test_invalid_top_and_mesh_are_refused():
         fixed_top.fixed_top_solutions(FIG10, "lid", [fixed_top.DEFAULT_MESH])
 
 
+def test_scene_top_is_validated_and_round_trips():
+    assert TOPS == ("free",) + FIXED_TOPS and Scene().top == "free"
+    with pytest.raises(InvalidInputError, match="top must be one of"):
+        Scene(top="lid")
+    with pytest.raises(InvalidInputError, match="mesh file is for the free-surface model"):
+        Scene(top="fixed-zero-flux", mesh="meshes/uniform_32.vtu")
+    scene = FIG10.with_changes(top="fixed-zero-temperature")
+    assert Scene.from_dict(scene.to_dict()) == scene
+
+
 def test_zero_flux_top_at_fig10_is_the_free_surface_flow_of_its_own_hold_up():
-    solution = fixed_top.solve(FIG10, "fixed-zero-flux")
+    solution = solve(FIG10.with_changes(top="fixed-zero-flux"))              # fem_chute.solve dispatches on top
     stop = dense_limit_hstop(MATERIAL, STATE, 1.0)
     # as T -> 0 the layer compacts to phi_c and fills the fixed height: h_stop = M_stop/phi_c (39.7319 d)
     assert abs(solution.h_stop_of_mesh - stop.compacted_thickness) < 2e-3
@@ -152,21 +166,26 @@ def test_zero_flux_top_at_fig10_is_the_free_surface_flow_of_its_own_hold_up():
     free = solve_free(FIG10.with_changes(h=solution.M / solution.phi_o))      # same mass, free surface
     for name in ("T_max", "T_base", "flow_rate"):
         assert abs(getattr(solution, name) / getattr(free, name) - 1) < 5e-3, name
-    summary = solution.summary()
-    assert summary["top"] == "fixed-zero-flux" and summary["formulation"] == "fixed-top"
-    assert summary["mesh_dependence"]["top_sizes"] == [0.01, 0.001]
-    assert set(summary["mesh_dependence"]["relative_change"]) >= {"T_base", "T_max", "flow_rate"}
 
 
-def test_zero_temperature_top_does_not_flow_at_fig10():
-    with pytest.raises(BelowHStop) as caught:
-        fixed_top.solve(FIG10, "fixed-zero-temperature")
-    details = caught.value.details
-    assert details["kind"] == "fixed_top" and details["h_stop"] > 41.0 and details["top_size"] == 0.01
+def test_cli_fixed_top_json_carries_top_and_mesh_dependence(capsys):
+    code = main(["solve", "--e-n", "0.8", "--h", "40", "--beta", "1", "--top", "fixed-zero-flux", "--json"])
+    data = json.loads(capsys.readouterr().out)
+    assert code == EXIT_OK and data["top"] == "fixed-zero-flux" and data["formulation"] == "fixed-top"
+    assert data["mesh_dependence"]["top_sizes"] == [0.01, 0.001] and data["scene"]["top"] == "fixed-zero-flux"
+    assert {"T_base", "T_max", "flow_rate", "M"} <= set(data["mesh_dependence"]["relative_change"])
+
+
+def test_zero_temperature_top_does_not_flow_at_fig10(capsys):
+    code = main(["solve", "--e-n", "0.8", "--h", "40", "--beta", "1", "--top", "fixed-zero-temperature", "--json"])
+    data = json.loads(capsys.readouterr().out)
+    assert code == EXIT_NO_FLOW and data["reason"] == "below_h_stop" and data["details"]["kind"] == "fixed_top"
+    assert data["details"]["h_stop"] > 41.0 and data["details"]["top_size"] == 0.01
 
 
 def test_zero_temperature_top_balances_energy_with_the_heat_through_the_top():
     solution = fixed_top.solve(FIG10.with_changes(h=100.0), "fixed-zero-temperature")
+    assert solution.top == "fixed-zero-temperature"
     checks = solution.verification
     assert solution.T_top == 0.0 and solution.top_heat_flux > 0.0
     assert checks["energy_balance"] < 1e-10

@@ -136,7 +136,7 @@ def reference_solution(scene: Scene, state, top: str, mesh: FixedTopMesh,
     the free-surface flow of height h_ref (``solvers.layer``), from that flow."""
     from .layer import solve as solve_free
 
-    free = solve_free(scene.with_changes(h=h_ref, rtol=1e-6))
+    free = solve_free(scene.with_changes(h=h_ref, rtol=1e-6, top="free"))
     height = free.surface_height
     equations = FixedTopEquations(mesh.space(state, height, scene.beta), _scene_parameters(scene, state, top, height))
     guess = free_surface_guess(equations, free, state.delta / state.alpha)
@@ -407,15 +407,16 @@ def package(scene: Scene, top: str, record: dict, refined: dict | None, iteratio
     return solution
 
 
-def solve(scene: Scene, top: str, *, mesh: FixedTopMesh = DEFAULT_MESH, max_seconds: float | None = None,
-          progress=None) -> FixedTopSolution:
-    """The fixed-top solution of ``scene`` on ``mesh``, with its change on a mesh whose top
-    element is REFINED_BY times smaller as its error estimate.
+def solve(scene: Scene, top: str | None = None, *, mesh: FixedTopMesh = DEFAULT_MESH,
+          max_seconds: float | None = None, progress=None) -> FixedTopSolution:
+    """The fixed-top solution of ``scene`` (top: ``scene.top`` unless given) on ``mesh``, with its
+    change on a mesh whose top element is REFINED_BY times smaller as its error estimate.
 
     Raises BelowHStop (kind 'fixed_top', with the mesh's h_stop) where the branch of flowing
     states on ``mesh`` ends before scene.h, NoBoundaryLayer, ConvergenceError.
     ``progress(k, n_elements, top_size)`` is called after each of the two meshes.
     """
+    top = scene.top if top is None else top
     meshes = [mesh, replace(mesh, top_size=mesh.top_size / REFINED_BY)]
     counter = iter(range(len(meshes)))
     report = None if progress is None else (

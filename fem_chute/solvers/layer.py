@@ -953,6 +953,9 @@ def solve(scene: Scene, *, max_seconds: float | None = None, progress=None,
     and/or beta) to continue from first; without it the result does not depend on
     any earlier call.
     """
+    if isinstance(scene, Scene) and scene.top != "free":       # the paper's fixed top (issue 14)
+        from .fixed_top import solve as solve_fixed_top
+        return solve_fixed_top(scene, max_seconds=max_seconds)
     if not isinstance(scene, Scene):
         raise InvalidInputError(f"solve() needs a Scene, got {type(scene).__name__} {scene!r}")
     if max_seconds is not None:
