@@ -139,8 +139,9 @@ def quick_note(quick: bool, what: str = "coarser grids") -> str:
     return f" [quick: {what}]" if quick else ""
 
 
-def main(compute, make_figures, name: str) -> None:
-    """Command line of a validation script: compute, write figures and a JSON summary."""
+def main(compute, make_figures, name: str) -> dict:
+    """Command line of a validation script: compute, write figures and a JSON summary; returns
+    the results."""
     parser = argparse.ArgumentParser(prog=f"python3 -m validation.{name}")
     parser.add_argument("--quick", action="store_true", help="the fast subset (as in the test suite)")
     parser.add_argument("--output", default=f"validation/output/{name}", help="folder for figures and JSON")
@@ -155,3 +156,4 @@ def main(compute, make_figures, name: str) -> None:
           f"in {time.perf_counter() - start:.1f} s; output in {outdir}/")
     for c in failed:
         print(f"  FAILED: {c}")
+    return results

@@ -63,10 +63,14 @@ def solve(scene: Scene, *, max_seconds: float | None = None, progress=None,
     ``progress(cycle, n_elements, worst)`` is called after each adaptive cycle.
     ``start``: a solution of a nearby scene (same material and inclination, other h
     and/or beta) to continue from first; without it the result does not depend on
-    any earlier call.
+    any earlier call. A scene with a fixed top (``scene.top`` other than 'free') is solved by
+    ``solvers.fixed_top``: the paper's condition at y = h, on the paper's spacing.
     """
     if not isinstance(scene, Scene):
         raise InvalidInputError(f"solve() needs a Scene, got {type(scene).__name__} {scene!r}")
+    if scene.top != "free":
+        from .fixed_top import solve as solve_fixed_top
+        return solve_fixed_top(scene, max_seconds=max_seconds)
     if max_seconds is not None:
         max_seconds = check_range("max_seconds", max_seconds, 0.0, np.inf, unit="s")
     started = time.perf_counter()
