@@ -33,7 +33,7 @@ from .io.plots import describe_scene, plot_existence_map, plot_hstop_curves, plo
 from .io.scenefile import read_scene_file, write_scene_file
 from .physics.base import BASE_CONDITIONS
 from .physics.models import PARTICLE_MODELS
-from .physics.pair import PAIR_FUNCTIONS
+from .physics.pair import PAIR_FUNCTIONS, pair_label
 from .scene import Scene, bulk_for
 from .solvers.layer import solve
 from .suite import NO_RUN_ALL
@@ -206,7 +206,7 @@ def command_solve(args) -> int:
 
 def scene_title(summary: dict) -> str:
     scene = summary["scene"]
-    return (f"{scene['model']}, e_n = {scene['e_n']:g}, e_t = {scene['e_t']:g}, {scene['pair']}: "
+    return (f"{scene['model']}, e_n = {scene['e_n']:g}, e_t = {scene['e_t']:g}, {pair_label(scene['pair'])}: "
             f"phi_o = {summary['phi_o']:.4g}, theta = {summary['theta_deg']:.3f} deg, h = {summary['h']:.4g} d, "
             f"beta d = {summary['beta']:g}")
 
@@ -248,7 +248,7 @@ def command_hstop(args) -> int:
             raise InvalidInputError("--A-d2 belongs to the simplified model: add --simplified")
         scene = scene_from_args(args)
         record = hstop_record(scene, args.method)
-        what = (f"complete model, {scene.model}, e_n = {scene.e_n:g}, e_t = {scene.e_t:g}, {scene.pair}, "
+        what = (f"complete model, {scene.model}, e_n = {scene.e_n:g}, e_t = {scene.e_t:g}, {pair_label(scene.pair)}, "
                 f"theta = {record['theta_deg']:.4f} deg (phi_o = {record['phi_o']:.6g}), beta d = {scene.beta:g}")
     lines = [f"h_stop = {record['h_stop']:.10g} d  ({what})", f"  method: {record['method']}"]
     if args.method == "continuation" and record["closed_form"] == record["closed_form"]:   # not nan

@@ -6,7 +6,7 @@ angles in degrees.
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, fields, replace
+from dataclasses import dataclass, fields, replace
 from functools import cached_property
 
 import numpy as np
@@ -15,6 +15,7 @@ from .errors import InvalidInputError, check_range
 from .physics.base import BASE_CONDITIONS, BaseCondition, base_condition
 from .physics.bulk import BulkState, bulk_of
 from .physics.material import Material
+from .physics.pair import pair_spec
 
 QUANTITIES = ("T_base", "T_max", "chi_base", "flow_rate")
 FORMULATIONS = ("mixed", "condensed")
@@ -27,7 +28,9 @@ class Scene:
     Parameters
     ----------
     model, e_n, e_t, pair
-        The material (see :class:`fem_chute.physics.material.Material`).
+        The material (see :class:`fem_chute.physics.material.Material`); ``pair`` is a name, a
+        table {'name': 'torquato', 'phi_c': 0.66} of a registered pair function with other
+        parameters, or a :class:`~fem_chute.physics.pair.PairFunction`.
     phi_o : float, optional
         Bulk volume fraction in (0, 0.64); the inclination follows from (3.11).
     theta_deg : float, optional
@@ -80,6 +83,9 @@ class Scene:
         if self.theta_deg is not None:
             object.__setattr__(self, "theta_deg", check_range("theta_deg", self.theta_deg, 0.0, 90.0, unit="deg"))
         material = self.material  # validates model, e_n, e_t, pair
+        # a name for a pair function with its default parameters, else the object itself (hashable)
+        spec = pair_spec(material.pair)
+        object.__setattr__(self, "pair", spec if isinstance(spec, str) else material.pair)
         if self.phi_o is not None:
             object.__setattr__(self, "phi_o", material.check_density(self.phi_o))
         object.__setattr__(self, "h", check_range("h", self.h, 0.01, 1e6, low_open=False, high_open=False, unit="d"))
@@ -118,8 +124,13 @@ class Scene:
         return base_condition(self.base, **{f.name: getattr(self, f.name) for f in fields(self)})
 
     def to_dict(self) -> dict:
-        """Plain data, omitting unset optional entries (round-trips through ``from_dict``)."""
-        data = asdict(self)
+        """Plain data, omitting unset optional entries (round-trips through ``from_dict``). The pair
+        function is its name, or a table {'name': ..., parameter: value} for other parameters
+        (``physics.pair.pair_spec``); a pair function of a class not registered with
+        ``physics.pair.register_pair`` stays the object itself (it round-trips within a process and
+        to worker processes, not through files)."""
+        data = {f.name: getattr(self, f.name) for f in fields(self)}
+        data["pair"] = pair_spec(self.material.pair)
         data["quantities"] = list(self.quantities)
         return {k: v for k, v in data.items() if v is not None}
 

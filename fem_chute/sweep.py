@@ -49,6 +49,7 @@ from tqdm import tqdm
 
 from .errors import ConvergenceError, InvalidInputError, NoSteadyFlow
 from .physics.hstop import dense_limit_hstop, simplified_hstop
+from .physics.pair import pair_label
 from .solvers.hstop import complete_hstop, simplified_hstop_continuation
 from .results import LayerSolution
 from .scene import Scene, bulk_for
@@ -147,7 +148,7 @@ def hstop_record(scene: Scene, method: str = "continuation") -> dict:
         raise InvalidInputError(f"h_stop method must be one of {', '.join(HSTOP_METHODS)}, got {method!r}")
     state = bulk_for(scene)
     common = {"theta_deg": state.theta_deg, "phi_o": state.phi_o, "beta": scene.beta, "e_n": scene.e_n,
-              "e_t": scene.e_t, "particle_model": scene.material.model.name, "pair": scene.material.pair.name,
+              "e_t": scene.e_t, "particle_model": scene.material.model.name, "pair": pair_label(scene.material.pair),
               "boundary_layer_exists": bool(state.boundary_layer_exists), "R_c": state.R_c}
     if method == "continuation":
         result = complete_hstop(scene.material, phi_o=state.phi_o, beta=scene.base_condition)

@@ -32,7 +32,7 @@ def bulk(material):
 
 
 # -- pointwise: pair functions, rheology, density inversion ----------------------------------------------
-@pytest.mark.parametrize("pair", [Torquato(), CarnahanStarling(), Torquato(phi_c_value=0.66)], ids=lambda p: p.name)
+@pytest.mark.parametrize("pair", [Torquato(), CarnahanStarling(), Torquato(phi_c=0.66)], ids=lambda p: p.name)
 def test_scalar_forms_equal_the_pair_functions(pair):
     forms = pair.scalar_forms()
     phi = np.linspace(1e-6, 0.99 * pair.phi_c, 200)

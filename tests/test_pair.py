@@ -1,4 +1,7 @@
-"""Pair distribution functions (2.6), (2.7): values, inverses, derivatives, plug-in protocol."""
+"""Pair distribution functions (2.6), (2.7): values, inverses, derivatives, plug-in protocol, and a
+pair function as plain data in scenes, files and sweeps."""
+
+from dataclasses import dataclass
 
 import numpy as np
 import pytest
@@ -74,3 +77,92 @@ def test_a_user_pair_function_plugs_in_without_touching_the_solver():
     assert isinstance(pair, PairFunction)
     state = bulk_state(Material("partially-rough", 0.7, 1.0, pair), phi_o=0.6)
     assert 0 < state.theta_deg < 45 and state.chi_o == pytest.approx(float(pair.chi(0.6)))
+
+
+# --- a pair function in scenes, files, sweeps and reports ------------------------------------------------------
+
+def test_a_reparametrised_torquato_round_trips_and_is_reported_with_its_parameters(tmp_path):
+    from concurrent.futures import ThreadPoolExecutor
+
+    from fem_chute.io.scenefile import read_scene_file, write_scene_file
+    from fem_chute.physics.pair import pair_label
+    from fem_chute.scene import Scene
+    from fem_chute.sweep import hstop_record, sweep
+
+    scene = Scene(pair=Torquato(phi_c=0.66), h=200.0)
+    assert scene.to_dict()["pair"] == {"name": "torquato", "phi_c": 0.66}
+    assert Scene.from_dict(scene.to_dict()) == scene and Scene(pair={"name": "torquato", "phi_c": 0.66}, h=200.0) == scene
+    assert Scene(pair=Torquato()).to_dict()["pair"] == "torquato" and Scene(pair=Torquato()) == Scene()
+    assert scene.material.describe()["pair"] == {"name": "torquato", "phi_c": 0.66}
+    assert pair_label(scene.material.pair) == "torquato(phi_c=0.66)"
+    path = write_scene_file(tmp_path / "s.toml", scene)
+    assert read_scene_file(path).scene == scene
+    with ThreadPoolExecutor(2) as pool:
+        result = sweep(scene, [{"h": 150.0}, {"h": 200.0}], executor=pool)
+    assert result.counts() == {"flowing": 2}
+    assert result.records[1]["chi_o"] == pytest.approx(float(Torquato(phi_c=0.66).chi(0.6)), rel=1e-12)
+    record = hstop_record(scene)          # the continuation solves the re-parametrised material too
+    assert record["pair"] == "torquato(phi_c=0.66)"
+    assert record["h_stop"] == pytest.approx(record["closed_form"], rel=1e-8)
+    assert record["h_stop"] != pytest.approx(hstop_record(Scene())["h_stop"], rel=1e-3)
+
+
+@dataclass(frozen=True)
+class Shifted:
+    """A user's pair function as a frozen dataclass: Torquato's form with its own constant."""
+
+    name: str = "shifted"
+    phi_c: float = 0.64
+    c: float = 0.9
+    chi_0 = property(lambda self: self.c / self.phi_c)
+
+    def chi(self, phi):
+        return self.c / (self.phi_c - np.asarray(phi, dtype=float))
+
+    def dchi_dphi(self, phi):
+        return self.c / (self.phi_c - np.asarray(phi, dtype=float)) ** 2
+
+    def phi(self, chi):
+        return self.phi_c - self.c / np.asarray(chi, dtype=float)
+
+    def dphi_dchi(self, chi):
+        return self.c / np.asarray(chi, dtype=float) ** 2
+
+
+def test_a_user_pair_function_round_trips_in_process_and_registered_through_files(tmp_path, monkeypatch):
+    from concurrent.futures import ThreadPoolExecutor
+
+    from fem_chute.errors import InvalidInputError
+    from fem_chute.io.jsonio import dumps
+    from fem_chute.io.scenefile import read_scene_file, write_scene_file
+    from fem_chute.physics import pair as pairs
+    from fem_chute.scene import Scene
+    from fem_chute.sweep import sweep
+
+    for user in (Shifted(c=0.95), MaAhmadi()):         # a dataclass and a plain class, unregistered
+        scene = Scene(pair=user, h=200.0)
+        assert Scene.from_dict(scene.to_dict()) == scene and scene.to_dict()["pair"] is user
+        assert scene.material.describe()["pair"] == user.name and user.name in dumps(scene.to_dict())
+        with pytest.raises(InvalidInputError, match="register_pair"):
+            write_scene_file(tmp_path / "s.toml", scene)
+    with ThreadPoolExecutor(1) as pool:
+        assert sweep(Scene(pair=Shifted(c=0.95), h=200.0), [{"h": 200.0}], executor=pool).counts() == {"flowing": 1}
+    monkeypatch.setattr(pairs, "PAIR_FAMILIES", dict(pairs.PAIR_FAMILIES))
+    monkeypatch.setattr(pairs, "PAIR_FUNCTIONS", dict(pairs.PAIR_FUNCTIONS))
+    pairs.register_pair(Shifted)
+    scene = Scene(pair=Shifted(c=0.95))
+    assert scene.to_dict()["pair"] == {"name": "shifted", "c": 0.95}
+    assert read_scene_file(write_scene_file(tmp_path / "s.toml", scene)).scene == scene
+
+
+@pytest.mark.parametrize("spec, message", [
+    ({"name": "torquato", "phi_cc": 0.6}, r"unknown parameter\(s\) \['phi_cc'\]"),
+    ({"name": "nobody"}, "a pair table needs name"),
+    ({"name": "torquato", "phi_f": 0.7}, "needs phi_f < phi_c"),
+    ({"name": "torquato", "phi_c": 1.2}, "phi_c = 1.2 is outside"),
+])
+def test_bad_pair_tables_are_invalid_input(spec, message):
+    from fem_chute.errors import InvalidInputError
+    from fem_chute.scene import Scene
+    with pytest.raises(InvalidInputError, match=message):
+        Scene(pair=spec)

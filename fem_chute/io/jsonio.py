@@ -9,6 +9,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ..physics.pair import PairFunction, pair_label
+
 
 def plain(obj):
     """Recursively convert numpy scalars/arrays and dataclasses to JSON-ready Python objects.
@@ -31,6 +33,8 @@ def plain(obj):
     if isinstance(obj, (np.floating, float)):
         x = float(obj)
         return x if math.isfinite(x) else None
+    if isinstance(obj, PairFunction):       # of an unregistered class (``Scene.to_dict`` keeps it)
+        return pair_label(obj)
     return obj
 
 

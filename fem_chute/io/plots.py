@@ -20,6 +20,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.ticker import FuncFormatter
 
+from ..physics.pair import pair_label
 from .export import ProfileData
 
 AXIS_LABELS = {
@@ -114,7 +115,8 @@ def describe_scene(scene: dict, varied: Sequence[str] = (), leave_out: Sequence[
     second line 'e_n = 0.8, e_t = 1, phi_o = 0.6, h = 40 d; beta d varied' (``scene`` as from
     ``Scene.to_dict()``; ``varied``: the swept parameters; ``leave_out``: entries that do not matter)."""
     model = scene.get("model", "partially-rough")
-    material = f"{MODEL_NAMES.get(model, model)} spheres, {PAIR_NAMES.get(scene.get('pair'), scene.get('pair'))}"
+    pair = pair_label(scene.get("pair", "torquato"))
+    material = f"{MODEL_NAMES.get(model, model)} spheres, {PAIR_NAMES.get(pair, pair)}"
     # the bulk state is given by phi_o or theta_deg: a swept one makes the other moot
     moot = {"phi_o": "theta_deg", "theta_deg": "phi_o"}
     leave_out = set(leave_out) | {moot[name] for name in varied if name in moot}

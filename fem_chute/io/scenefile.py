@@ -93,6 +93,10 @@ def write_scene_file(path: str | os.PathLike, scene: Scene, sweep: dict | None =
     """
     path = Path(path)
     data = scene.to_dict()
+    if not isinstance(data["pair"], (str, dict)):
+        raise InvalidInputError(f"the scene's pair function ({type(data['pair']).__name__}) has no name a scene file "
+                                "can hold: make its class a frozen dataclass and register it with "
+                                "fem_chute.physics.pair.register_pair")
     if "mesh" in data and not os.path.isabs(data["mesh"]):
         data["mesh"] = os.path.relpath(os.path.abspath(data["mesh"]), os.path.abspath(path.parent))
     if sweep:

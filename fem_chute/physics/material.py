@@ -9,7 +9,7 @@ import numpy as np
 
 from ..errors import check_range
 from .models import LaurentCoefficient, ParticleModel, particle_model
-from .pair import PHI_RCP, PairFunction, pair_function
+from .pair import PHI_RCP, PairFunction, pair_function, pair_label, pair_spec
 
 
 @dataclass(frozen=True)
@@ -80,6 +80,9 @@ class Material:
         return check_range(name, phi, 0.0, self.phi_max)
 
     def describe(self) -> dict:
-        """Plain-data description (for JSON and TOML)."""
-        return {"model": self.model.name, "e_n": self.e_n, "e_t": self.e_t, "pair": self.pair.name}
+        """Plain-data description (for JSON and TOML); the pair as in ``Scene.to_dict``, or by its
+        name where its class is not registered (``physics.pair.register_pair``)."""
+        pair = pair_spec(self.pair)
+        return {"model": self.model.name, "e_n": self.e_n, "e_t": self.e_t,
+                "pair": pair if isinstance(pair, (str, dict)) else pair_label(self.pair)}
 

@@ -17,10 +17,12 @@ Volume fraction phi is dimensionless; chi is dimensionless.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from typing import Callable, Protocol, runtime_checkable
 
 import numpy as np
+
+from ..errors import InvalidInputError, check_range
 
 #: random close packing used by Torquato's closure (eq. 2.7)
 PHI_RCP = 0.64
@@ -154,57 +156,117 @@ class Torquato:
     chi = chi_f (phi_c - phi_f) / (phi_c - phi), chi_f the Carnahan--Starling
     value at phi_f; it inverts in closed form, phi = phi_c - c_T / chi with
     c_T = chi_f (phi_c - phi_f). As in the paper it is used at all densities,
-    so chi(0) = c_T / phi_c = 1.334, not 1.
+    so chi(0) = c_T / phi_c = 1.334, not 1. ``phi_c`` (random close packing, 0.64) and
+    ``phi_f`` (freezing, 0.49) are its parameters: 0 < phi_f < phi_c <= 1.
     """
 
     name: str = "torquato"
-    phi_c_value: float = PHI_RCP
+    phi_c: float = PHI_RCP
     phi_f: float = PHI_FREEZE
 
-    @property
-    def phi_c(self) -> float:
-        return self.phi_c_value
+    def __post_init__(self):
+        object.__setattr__(self, "phi_c", check_range("phi_c", self.phi_c, 0.0, 1.0, high_open=False))
+        object.__setattr__(self, "phi_f", check_range("phi_f", self.phi_f, 0.0, 1.0))
+        if not self.phi_f < self.phi_c:
+            raise InvalidInputError(f"Torquato's pair function needs phi_f < phi_c, got phi_f = {self.phi_f!r} "
+                                    f">= phi_c = {self.phi_c!r}")
 
     @property
     def c_T(self) -> float:
         chi_f = (2.0 - self.phi_f) / (2.0 * (1.0 - self.phi_f) ** 3)
-        return chi_f * (self.phi_c_value - self.phi_f)
+        return chi_f * (self.phi_c - self.phi_f)
 
     @property
     def chi_0(self) -> float:
-        return self.c_T / self.phi_c_value
+        return self.c_T / self.phi_c
 
     def chi(self, phi):
-        return self.c_T / (self.phi_c_value - np.asarray(phi, dtype=float))
+        return self.c_T / (self.phi_c - np.asarray(phi, dtype=float))
 
     def dchi_dphi(self, phi):
-        return self.c_T / (self.phi_c_value - np.asarray(phi, dtype=float)) ** 2
+        return self.c_T / (self.phi_c - np.asarray(phi, dtype=float)) ** 2
 
     def phi(self, chi):
-        return self.phi_c_value - self.c_T / np.asarray(chi, dtype=float)
+        return self.phi_c - self.c_T / np.asarray(chi, dtype=float)
 
     def dphi_dchi(self, chi):
         return self.c_T / np.asarray(chi, dtype=float) ** 2
 
     def scalar_forms(self) -> ScalarForms:
-        return ScalarForms(_torquato_chi, _torquato_phi, (self.phi_c_value, self.c_T))
+        return ScalarForms(_torquato_chi, _torquato_phi, (self.phi_c, self.c_T))
 
 
-PAIR_FUNCTIONS = {"torquato": Torquato(), "carnahan-starling": CarnahanStarling()}
+#: pair functions by name, each with its default parameters
+PAIR_FUNCTIONS: dict[str, PairFunction] = {}
+#: the classes of the named pair functions (frozen dataclasses), by name
+PAIR_FAMILIES: dict[str, type] = {}
 
 
-def pair_function(name_or_object) -> PairFunction:
-    """Return a pair function from its name ('torquato', 'carnahan-starling') or itself."""
-    from ..errors import InvalidInputError
+def register_pair(cls: type) -> type:
+    """Class decorator: make a pair function, a frozen dataclass whose fields (``name`` apart)
+    are its parameters, known by its default ``name``. A scene then holds it as plain data -
+    the name for the default parameters, ``{name = "...", parameter = value}`` otherwise - in
+    ``Scene.to_dict``, scene files, sweeps and JSON."""
+    default = cls()
+    PAIR_FAMILIES[default.name] = cls
+    PAIR_FUNCTIONS[default.name] = default
+    return cls
 
-    if isinstance(name_or_object, str):
+
+register_pair(Torquato)
+register_pair(CarnahanStarling)
+
+
+def _parameters(pair) -> dict | None:
+    """The parameters of a registered pair function that differ from its defaults ({} for none),
+    or None if ``pair`` is not an instance of a registered class under its default name."""
+    family = PAIR_FAMILIES.get(getattr(pair, "name", None))
+    if family is None or type(pair) is not family:
+        return None
+    return {f.name: getattr(pair, f.name) for f in fields(pair)
+            if f.name != "name" and getattr(pair, f.name) != f.default}
+
+
+def pair_spec(pair):
+    """What a scene holds for a pair function: its name (default parameters), a table
+    {'name': ..., parameter: value} (other parameters) or, for a pair function of an
+    unregistered class, the object itself (round-trips within a process, not through files)."""
+    parameters = _parameters(pair)
+    if parameters is None:
+        return pair
+    return {"name": pair.name, **parameters} if parameters else pair.name
+
+
+def pair_label(pair) -> str:
+    """A short text naming a pair function, a name or a table of ``pair_spec``:
+    'torquato', 'torquato(phi_c=0.66)'."""
+    spec = pair_spec(pair) if not isinstance(pair, (str, dict)) else pair
+    if isinstance(spec, str):
+        return spec
+    if isinstance(spec, dict):
+        return f"{spec.get('name')}({', '.join(f'{k}={v!r}' for k, v in spec.items() if k != 'name')})"
+    return str(getattr(spec, "name", type(spec).__name__))
+
+
+def pair_function(spec) -> PairFunction:
+    """A pair function from its name ('torquato', 'carnahan-starling'), a table {'name': ...,
+    parameter: value} (``pair_spec``) or itself."""
+    if isinstance(spec, str):
         try:
-            return PAIR_FUNCTIONS[name_or_object.lower()]
+            return PAIR_FUNCTIONS[spec.lower()]
         except KeyError:
-            raise InvalidInputError(
-                f"unknown pair function {name_or_object!r}; valid: {', '.join(PAIR_FUNCTIONS)}") from None
-    if isinstance(name_or_object, PairFunction):
-        return name_or_object
-    raise InvalidInputError(
-        f"pair must be a name ({', '.join(PAIR_FUNCTIONS)}) or a PairFunction, got {name_or_object!r}")
-
+            raise InvalidInputError(f"unknown pair function {spec!r}; valid: {', '.join(PAIR_FUNCTIONS)}") from None
+    if isinstance(spec, dict):
+        family = PAIR_FAMILIES.get(spec.get("name"))
+        if family is None:
+            raise InvalidInputError(f"a pair table needs name = one of {', '.join(PAIR_FAMILIES)}, got {spec!r}")
+        allowed = [f.name for f in fields(family) if f.name != "name"]
+        unknown = sorted(set(spec) - {"name", *allowed})
+        if unknown:
+            raise InvalidInputError(f"unknown parameter(s) {unknown} of the pair function {spec['name']!r}; "
+                                    f"valid: {', '.join(allowed)}")
+        return family(**spec)
+    if isinstance(spec, PairFunction):
+        return spec
+    raise InvalidInputError(f"pair must be a name ({', '.join(PAIR_FUNCTIONS)}), a table {{name = ..., parameter = "
+                            f"value}} or a PairFunction, got {spec!r}")

@@ -188,7 +188,7 @@ def complete_hstop(material: Material, *, phi_o: float | None = None, theta: flo
     if beta_j is None or limit.G_c is None or not limit.Q_c > 0:
         return _end_of_branch(material, state, base, limit, started)
     stop = dense_limit_hstop(material, state, base)
-    scene = Scene(model=material.model.name, e_n=material.e_n, e_t=material.e_t, pair=material.pair.name,
+    scene = Scene(model=material.model.name, e_n=material.e_n, e_t=material.e_t, pair=material.pair,
                   phi_o=state.phi_o, h=2.0 * stop.h_stop, **base.scene_entries(), formulation="condensed",
                   order=order)
     s = setup(scene)
@@ -230,7 +230,7 @@ def _end_of_branch(material: Material, state, base: BaseCondition, limit, starte
     branch point).
     """
     thick_h = max(100.0, 40.0 * state.delta / state.alpha)
-    scene = Scene(model=material.model.name, e_n=material.e_n, e_t=material.e_t, pair=material.pair.name,
+    scene = Scene(model=material.model.name, e_n=material.e_n, e_t=material.e_t, pair=material.pair,
                   phi_o=state.phi_o, h=thick_h, **base.scene_entries(), order=3)
     s = setup(scene)
     space = LayerSpace(initial_mesh(s.scales, s.scene.mesh), scene.order)
