@@ -34,6 +34,8 @@ from .io.scenefile import read_scene_file, write_scene_file
 from .physics.base import BASE_CONDITIONS
 from .physics.models import PARTICLE_MODELS
 from .physics.pair import PAIR_FUNCTIONS, pair_label
+from .physics.validity import bulk_warnings
+from .results import warnings_summary
 from .scene import Scene, bulk_for
 from .solvers.layer import solve
 from .suite import NO_RUN_ALL
@@ -228,7 +230,7 @@ def command_export(args) -> int:
     report = {"status": "flowing", "output_files": {k: str(v) for k, v in files.items()},
               "n_points": int(data.profiles.y.size), "summary": data.summary}
     emit(args, report, [f"exported the profile ({data.profiles.y.size} points, h = {data.summary['h']:.6g} d)",
-                        files_line(files.values())])
+                        files_line(files.values()), *warning_lines(data.summary.get("warnings", ()))])
     return EXIT_OK
 
 
@@ -261,14 +263,17 @@ def command_hstop(args) -> int:
         if not record["boundary_layer_exists"]:
             lines.append(f"  note: R_c = {record['R_c']:.4g} <= 0: no bottom boundary layer, so a layer of this "
                          "material does not flow steadily at any height")
-    emit(args, record, lines)
+    emit(args, record, lines + warning_lines(record.get("warnings", ())))
     return EXIT_OK
 
 
 def command_bulk(args) -> int:
     scene = scene_from_args(args)
     state = bulk_for(scene)
-    lines = [f"bulk state: theta = {state.theta_deg:.4f} deg, phi_o = {state.phi_o:.6g}, "
+    warnings = warnings_summary(bulk_warnings(scene.material, state))
+    lines = [f"material: {scene.model}, e_n = {scene.e_n:g}, e_t = {scene.e_t:g}, pair function "
+             f"{pair_label(scene.pair)}",
+             f"bulk state: theta = {state.theta_deg:.4f} deg, phi_o = {state.phi_o:.6g}, "
              f"chi_o = {state.chi_o:.6g}, G = {state.G:.6g}",
              f"series (7.5): tan(theta_c) = {state.series.tan_theta_c:.6g}, "
              f"C1 = {state.series.C1:.6g}, C2 = {state.series.C2:.6g}"]
@@ -278,7 +283,8 @@ def command_bulk(args) -> int:
                      f"(delta = {state.delta:.4g} d)")
     else:
         lines.append(f"no bottom boundary layer: R_c = {state.R_c:.6g} <= 0 (no steady flow of a thick layer)")
-    emit(args, {"material": scene.material.describe(), **state.summary()}, lines)
+    emit(args, {"material": scene.material.describe(), **state.summary(), "warnings": warnings},
+         lines + warning_lines(warnings))
     return EXIT_OK
 
 

@@ -21,6 +21,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from .errors import InvalidInputError
+from .physics.validity import ResultWarning  # noqa: F401 - a result's warning (defined with its checks)
 from .scene import Scene
 
 if TYPE_CHECKING:
@@ -102,19 +103,6 @@ surface m = 0, where y is infinite, excluded); one array per entry of ``PROFILE_
 
 {_listing(PROFILE_FIELDS)}
 """
-
-
-@dataclass(frozen=True)
-class ResultWarning:
-    """A note that a result, correct as computed, lies where the theory or the model is doubtful:
-    ``code`` (a short identifier, e.g. 'dilute_bulk') and ``message`` (what and why, with the
-    numbers). A warning never changes a number."""
-
-    code: str
-    message: str
-
-    def as_dict(self) -> dict:
-        return {"code": self.code, "message": self.message}
 
 
 def warnings_summary(warnings) -> list[dict]:

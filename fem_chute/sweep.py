@@ -50,8 +50,9 @@ from tqdm import tqdm
 from .errors import ConvergenceError, InvalidInputError, NoSteadyFlow
 from .physics.hstop import dense_limit_hstop, simplified_hstop
 from .physics.pair import pair_label
+from .physics.validity import hstop_warnings
 from .solvers.hstop import complete_hstop, simplified_hstop_continuation
-from .results import LayerSolution
+from .results import LayerSolution, warnings_summary
 from .scene import Scene, bulk_for
 from .solvers.layer import solve
 
@@ -156,10 +157,11 @@ def hstop_record(scene: Scene, method: str = "continuation") -> dict:
         summary.pop("material", None)
         return {"status": "ok", **summary, **common}
     stop = dense_limit_hstop(scene.material, state, scene.base_condition)
+    warnings = hstop_warnings(stop.h_stop, scene.material, state, scene.material.pair.phi_c)
     return {"status": "ok", "model": "complete", "method": CLOSED_FORM_METHOD, "h_stop": stop.h_stop,
             "closed_form": stop.h_stop, "error_estimate": 0.0, "M_stop": stop.M_stop,
             "compacted_thickness": stop.compacted_thickness, "lambda": stop.lam, "k": stop.k, "Q_c": stop.Q_c,
-            "G_c": stop.G_c, **common}
+            "G_c": stop.G_c, **common, "warnings": warnings_summary(warnings)}
 
 
 def hstop_curve(base: Scene, name: str, values: Iterable[float], n: int = 60) -> list[tuple[float, float | None]]:
@@ -195,7 +197,17 @@ def simplified_hstop_record(A_d2: float, beta: float, method: str = "continuatio
         return {"status": "ok", **simplified_hstop_continuation(A_d2, beta).summary()}
     value = simplified_hstop(A_d2, beta)
     return {"status": "ok", "model": "simplified", "method": CLOSED_FORM_METHOD, "h_stop": value,
-            "closed_form": value, "error_estimate": 0.0, "A_d2": float(A_d2), "beta": float(beta)}
+            "closed_form": value, "error_estimate": 0.0, "A_d2": float(A_d2), "beta": float(beta),
+            "warnings": warnings_summary(hstop_warnings(value))}
+
+
+def fixed_parameters(kind: str, base: dict, point: dict) -> dict:
+    """The base scene's values of the parameters of ``kind`` that ``point`` leaves as they are, so that
+    every record, failed or not, says where it was computed (a point that gives phi_o or theta_deg
+    replaces both)."""
+    bulk = {"phi_o", "theta_deg"}
+    kept = [n for n in KINDS[kind] if n not in point and not (n in bulk and bulk & set(point))]
+    return {n: base[n] for n in kept if base.get(n) is not None}
 
 
 def evaluate_point(kind: str, base: dict, point: dict, max_seconds: float | None,
@@ -269,8 +281,17 @@ class SweepResult:
         with path.open("w", newline="", encoding="utf-8") as handle:
             writer = csv.DictWriter(handle, fieldnames=self.columns, restval="")
             writer.writeheader()
-            writer.writerows({k: ("" if v is None else v) for k, v in r.items()} for r in self.records)
+            writer.writerows({k: _cell(v) for k, v in r.items()} for r in self.records)
         return path
+
+
+def _cell(value):
+    """A CSV cell: empty for a missing value, the codes (';'-separated) for a list of warnings."""
+    if value is None:
+        return ""
+    if isinstance(value, list) and all(isinstance(w, dict) and "code" in w for w in value):
+        return ";".join(w["code"] for w in value)
+    return value
 
 
 def sweep(base: Scene, points: Sequence[Mapping], *, kind: str = "solve", executor: Executor | None = None,

@@ -40,6 +40,7 @@ from ..physics.base import BaseCondition, as_base
 from ..physics.bulk import bulk_state, dense_limit
 from ..physics.hstop import J01, dense_limit_hstop, simplified_hstop
 from ..physics.material import Material
+from ..physics.validity import hstop_warnings
 from ..results import HStopResult
 from ..scene import Scene
 from .bordered import BranchPoint, branch_point, follow_amplitude
@@ -215,7 +216,8 @@ def complete_hstop(material: Material, *, phi_o: float | None = None, theta: flo
         parameters={"material": material.describe(), "phi_o": state.phi_o, "theta_deg": state.theta_deg,
                     **base.parameters(), "lambda": stop.lam, "Q_c": stop.Q_c},
         branch=[{"h": p.p / state.phi_o, "mean_T": p.tau} for p in points],
-        seconds=time.perf_counter() - started)
+        seconds=time.perf_counter() - started,
+        warnings=hstop_warnings(M0 / state.phi_o, material, state, material.pair.phi_c))
 
 
 def _end_of_branch(material: Material, state, base: BaseCondition, limit, started: float) -> HStopResult:
@@ -257,7 +259,8 @@ def _end_of_branch(material: Material, state, base: BaseCondition, limit, starte
         return HStopResult(
             model="complete", h_stop=end.parameter / state.phi_o, error_estimate=float("nan"), method=method,
             closed_form=float("nan"), eigenproblem=float("nan"), M_stop=end.parameter,
-            parameters=common, seconds=time.perf_counter() - started)
+            parameters=common, seconds=time.perf_counter() - started,
+            warnings=hstop_warnings(end.parameter / state.phi_o, material, state))
     raise ConvergenceError("continuation in h reached h = 0 without a fold or a limit", parameters=common)
 
 
@@ -289,5 +292,6 @@ def simplified_hstop_continuation(A: float, beta: float, *, order: int = 4, deca
         method=(f"amplitude continuation in int v dY* over {decades:g} decades, extrapolated to zero "
                 f"amplitude (degree {order}, {space.n_elements} elements)"),
         closed_form=closed, eigenproblem=eigen, parameters={"A_d2": A, "beta": beta},
-        branch=[{"h": p.p, "mean_v": p.tau, "x": p.x} for p in points], seconds=time.perf_counter() - started)
+        branch=[{"h": p.p, "mean_v": p.tau, "x": p.x} for p in points], seconds=time.perf_counter() - started,
+        warnings=hstop_warnings(h0))
 

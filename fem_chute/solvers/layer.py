@@ -41,6 +41,7 @@ from ..fem.mesh import initial_mesh, subdivide
 from ..fem.outputs import Evaluator, base_upwards
 from ..fem.space import LayerSpace
 from ..physics.bulk import BulkState
+from ..physics.validity import layer_warnings
 from ..results import SCALARS, ErrorEstimate, LayerSolution
 from ..scene import Scene
 from .layer_setup import LayerSetup, setup
@@ -270,7 +271,8 @@ def package(s: LayerSetup, equations, x, estimate, work: _Work, cycles, verifica
                                                f"{space.order + 1} on the same mesh (p = {space.order})"),
         n_elements=space.n_elements, order=space.order, formulation=scene.formulation,
         newton_iterations=list(work.iterations), residual_history=[list(h_) for h_ in work.histories],
-        refinement_history=cycles, verification=verification, mesh_nodes=space.nodes * s.mass)
+        refinement_history=cycles, verification=verification, mesh_nodes=space.nodes * s.mass,
+        warnings=layer_warnings(scene.material, state, h, float(np.max(profiles.chi))))
     estimates = {f"error_estimate[{k}]": v for k, v in estimate.items()}
     verification.update(verify_outputs({**scalars, **estimates}, profiles.as_dict(), phi_c=scene.material.pair.phi_c,
                                        mass=s.mass, x=x))

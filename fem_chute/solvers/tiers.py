@@ -50,6 +50,7 @@ from ..physics.asymptotics import composite_temperature
 from ..physics.base import Robin
 from ..physics.hstop import dense_limit_hstop, simplified_hstop
 from ..physics.normal_stress import density_for_normal_stress
+from ..physics.validity import layer_warnings
 from ..results import TierDecision, TieredResult
 from ..scene import QUANTITIES, Scene
 from . import layer, simplified
@@ -183,7 +184,8 @@ def solve(scene: Scene, tolerance: float | None = None, quantities=None) -> Tier
     def finish(tier, values, estimate, reason, solution=None):
         return TieredResult(scene, tolerance, quantities, tier, {q: values[q] for q in quantities},
                             {q: estimate[q] for q in quantities}, reason, decisions, solution,
-                            time.perf_counter() - started)
+                            time.perf_counter() - started, warnings=layer_warnings(
+                                scene.material, ctx.state, scene.h, values.get("chi_base") or solution.chi_base))
 
     cheap = None
     if not isinstance(ctx.setup.base, Robin):
