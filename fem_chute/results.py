@@ -10,7 +10,10 @@ the (6.4) tier).
 
 Units: particle mass = d = g = 1; lengths in d, T in g d, strain rate in (g/d)^(1/2),
 velocity in (g d)^(1/2), stresses in particle mass g/d^2, heat flux in particle mass
-(g d)^(3/2)/d^3, flow rate (particle volume flux per unit width) in d^2 (g d)^(1/2).
+(g d)^(3/2)/d^3, flow rate (particle volume flux per unit width) in d^2 (g d)^(1/2). The
+overburden m and the hold-up M are solid volumes per unit area (int phi dy, in d): a particle
+of mass 1 has volume pi/6, so the solid's density is 6/pi, the mass per area is (6/pi) m and
+the pressure is P = (6/pi) m g cos(theta).
 """
 
 from __future__ import annotations
@@ -47,7 +50,8 @@ class Quantity:
 
 
 PROFILE_FIELDS = (
-    Quantity("m", "particle masses per d^2", "overburden, the mass above the level (0 at the free surface)"),
+    Quantity("m", "d", "overburden: the solid volume per unit area above the level, int phi dy, 0 at the free "
+                     "surface; the mass per area is (6/pi) m particle masses per d^2"),
     Quantity("y", "d", "height above the base"),
     Quantity("phi", "1", "volume fraction"),
     Quantity("chi", "1", "pair distribution function at contact"),
@@ -66,7 +70,8 @@ SCALARS = (
     Quantity("phi_o", "1", "bulk volume fraction"),
     Quantity("chi_o", "1", "bulk pair distribution function"),
     Quantity("h", "d", "layer height M/phi_o"),
-    Quantity("M", "particle masses per d^2", "hold-up, the mass per unit area"),
+    Quantity("M", "d", "hold-up: the solid volume per unit area, int phi dy; the mass per area is (6/pi) M "
+                     "particle masses per d^2"),
     Quantity("T_base", "g d", "temperature at the base"),
     Quantity("T_top", "g d", "temperature at the free surface"),
     Quantity("T_max", "g d", "largest temperature"),

@@ -36,8 +36,8 @@ class Scene:
     theta_deg : float, optional
         Inclination in degrees, in (0, 90), instead of ``phi_o``.
     h : float
-        Layer height h = M/phi_o in d (M is the hold-up, mass per unit area in
-        particle masses per d^2), in [0.01, 1e6].
+        Layer height h = M/phi_o in d (M is the hold-up, the solid volume per unit area
+        in d; ``results.SCALARS``), in [0.01, 1e6].
     beta : float
         beta d of the Robin base condition dT/dy = beta T (4.9): > 0 dissipative,
         < 0 energising, 0 adiabatic; in [-100, 1e4].

@@ -27,7 +27,7 @@ _CHI, _T, _M = np.eye(3)
 
 @dataclass(frozen=True)
 class LayerParameters:
-    """Parameters of one layer: material, inclination, hold-up M (particle masses per d^2) and the
+    """Parameters of one layer: material, inclination, hold-up M (solid volume per area, d) and the
     base condition (``physics.base``; a number is beta d of a Robin base).
 
     The layer's continuation parameters are ``mass`` and the base condition's own (Robin:

@@ -10,13 +10,21 @@ the overburden ``m`` included. (scikit-fem's own ``save`` writes 1D points
 with one component, which VTK readers reject.)
 
 Units of the fields (particle mass = d = g = 1) are in :data:`PROFILE_UNITS`, from
-``results.PROFILE_FIELDS``.
+``results.PROFILE_FIELDS``; every format carries them: the JSON as ``units``, the CSV as its
+second row, the VTU as field data (below).
+
+Field data of the VTU (``to_meshio(data).field_data``; meshio's own VTU writer drops field data,
+so :func:`write_vtu` adds it): every numeric scalar of the summary and of the scene as a
+one-value array (``T_base``, ``h``, ``e_n``, ...), and as UTF-8 JSON text in uint8 arrays
+``units`` ({name: unit} of the fields and scalars) and ``scene`` (``Scene.to_dict()``):
+``json.loads(bytes(mesh.field_data["units"]))``. ParaView shows them under Field Data.
 """
 
 from __future__ import annotations
 
 import json
 import os
+import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -24,8 +32,8 @@ import meshio
 import numpy as np
 
 from ..errors import InvalidInputError
-from ..results import PROFILE_FIELDS, LayerSolution, Profiles, units
-from .jsonio import write_json
+from ..results import PROFILE_FIELDS, SCALARS, LayerSolution, Profiles, units
+from .jsonio import dumps, write_json
 
 #: {field: 'unit (meaning)'} of every profile field
 PROFILE_UNITS = units(PROFILE_FIELDS)
@@ -61,20 +69,45 @@ class ProfileData:
                 "profiles": self.profiles.as_dict()}
 
 
+def field_data(data: ProfileData) -> dict[str, np.ndarray]:
+    """The scalars and the scene's numbers as one-value float arrays, and the units and the scene as
+    UTF-8 JSON in the uint8 arrays ``units`` ({name: unit} of every field and scalar) and ``scene``."""
+    numbers = {**data.scene, **data.summary}
+    out = {name: np.array([float(x)]) for name, x in numbers.items()
+           if isinstance(x, (int, float, np.number)) and not isinstance(x, bool) and np.isfinite(x)}
+    text = {"units": {**PROFILE_UNITS, **units(SCALARS)}, "scene": data.scene}
+    out.update({name: np.frombuffer(dumps(x, indent=None).encode(), dtype=np.uint8) for name, x in text.items()})
+    return out
+
+
 def to_meshio(data: ProfileData) -> meshio.Mesh:
-    """The profile as a meshio mesh: points (0, y, 0), line cells, every field as point data."""
+    """The profile as a meshio mesh: points (0, y, 0), line cells, every field as point data and
+    :func:`field_data`."""
     y = np.asarray(data.profiles.y, dtype=float)
     points = np.column_stack([np.zeros_like(y), y, np.zeros_like(y)])
     segments = np.column_stack([np.arange(y.size - 1), np.arange(1, y.size)])
     point_data = {name: np.asarray(values, dtype=float) for name, values in data.profiles.as_dict().items()}
-    return meshio.Mesh(points, [("line", segments)], point_data=point_data)
+    return meshio.Mesh(points, [("line", segments)], point_data=point_data, field_data=field_data(data))
 
 
 def write_vtu(data: ProfileData, path: str | os.PathLike) -> Path:
-    """VTK unstructured grid (binary, compressed); readable by ParaView and meshio."""
+    """VTK unstructured grid (binary, compressed) with the field data of :func:`field_data`;
+    readable by ParaView and meshio."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    meshio.write(path, to_meshio(data), file_format="vtu")
+    mesh = to_meshio(data)
+    meshio.write(path, mesh, file_format="vtu")
+    # meshio writes no field data to a VTU: add the VTK XML FieldData element in front of the Piece
+    block = ET.Element("FieldData")
+    for name, values in mesh.field_data.items():
+        array = ET.SubElement(block, "DataArray", type="UInt8" if values.dtype == np.uint8 else "Float64",
+                              Name=name, NumberOfTuples=str(values.size), format="ascii")
+        array.text = " ".join(str(v) if values.dtype == np.uint8 else repr(float(v)) for v in values)
+    text = path.read_text(encoding="utf-8")
+    grid = "<UnstructuredGrid>"
+    if text.count(grid) != 1:
+        raise RuntimeError(f"unexpected VTU layout from meshio {meshio.__version__}: no single {grid}")
+    path.write_text(text.replace(grid, grid + "\n" + ET.tostring(block, encoding="unicode"), 1), encoding="utf-8")
     return path
 
 
@@ -88,13 +121,14 @@ def write_xdmf(data: ProfileData, path: str | os.PathLike) -> Path:
 
 
 def write_csv(data: ProfileData, path: str | os.PathLike) -> Path:
-    """One column per field (header row of field names, units in :data:`PROFILE_UNITS`),
-    one row per sample point from the base upwards, 17 significant digits."""
+    """One column per field: a row of field names, a row of their units (``results.PROFILE_FIELDS``),
+    then one row per sample point from the base upwards, 17 significant digits. Read it with
+    ``pandas.read_csv(path, header=[0, 1])`` or ``numpy.loadtxt(path, delimiter=",", skiprows=2)``."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     columns = data.profiles.as_dict()
-    np.savetxt(path, np.column_stack(list(columns.values())), delimiter=",", fmt="%.17g",
-               header=",".join(columns), comments="")
+    header = ",".join(columns) + "\n" + ",".join(q.unit for q in PROFILE_FIELDS)
+    np.savetxt(path, np.column_stack(list(columns.values())), delimiter=",", fmt="%.17g", header=header, comments="")
     return path
 
 

@@ -190,7 +190,7 @@ def paper_top_polynomial(s):
 
 
 def top_layer_length(state: BulkState) -> float:
-    """phi_o delta/alpha: the overburden per unit of s = alpha Y/delta (mass per area, d = 1)."""
+    """phi_o delta/alpha: the overburden per unit of s = alpha Y/delta (solid volume per area, in d)."""
     _require_layer(state)
     return state.phi_o * state.delta / state.alpha
 
