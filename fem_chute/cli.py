@@ -26,6 +26,7 @@ from pathlib import Path
 
 from tqdm import tqdm
 
+from .arguments import Parser
 from .errors import ConvergenceError, InvalidInputError, NoSteadyFlow
 from .io.export import FORMATS, ProfileData, export, read_profile_json, write_vtu
 from .io.jsonio import dumps, write_json
@@ -103,9 +104,14 @@ def add_output_arguments(parser, output_help: str, progress: bool = True) -> Non
 
 
 def scene_from_args(args, base: Scene | None = None) -> Scene:
-    """The scene file's scene (or ``base``, or the default), with the flags that were given applied."""
+    """The scene file's scene (or ``base``, or the default), with the flags that were given applied.
+    A scene file's [sweep] table is run by ``sweep`` only: other commands say so on stderr."""
     if base is None:
-        base = read_scene_file(args.scene).scene if getattr(args, "scene", None) else DEFAULT
+        file = read_scene_file(args.scene) if getattr(args, "scene", None) else None
+        if file is not None and file.sweep is not None:
+            print(f"fem-chute: note: {args.scene} has a [sweep] table, which `fem-chute {args.command}` does not run: "
+                  f"this is its base scene (`fem-chute sweep {args.scene}` runs the sweep)", file=sys.stderr)
+        base = file.scene if file is not None else DEFAULT
     changes = {name: getattr(args, name) for name in SCENE_FLAGS if getattr(args, name, None) is not None}
     return base.with_changes(**changes)
 
@@ -359,9 +365,10 @@ def command_sweep(args) -> int:
              + ", ".join(f"{n} {status}" for status, n in result.counts().items())]
     value = "T_max" if kind == "solve" else "h_stop"
     for r in result.records:
-        where = ", ".join(f"{n} = {r[n]:g}" for n in result.parameters)
+        where = ", ".join(f"{n} = {r[n]:g}" for n in result.parameters if r.get(n) is not None)
         shown = f"{value} = {r[value]:.6g}" if r.get(value) is not None else (r["reason"] or r["error_type"] or "")
-        lines.append(f"  [{r['index']}] {where}: {r['status']} {shown}")
+        noted = "; ".join(w["code"] for w in r.get("warnings") or ())
+        lines.append(f"  [{r['index']}] {where}: {r['status']} {shown}" + (f" (warnings: {noted})" if noted else ""))
     if outdir is not None:
         files = [result.write_csv(outdir / "sweep.csv"), write_json(report, outdir / "sweep.json")]
         files += sweep_figures(result, kind, outdir, scene)
@@ -413,6 +420,8 @@ def command_validate(args) -> int:
         # keep stdout for the one JSON object: whatever the suite prints goes to stderr
         summary = run_suite(directory, args.quick, outdir, sys.stderr if args.json else sys.stdout)
     except SuiteFailed as exc:
+        if args.json:
+            print(dumps({"status": "error", "message": str(exc)}))
         print(f"fem-chute: {exc}", file=sys.stderr)
         return EXIT_UNEXPECTED
     path = write_json(summary, outdir / "validation_summary.json")
@@ -430,7 +439,7 @@ def command_validate(args) -> int:
 # --- parser ------------------------------------------------------------------------------------------------
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="fem-chute",
+    parser = Parser(prog="fem-chute",
                                      description="Steady dense granular flow down an incline from kinetic theory "
                                                  "(Kumaran, J. Fluid Mech. 2008), by finite elements. Units: "
                                                  "particle mass, diameter d and gravity g are 1.",
@@ -498,13 +507,16 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = build_parser()
-    args = parser.parse_args(argv)
-    if args.command == "export" and not args.output:
-        parser.error("export needs --output DIR")
+    argv = sys.argv[1:] if argv is None else list(argv)
+    args = argparse.Namespace(json="--json" in argv)         # until the arguments are parsed
     try:
+        args = build_parser().parse_args(argv)
+        if args.command == "export" and not args.output:
+            raise InvalidInputError("export needs --output DIR")
         return args.run(args)
     except InvalidInputError as exc:
+        if args.json:
+            print(dumps({"status": "invalid_input", "message": str(exc)}))
         print(f"fem-chute: invalid input: {exc}", file=sys.stderr)
         return EXIT_INVALID
     except NoSteadyFlow as exc:

@@ -85,7 +85,7 @@ def check_range(name: str, value: Any, low: float, high: float, *,
     ``-inf``/``inf`` bounds allow any finite value on that side. Strings, bools,
     None, containers and other non-numbers, non-finite values and values too
     large for a float are rejected; every message names the parameter, the
-    offending value and the valid range.
+    offending value and the valid range. A zero is returned as +0.0.
     """
     lo_bracket, hi_bracket = ("(" if low_open else "["), (")" if high_open else "]")
     interval = f"{lo_bracket}{low:g}, {high:g}{hi_bracket}"
@@ -105,7 +105,7 @@ def check_range(name: str, value: Any, low: float, high: float, *,
     too_high = x >= high if high_open else x > high
     if too_low or too_high:
         raise InvalidInputError(f"{name} = {x!r} is outside the valid range {interval}{suffix}")
-    return x
+    return x + 0.0          # -0.0 becomes 0.0: a signed zero means nothing here and would print as -0.0
 
 
 class NoSteadyFlow(FemChuteError):

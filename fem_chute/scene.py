@@ -19,6 +19,8 @@ from .physics.pair import pair_spec
 
 QUANTITIES = ("T_base", "T_max", "chi_base", "flow_rate")
 FORMULATIONS = ("mixed", "condensed")
+#: the highest finite element degree of a scene (its error estimate re-solves at MAX_ORDER + 1)
+MAX_ORDER = 10
 
 
 @dataclass(frozen=True)
@@ -95,8 +97,9 @@ class Scene:
             raise InvalidInputError(f"base must be one of {', '.join(BASE_CONDITIONS)}, got {self.base!r}")
         self.base_condition  # the wall checks its own parameters
         object.__setattr__(self, "rtol", check_range("rtol", self.rtol, 1e-12, 0.1, low_open=False, high_open=False))
-        if isinstance(self.order, bool) or not isinstance(self.order, (int, np.integer)) or not 1 <= self.order <= 10:
-            raise InvalidInputError(f"order must be an integer in [1, 10], got {self.order!r}")
+        order = self.order
+        if isinstance(order, bool) or not isinstance(order, (int, np.integer)) or not 1 <= order <= MAX_ORDER:
+            raise InvalidInputError(f"order must be an integer in [1, {MAX_ORDER}], got {self.order!r}")
         quantities = self.quantities
         if isinstance(quantities, str):
             quantities = (quantities,)

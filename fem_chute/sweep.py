@@ -100,10 +100,18 @@ def check_points(kind: str, points: Sequence[Mapping]) -> list[dict]:
     return points
 
 
+#: the details of a no-steady-flow result that say where the flow ends, kept as record columns
+#: (an h_stop sweep's curves end at h_end where the branch stops abruptly, StressRatioUnattainable)
+BOUNDARY_DETAILS = ("h_stop", "h_end", "beta_fold", "beta_end")
+
+
 def outcome_of(exc: BaseException) -> dict:
-    """The record fields describing a point that did not give a flowing state."""
+    """The record fields describing a point that did not give a flowing state (for a no-flow
+    result, with those of its details that locate where the flow ends, ``BOUNDARY_DETAILS``)."""
+    details = {}
     if isinstance(exc, NoSteadyFlow):
         status, reason = "no_steady_flow", exc.reason
+        details = {k: exc.details[k] for k in BOUNDARY_DETAILS if exc.details.get(k) is not None}
     elif isinstance(exc, InvalidInputError):
         status, reason = "invalid_input", None
     elif isinstance(exc, ConvergenceError):
@@ -111,7 +119,8 @@ def outcome_of(exc: BaseException) -> dict:
     else:
         status, reason = "error", None
     message = str(exc).splitlines()[0] if str(exc) else ""
-    return {"status": status, "reason": reason, "error_type": type(exc).__name__, "error_message": message}
+    return {"status": status, "reason": reason, "error_type": type(exc).__name__, "error_message": message,
+            **details}
 
 
 def flatten_solution(solution: LayerSolution) -> dict:
@@ -218,6 +227,7 @@ def evaluate_point(kind: str, base: dict, point: dict, max_seconds: float | None
     """
     start = time.perf_counter()
     solution = None
+    fixed = fixed_parameters(kind, base, point)
     try:
         if kind == "hstop-simplified":
             values = simplified_hstop_record(point["A_d2"], point.get("beta", base["beta"]))
@@ -230,7 +240,7 @@ def evaluate_point(kind: str, base: dict, point: dict, max_seconds: float | None
                 values = hstop_record(scene)
     except Exception as exc:  # a sweep records every failure of a point, whatever it is
         values = outcome_of(exc)
-    record = {"kind": kind, **point, **NO_FAILURE, **values, "seconds": time.perf_counter() - start}
+    record = {"kind": kind, **point, **fixed, **NO_FAILURE, **values, "seconds": time.perf_counter() - start}
     record.update(point)  # the swept values exactly as given (a computed theta_deg may differ in the last bit)
     return record, (solution if keep_solution else None)
 
@@ -339,7 +349,9 @@ def sweep(base: Scene, points: Sequence[Mapping], *, kind: str = "solve", execut
                 try:
                     record, solution = future.result()
                 except Exception as exc:  # the worker itself died or could not run the point
-                    record, solution = {"kind": kind, **points[i], **outcome_of(exc)}, None
+                    record = {"kind": kind, **points[i], **fixed_parameters(kind, base_data, points[i]),
+                              **outcome_of(exc)}
+                    solution = None
                 records[i] = {"index": i, **record}
                 solutions[i] = solution
                 bar.update(1)
@@ -365,6 +377,11 @@ def parse_axis(text: str) -> tuple[str, list[float]]:
             start, stop, n = float(parts[0]), float(parts[1]), int(parts[2])
             if n < 1:
                 raise ValueError("N must be at least 1")
+            if not (np.isfinite(start) and np.isfinite(stop)):
+                raise ValueError("START and STOP must be finite")
+            if len(parts) == 4 and not start * stop > 0:
+                raise ValueError(f"a log axis needs START and STOP of one sign, neither zero (got {start:g} and "
+                                 f"{stop:g}); use START:STOP:N for an evenly spaced one")
             values = (np.geomspace if len(parts) == 4 else np.linspace)(start, stop, n)
         else:
             values = [float(v) for v in spec.split(",")]

@@ -203,9 +203,8 @@ def test_export_solves_and_converts(capsys, tmp_path):
 
 
 def test_export_errors(capsys, tmp_path):
-    with pytest.raises(SystemExit) as exit_:
-        main(["export"])
-    assert exit_.value.code == EXIT_INVALID and "export needs --output DIR" in capsys.readouterr().err
+    code, _, err = run(capsys, "export")
+    assert code == EXIT_INVALID and "export needs --output DIR" in err
     (tmp_path / "p.json").write_text("{}")
     code, _, err = run(capsys, "export", tmp_path / "p.json", "--h", "50", "--output", tmp_path)
     assert code == EXIT_INVALID and "apply only when solving" in err
@@ -230,7 +229,97 @@ def test_validate_runs_the_suite_as_a_module_and_reports_its_failures(capsys, tm
     (suite / "__init__.py").write_text("")
     (suite / "run.py").write_text("def something_else():\n    pass\n")
     code, out, err = run(capsys, "validate", "--validation-dir", suite, "--json")
-    assert code == EXIT_INVALID and out == "" and "has no function run_all(quick, outdir)" in err
+    assert code == EXIT_INVALID and "has no function run_all(quick, outdir)" in err
+    assert json.loads(out)["status"] == "invalid_input" and "run_all" in json.loads(out)["message"]
     (suite / "run.py").write_text("def run_all(quick, outdir):\n    raise RuntimeError('broken suite')\n")
     code, out, err = run(capsys, "validate", "--validation-dir", suite, "--json")
-    assert code == 1 and out == "" and "RuntimeError: broken suite" in err and "exit code 1" in err
+    assert code == 1 and "RuntimeError: broken suite" in err and "exit code 1" in err
+    assert json.loads(out)["status"] == "error" and "broken suite" in json.loads(out)["message"]
+
+
+# --- what a new user hit (issue 14, item 5) --------------------------------------------------------------------
+
+def test_the_highest_advertised_order_solves(capsys):
+    """--order is advertised as 1 to 10; its error estimate re-solves at degree p + 1 = 11."""
+    code, out, _ = run(capsys, "solve", "--order", "10", "--json")
+    data = json.loads(out)
+    assert code == EXIT_OK and data["order"] == 10 and "degree 11" in data["error_estimate_method"]
+
+
+def test_sweep_points_that_set_different_keys(capsys, tmp_path):
+    """One point sets e_n, another phi_o: every record names both (the other from the base scene)."""
+    (tmp_path / "mixed.toml").write_text("e_n = 0.8\nh = 200.0\n[[sweep.points]]\ne_n = 0.7\n"
+                                         "[[sweep.points]]\nphi_o = 0.55\n")
+    code, out, _ = run(capsys, "sweep", tmp_path / "mixed.toml", "--workers", "1", "--output", tmp_path / "out")
+    assert code == EXIT_OK and "[0] e_n = 0.7, phi_o = 0.6: flowing" in out
+    assert "[1] e_n = 0.8, phi_o = 0.55: flowing" in out
+    records = json.loads((tmp_path / "out" / "sweep.json").read_text())["records"]
+    assert [(r["e_n"], r["phi_o"]) for r in records] == [(0.7, 0.6), (0.8, 0.55)]
+    assert (tmp_path / "out" / "profiles.png").exists() and (tmp_path / "out" / "existence.png").exists()
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["solve", "--e-n", "abc"], "argument --e-n: invalid float value: 'abc'"),
+    (["solve", "--h", "-5"], "h = -5.0 is outside the valid range"),
+    (["bulk", "--phi-o", "0.7"], "phi_o = 0.7 is outside the valid range"),
+    (["sweep", "--grid", "h=-1:100:3:log"], "a log axis needs START and STOP of one sign"),
+    (["export"], "export needs --output DIR"),
+])
+def test_invalid_input_under_json_prints_one_object(capsys, argv, message):
+    code, out, err = run(capsys, *argv, "--json")
+    assert code == EXIT_INVALID and message in err
+    assert json.loads(out) == {"status": "invalid_input", "message": json.loads(out)["message"]}
+    assert message in json.loads(out)["message"]
+
+
+def test_an_unreadable_mesh_file_is_invalid_input_naming_the_file_and_format(capsys, tmp_path):
+    (tmp_path / "broken.vtu").write_text("not a mesh\n")
+    code, out, err = run(capsys, "solve", "--mesh", tmp_path / "broken.vtu", "--json")
+    message = json.loads(out)["message"]
+    assert code == EXIT_INVALID and json.loads(out)["status"] == "invalid_input"
+    assert str(tmp_path / "broken.vtu") in message and "as vtu" in message and "Couldn't read" in message
+    (tmp_path / "mesh.abc").write_text("1 2\n")
+    code, _, err = run(capsys, "solve", "--mesh", tmp_path / "mesh.abc")
+    assert code == EXIT_INVALID and "no format with the extension '.abc'" in err and ".vtu" in err
+
+
+def test_a_scene_file_with_a_sweep_says_that_solve_runs_its_base_scene_only(capsys):
+    scene = Path(__file__).resolve().parents[1] / "scenes" / "fig14.toml"
+    code, out, err = run(capsys, "solve", scene, "--json")
+    assert code == EXIT_OK and json.loads(out)["scene"]["e_n"] == 0.7
+    assert "has a [sweep] table, which `fem-chute solve` does not run" in err and "fem-chute sweep" in err
+    code, _, err = run(capsys, "bulk", scene)
+    assert code == EXIT_OK and "`fem-chute bulk` does not run" in err
+
+
+def test_bulk_names_the_material(capsys):
+    code, out, _ = run(capsys, "bulk", "--model", "rough", "--e-n", "0.6", "--e-t", "0.9", "--pair",
+                       "carnahan-starling")
+    assert code == EXIT_OK
+    assert out.splitlines()[0] == "material: rough, e_n = 0.6, e_t = 0.9, pair function carnahan-starling"
+
+
+def test_negative_numbers_in_any_notation_are_values_and_zero_has_no_sign(capsys):
+    code, out, _ = run(capsys, "solve", "--beta", "-1e-3", "--h", "200", "--json")
+    assert code == EXIT_OK and json.loads(out)["beta"] == -1e-3
+    code, out, _ = run(capsys, "solve", "--beta", "-0.0", "--h", "200", "--json")
+    assert code == EXIT_OK and '"beta": 0.0' in out and "-0.0" not in out
+    code, _, err = run(capsys, "solve", "--beta", "-inf")
+    assert code == EXIT_INVALID and "beta must be finite" in err
+
+
+def test_validate_elsewhere_points_to_validation_dir_as_the_readme_does(capsys, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    code, _, err = run(capsys, "validate", "--quick")
+    assert code == EXIT_INVALID and "Run from the repository root or pass --validation-dir DIR" in err
+    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+    assert "--validation-dir DIR" in readme and "fem-chute validate --validation-dir" in readme
+
+
+def test_scene_files_carry_no_development_jargon():
+    import re
+    jargon = re.compile(r"\bissues?\b|\bTODO\b|\bFIXME\b|\bbranch(es)? (main|ux)\b|\bcommit\b|\bwave\b|#\d+",
+                        re.IGNORECASE)
+    for path in sorted((Path(__file__).resolve().parents[1] / "scenes").glob("*.toml")):
+        found = [line for line in path.read_text().splitlines() if jargon.search(line)]
+        assert not found, f"{path.name}: {found}"

@@ -102,7 +102,8 @@ def test_parse_axis(text, expected):
     assert parse_axis(text) == expected
 
 
-@pytest.mark.parametrize("text", ["beta", "beta=", "beta=a,b", "h=1:2", "h=1:2:3:lin", "h=1:2:0"])
+@pytest.mark.parametrize("text", ["beta", "beta=", "beta=a,b", "h=1:2", "h=1:2:3:lin", "h=1:2:0",
+                                  "h=-1:100:3:log", "h=0:100:3:log", "h=1:inf:3"])
 def test_parse_axis_rejects_malformed_axes(text):
     with pytest.raises(InvalidInputError, match="sweep axis"):
         parse_axis(text)
@@ -128,3 +129,41 @@ def test_hstop_curve_is_the_closed_form_along_a_parameter_with_gaps():
     assert hstop_curve(base, "beta", [-1.0, 1.0], n=3)[0] == (-1.0, None)     # no stop on an energising base
     with pytest.raises(InvalidInputError):
         hstop_curve(base, "h", [10.0, 20.0])
+
+
+def test_every_record_names_the_parameters_of_its_kind_failed_or_not():
+    """A point that leaves beta (or e_n, ...) as the base scene has it records that value, also when it fails."""
+    with ThreadPoolExecutor(2) as pool:
+        result = sweep(BASE, [{"h": 40.0}, {"h": 100.0, "e_n": 1.5}, {"h": 100.0, "theta_deg": 20.0}], executor=pool)
+    stopped, invalid, steep = result.records
+    assert (stopped["status"], stopped["beta"], stopped["e_n"], stopped["phi_o"]) == ("no_steady_flow", 1.0, 0.8, 0.6)
+    assert stopped["h_stop"] == pytest.approx(42.3807, abs=1e-4)        # where the flow ends, from the reason
+    assert (invalid["status"], invalid["beta"], invalid["e_t"], invalid["phi_o"]) == ("invalid_input", 1.0, 1.0, 0.6)
+    assert steep["theta_deg"] == 20.0 and steep["phi_o"] != 0.6          # phi_o follows from the given angle
+    with ThreadPoolExecutor(1) as pool:
+        simplified = sweep(BASE, [{"A_d2": 1.0}, {"A_d2": 0.1, "beta": 3.0}], kind="hstop-simplified", executor=pool)
+    assert [r["beta"] for r in simplified.records] == [1.0, 3.0]
+
+
+def test_an_hstop_sweep_records_where_the_branch_ends_abruptly(tmp_path):
+    """Beyond tan_max the flowing branch ends at a finite temperature (StressRatioUnattainable): its
+    h_end is a column of the record and the CSV, and the h_stop figure draws it."""
+    from fem_chute.io.plots import plot_hstop_curves
+    with ThreadPoolExecutor(2) as pool:
+        result = sweep(BASE, grid(theta_deg=[21.3, 21.9], beta=[0.1]), kind="hstop", executor=pool)
+    flowing, ended = result.records
+    assert flowing["status"] == "ok" and flowing.get("h_end") is None
+    assert ended["reason"] == "stress_ratio_unattainable" and ended["h_end"] == pytest.approx(1.0099, abs=1e-3)
+    rows = list(csv.DictReader(result.write_csv(tmp_path / "sweep.csv").open()))
+    assert float(rows[1]["h_end"]) == ended["h_end"] and rows[0]["h_end"] == ""
+    ax = plot_hstop_curves(result.records, "theta_deg", ["beta"]).axes[0]
+    assert [len(line.get_xdata()) for line in ax.get_lines()] == [1, 1]             # the h_stop and the h_end
+    assert "h_\\mathrm{end}" in ax.get_legend().get_texts()[-1].get_text()
+
+
+def test_warnings_are_listed_in_records_and_as_codes_in_the_csv(tmp_path):
+    with ThreadPoolExecutor(1) as pool:
+        result = sweep(BASE, [{"h": 60.0}], executor=pool)
+    assert [w["code"] for w in result.records[0]["warnings"]] == ["boundary_layer_not_separated"]
+    rows = list(csv.DictReader(result.write_csv(tmp_path / "sweep.csv").open()))
+    assert rows[0]["warnings"] == "boundary_layer_not_separated"

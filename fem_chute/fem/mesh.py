@@ -10,6 +10,8 @@ Boundary names: ``'top'`` (m = 0, free surface) and ``'base'`` (m = M).
 
 from __future__ import annotations
 
+import contextlib
+import io
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -183,10 +185,20 @@ def read_mesh(path: str | Path, mass: float | None = None) -> MeshLine:
     path = Path(path)
     if not path.exists():
         raise InvalidInputError(f"mesh file {str(path)!r} does not exist")
+    known = sorted(meshio.extension_to_filetypes.items(), key=lambda item: -len(item[0]))   # .vol.gz before .gz
+    formats = next((types for extension, types in known if path.name.lower().endswith(extension)), None)
+    if not formats:
+        raise InvalidInputError(f"cannot read mesh file {str(path)!r}: meshio knows no format with the extension "
+                                f"{path.suffix!r}; known: {', '.join(sorted(meshio.extension_to_filetypes))}")
+    # meshio prints why each format failed and then exits the interpreter: keep both as the message
+    said = io.StringIO()
     try:
-        data = meshio.read(path)
-    except Exception as exc:  # meshio raises many kinds of errors for bad files
-        raise InvalidInputError(f"cannot read mesh file {str(path)!r}: {exc}") from exc
+        with contextlib.redirect_stdout(said), contextlib.redirect_stderr(said):
+            data = meshio.read(path)
+    except (Exception, SystemExit) as exc:  # meshio raises many kinds of errors for bad files
+        reasons = " ".join(said.getvalue().split()) or f"{type(exc).__name__}: {exc}"
+        raise InvalidInputError(f"cannot read mesh file {str(path)!r} as {' or '.join(formats)} (from its "
+                                f"extension): {reasons}") from None
     x = np.unique(np.asarray(data.points, dtype=float)[:, 0])
     if mass is not None:
         x = (x - x[0]) / (x[-1] - x[0]) * mass

@@ -24,12 +24,17 @@ from skfem.quadrature import get_quadrature
 from skfem.refdom import RefLine
 
 from ..errors import InvalidInputError
+from ..scene import MAX_ORDER
+
+
+#: the highest element degree: a scene's highest order and the degree p + 1 its error estimate re-solves at
+MAX_DEGREE = MAX_ORDER + 1
 
 
 def line_element(order: int):
-    """The scikit-fem element of polynomial degree ``order`` on a line."""
-    if isinstance(order, bool) or not isinstance(order, (int, np.integer)) or order < 1 or order > 10:
-        raise InvalidInputError(f"element order must be an integer in [1, 10], got {order!r}")
+    """The scikit-fem element of polynomial degree ``order`` (1 to MAX_DEGREE) on a line."""
+    if isinstance(order, bool) or not isinstance(order, (int, np.integer)) or order < 1 or order > MAX_DEGREE:
+        raise InvalidInputError(f"element order must be an integer in [1, {MAX_DEGREE}], got {order!r}")
     return {1: ElementLineP1, 2: ElementLineP2}.get(int(order), lambda: ElementLinePp(int(order)))()
 
 

@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
 from matplotlib.ticker import FuncFormatter
 
 from ..physics.pair import pair_label
@@ -192,10 +193,11 @@ def plot_hstop_curves(records: Sequence[dict], x: str, group_by: Sequence[str] =
     """Curves of ``y`` (default h_stop) against parameter ``x``, one per value of ``group_by``.
 
     ``records`` are tidy sweep records (:mod:`fem_chute.sweep`); points without a
-    value (no steady flow, failures) are left out of the curves. ``x = 'tan_theta'``,
-    and ``x = 'theta_deg'``, plot against tan(theta) from the records' ``theta_deg``,
-    the paper's axis (figure 20), with the angle in degrees on the top axis.
-    Log-spaced axes are logarithmic (figures 18 and 19).
+    value (no steady flow, failures) are left out of the curves, except that where the flowing
+    branch ends abruptly instead (``h_end`` of StressRatioUnattainable) that height continues
+    the h_stop curve as crosses. ``x = 'tan_theta'``, and ``x = 'theta_deg'``, plot against
+    tan(theta) from the records' ``theta_deg``, the paper's axis (figure 20), with the angle in
+    degrees on the top axis. Log-spaced axes are logarithmic (figures 18 and 19).
     """
     fig = new_figure(6.5, 4.8)
     ax = fig.subplots()
@@ -205,27 +207,38 @@ def plot_hstop_curves(records: Sequence[dict], x: str, group_by: Sequence[str] =
                                                    lambda deg: np.tan(np.radians(deg))))
         top.set_xlabel(label_for("theta_deg"))
     groups: dict[str, list[dict]] = {}
+    ends: dict[str, list[dict]] = {}
     for record in records:
         if record.get(y) is not None:
             groups.setdefault(point_label(record, group_by), []).append(record)
+        elif y == "h_stop" and record.get("h_end") is not None:
+            ends.setdefault(point_label(record, group_by), []).append(record)
 
     def abscissa(record):
         return np.tan(np.radians(record["theta_deg"])) if x == "tan_theta" else record[x]
 
     all_x, all_y = [], []
-    for label, members in groups.items():
-        members = sorted(members, key=abscissa)
+    for label in dict.fromkeys([*groups, *ends]):
+        members = sorted(groups.get(label, []), key=abscissa)
         xs, ys = [abscissa(r) for r in members], [r[y] for r in members]
-        ax.plot(xs, ys, "o-", ms=3, label=label or None)
-        all_x += xs
-        all_y += ys
+        line, = ax.plot(xs, ys, "o-", ms=3, label=label or None)
+        ended = sorted(ends.get(label, []), key=abscissa)
+        if ended:
+            ax.plot([abscissa(r) for r in ended], [r["h_end"] for r in ended], "x:", ms=5, color=line.get_color())
+        all_x += xs + [abscissa(r) for r in ended]
+        all_y += ys + [r["h_end"] for r in ended]
     use_log_scale_if_log_spaced(ax, "x", all_x)
     use_log_scale_if_log_spaced(ax, "y", all_y)
     ax.set_xlabel(label_for(x))
     ax.set_ylabel(label_for(y))
     ax.grid(alpha=0.3, which="both")
-    if group_by and groups:
-        ax.legend(fontsize="small", title="colour", title_fontsize="small")
+    handles, names = ax.get_legend_handles_labels()
+    if ends:
+        handles.append(Line2D([], [], color="0.3", ls=":", marker="x"))
+        names.append(r"$h_\mathrm{end}$: the flow stops abruptly (no $h_\mathrm{stop}$)")
+    if handles:
+        ax.legend(handles, names, fontsize="small", title="colour" if group_by and groups else None,
+                  title_fontsize="small")
     if title:
         ax.set_title(title, fontsize="medium")
     return fig
