@@ -27,6 +27,7 @@ from pathlib import Path
 
 from tqdm import tqdm
 
+from .arguments import Parser
 from .errors import ConvergenceError, InvalidInputError, NoSteadyFlow
 from .io.export import FORMATS, ProfileData, export, read_profile_json, write_vtu
 from .io.jsonio import dumps, write_json
@@ -34,7 +35,9 @@ from .io.plots import describe_scene, plot_existence_map, plot_hstop_curves, plo
 from .io.scenefile import read_scene_file, write_scene_file
 from .physics.base import BASE_CONDITIONS
 from .physics.models import PARTICLE_MODELS
-from .physics.pair import PAIR_FUNCTIONS
+from .physics.pair import PAIR_FUNCTIONS, pair_label
+from .physics.validity import bulk_warnings
+from .results import warnings_summary
 from .scene import TOPS, Scene, bulk_for
 from .solvers.layer import solve
 from .suite import NO_RUN_ALL
@@ -106,9 +109,14 @@ def add_output_arguments(parser, output_help: str, progress: bool = True) -> Non
 
 
 def scene_from_args(args, base: Scene | None = None) -> Scene:
-    """The scene file's scene (or ``base``, or the default), with the flags that were given applied."""
+    """The scene file's scene (or ``base``, or the default), with the flags that were given applied.
+    A scene file's [sweep] table is run by ``sweep`` only: other commands say so on stderr."""
     if base is None:
-        base = read_scene_file(args.scene).scene if getattr(args, "scene", None) else DEFAULT
+        file = read_scene_file(args.scene) if getattr(args, "scene", None) else None
+        if file is not None and file.sweep is not None:
+            print(f"fem-chute: note: {args.scene} has a [sweep] table, which `fem-chute {args.command}` does not run: "
+                  f"this is its base scene (`fem-chute sweep {args.scene}` runs the sweep)", file=sys.stderr)
+        base = file.scene if file is not None else DEFAULT
     changes = {name: getattr(args, name) for name in SCENE_FLAGS if getattr(args, name, None) is not None}
     return base.with_changes(**changes)
 
@@ -236,7 +244,7 @@ def command_solve(args) -> int:
 def scene_title(summary: dict) -> str:
     scene = summary["scene"]
     top = "" if scene.get("top", "free") == "free" else f", fixed top: {scene['top']}"
-    return (f"{scene['model']}, e_n = {scene['e_n']:g}, e_t = {scene['e_t']:g}, {scene['pair']}: "
+    return (f"{scene['model']}, e_n = {scene['e_n']:g}, e_t = {scene['e_t']:g}, {pair_label(scene['pair'])}: "
             f"phi_o = {summary['phi_o']:.4g}, theta = {summary['theta_deg']:.3f} deg, h = {summary['h']:.4g} d, "
             f"beta d = {summary['beta']:g}{top}")
 
@@ -258,7 +266,7 @@ def command_export(args) -> int:
     report = {"status": "flowing", "output_files": {k: str(v) for k, v in files.items()},
               "n_points": int(data.profiles.y.size), "summary": data.summary}
     emit(args, report, [f"exported the profile ({data.profiles.y.size} points, h = {data.summary['h']:.6g} d)",
-                        files_line(files.values())])
+                        files_line(files.values()), *warning_lines(data.summary.get("warnings", ()))])
     return EXIT_OK
 
 
@@ -278,7 +286,7 @@ def command_hstop(args) -> int:
             raise InvalidInputError("--A-d2 belongs to the simplified model: add --simplified")
         scene = scene_from_args(args)
         record = hstop_record(scene, args.method)
-        what = (f"complete model, {scene.model}, e_n = {scene.e_n:g}, e_t = {scene.e_t:g}, {scene.pair}, "
+        what = (f"complete model, {scene.model}, e_n = {scene.e_n:g}, e_t = {scene.e_t:g}, {pair_label(scene.pair)}, "
                 f"theta = {record['theta_deg']:.4f} deg (phi_o = {record['phi_o']:.6g}), beta d = {scene.beta:g}")
     lines = [f"h_stop = {record['h_stop']:.10g} d  ({what})", f"  method: {record['method']}"]
     if args.method == "continuation" and record["closed_form"] == record["closed_form"]:   # not nan
@@ -291,14 +299,17 @@ def command_hstop(args) -> int:
         if not record["boundary_layer_exists"]:
             lines.append(f"  note: R_c = {record['R_c']:.4g} <= 0: no bottom boundary layer, so a layer of this "
                          "material does not flow steadily at any height")
-    emit(args, record, lines)
+    emit(args, record, lines + warning_lines(record.get("warnings", ())))
     return EXIT_OK
 
 
 def command_bulk(args) -> int:
     scene = scene_from_args(args)
     state = bulk_for(scene)
-    lines = [f"bulk state: theta = {state.theta_deg:.4f} deg, phi_o = {state.phi_o:.6g}, "
+    warnings = warnings_summary(bulk_warnings(scene.material, state))
+    lines = [f"material: {scene.model}, e_n = {scene.e_n:g}, e_t = {scene.e_t:g}, pair function "
+             f"{pair_label(scene.pair)}",
+             f"bulk state: theta = {state.theta_deg:.4f} deg, phi_o = {state.phi_o:.6g}, "
              f"chi_o = {state.chi_o:.6g}, G = {state.G:.6g}",
              f"series (7.5): tan(theta_c) = {state.series.tan_theta_c:.6g}, "
              f"C1 = {state.series.C1:.6g}, C2 = {state.series.C2:.6g}"]
@@ -308,7 +319,8 @@ def command_bulk(args) -> int:
                      f"(delta = {state.delta:.4g} d)")
     else:
         lines.append(f"no bottom boundary layer: R_c = {state.R_c:.6g} <= 0 (no steady flow of a thick layer)")
-    emit(args, {"material": scene.material.describe(), **state.summary()}, lines)
+    emit(args, {"material": scene.material.describe(), **state.summary(), "warnings": warnings},
+         lines + warning_lines(warnings))
     return EXIT_OK
 
 
@@ -429,9 +441,10 @@ def command_sweep(args) -> int:
              + ", ".join(f"{n} {status}" for status, n in result.counts().items())]
     value = "T_max" if kind == "solve" else "h_stop"
     for r in result.records:
-        where = ", ".join(f"{n} = {r[n]:g}" for n in result.parameters)
+        where = ", ".join(f"{n} = {r[n]:g}" for n in result.parameters if r.get(n) is not None)
         shown = f"{value} = {r[value]:.6g}" if r.get(value) is not None else (r["reason"] or r["error_type"] or "")
-        lines.append(f"  [{r['index']}] {where}: {r['status']} {shown}")
+        noted = "; ".join(w["code"] for w in r.get("warnings") or ())
+        lines.append(f"  [{r['index']}] {where}: {r['status']} {shown}" + (f" (warnings: {noted})" if noted else ""))
     if outdir is not None:
         files = [result.write_csv(outdir / "sweep.csv"), write_json(report, outdir / "sweep.json")]
         files += sweep_figures(result, kind, outdir, scene)
@@ -483,6 +496,8 @@ def command_validate(args) -> int:
         # keep stdout for the one JSON object: whatever the suite prints goes to stderr
         summary = run_suite(directory, args.quick, outdir, sys.stderr if args.json else sys.stdout)
     except SuiteFailed as exc:
+        if args.json:
+            print(dumps({"status": "error", "message": str(exc)}))
         print(f"fem-chute: {exc}", file=sys.stderr)
         return EXIT_UNEXPECTED
     path = write_json(summary, outdir / "validation_summary.json")
@@ -500,7 +515,7 @@ def command_validate(args) -> int:
 # --- parser ------------------------------------------------------------------------------------------------
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="fem-chute",
+    parser = Parser(prog="fem-chute",
                                      description="Steady dense granular flow down an incline from kinetic theory "
                                                  "(Kumaran, J. Fluid Mech. 2008), by finite elements. Units: "
                                                  "particle mass, diameter d and gravity g are 1.",
@@ -590,13 +605,16 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = build_parser()
-    args = parser.parse_args(argv)
-    if args.command == "export" and not args.output:
-        parser.error("export needs --output DIR")
+    argv = sys.argv[1:] if argv is None else list(argv)
+    args = argparse.Namespace(json="--json" in argv)         # until the arguments are parsed
     try:
+        args = build_parser().parse_args(argv)
+        if args.command == "export" and not args.output:
+            raise InvalidInputError("export needs --output DIR")
         return args.run(args)
     except InvalidInputError as exc:
+        if args.json:
+            print(dumps({"status": "invalid_input", "message": str(exc)}))
         print(f"fem-chute: invalid input: {exc}", file=sys.stderr)
         return EXIT_INVALID
     except NoSteadyFlow as exc:

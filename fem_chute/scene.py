@@ -6,7 +6,7 @@ angles in degrees.
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, fields, replace
+from dataclasses import dataclass, fields, replace
 from functools import cached_property
 
 import numpy as np
@@ -15,11 +15,14 @@ from .errors import InvalidInputError, check_range
 from .physics.base import BASE_CONDITIONS, BaseCondition, base_condition
 from .physics.bulk import BulkState, bulk_of
 from .physics.material import Material
+from .physics.pair import pair_spec
 
 QUANTITIES = ("T_base", "T_max", "chi_base", "flow_rate")
 FORMULATIONS = ("mixed", "condensed")
 #: the top of the layer: a free surface, or the paper's fixed top at y = h (``solvers.fixed_top``)
 TOPS = ("free", "fixed-zero-temperature", "fixed-zero-flux")
+#: the highest finite element degree of a scene (its error estimate re-solves at MAX_ORDER + 1)
+MAX_ORDER = 10
 
 
 @dataclass(frozen=True)
@@ -29,14 +32,16 @@ class Scene:
     Parameters
     ----------
     model, e_n, e_t, pair
-        The material (see :class:`fem_chute.physics.material.Material`).
+        The material (see :class:`fem_chute.physics.material.Material`); ``pair`` is a name, a
+        table {'name': 'torquato', 'phi_c': 0.66} of a registered pair function with other
+        parameters, or a :class:`~fem_chute.physics.pair.PairFunction`.
     phi_o : float, optional
         Bulk volume fraction in (0, 0.64); the inclination follows from (3.11).
     theta_deg : float, optional
         Inclination in degrees, in (0, 90), instead of ``phi_o``.
     h : float
-        Layer height h = M/phi_o in d (M is the hold-up, the solid volume per unit
-        area in d, i.e. the mass per area divided by rho_s = 6/pi), in [0.01, 1e6].
+        Layer height h = M/phi_o in d (M is the hold-up, the solid volume per unit area
+        in d; ``results.SCALARS``), in [0.01, 1e6].
     beta : float
         beta d of the Robin base condition dT/dy = beta T (4.9): > 0 dissipative,
         < 0 energising, 0 adiabatic; in [-100, 1e4].
@@ -90,6 +95,9 @@ class Scene:
         if self.theta_deg is not None:
             object.__setattr__(self, "theta_deg", check_range("theta_deg", self.theta_deg, 0.0, 90.0, unit="deg"))
         material = self.material  # validates model, e_n, e_t, pair
+        # a name for a pair function with its default parameters, else the object itself (hashable)
+        spec = pair_spec(material.pair)
+        object.__setattr__(self, "pair", spec if isinstance(spec, str) else material.pair)
         if self.phi_o is not None:
             object.__setattr__(self, "phi_o", material.check_density(self.phi_o))
         object.__setattr__(self, "h", check_range("h", self.h, 0.01, 1e6, low_open=False, high_open=False, unit="d"))
@@ -99,8 +107,9 @@ class Scene:
             raise InvalidInputError(f"base must be one of {', '.join(BASE_CONDITIONS)}, got {self.base!r}")
         self.base_condition  # the wall checks its own parameters
         object.__setattr__(self, "rtol", check_range("rtol", self.rtol, 1e-12, 0.1, low_open=False, high_open=False))
-        if isinstance(self.order, bool) or not isinstance(self.order, (int, np.integer)) or not 1 <= self.order <= 10:
-            raise InvalidInputError(f"order must be an integer in [1, 10], got {self.order!r}")
+        order = self.order
+        if isinstance(order, bool) or not isinstance(order, (int, np.integer)) or not 1 <= order <= MAX_ORDER:
+            raise InvalidInputError(f"order must be an integer in [1, {MAX_ORDER}], got {self.order!r}")
         quantities = self.quantities
         if isinstance(quantities, str):
             quantities = (quantities,)
@@ -133,8 +142,13 @@ class Scene:
         return base_condition(self.base, **{f.name: getattr(self, f.name) for f in fields(self)})
 
     def to_dict(self) -> dict:
-        """Plain data, omitting unset optional entries (round-trips through ``from_dict``)."""
-        data = asdict(self)
+        """Plain data, omitting unset optional entries (round-trips through ``from_dict``). The pair
+        function is its name, or a table {'name': ..., parameter: value} for other parameters
+        (``physics.pair.pair_spec``); a pair function of a class not registered with
+        ``physics.pair.register_pair`` stays the object itself (it round-trips within a process and
+        to worker processes, not through files)."""
+        data = {f.name: getattr(self, f.name) for f in fields(self)}
+        data["pair"] = pair_spec(self.material.pair)
         data["quantities"] = list(self.quantities)
         return {k: v for k, v in data.items() if v is not None}
 
