@@ -39,8 +39,14 @@ class Scene:
         beta d of the Robin base condition dT/dy = beta T (4.9): > 0 dissipative,
         < 0 energising, 0 adiabatic; in [-100, 1e4].
     base : str
-        The base condition (``physics.base``), by its registered name: 'robin' (default).
-        Its parameters are the scene entries of the same names (``beta`` for 'robin').
+        The base condition (``physics.base``), by its registered name: 'robin' (default) or
+        'johnson-jackson'. Its parameters are the scene entries of the same names (``beta`` for
+        'robin', ``specularity`` and ``e_w`` for 'johnson-jackson').
+    specularity : float
+        Specularity coefficient phi' of the Johnson-Jackson wall, in (0, 1] (1: every wall
+        contact diffuse, a rough wall).
+    e_w : float
+        Particle-wall coefficient of restitution of the Johnson-Jackson wall, in (0, 1].
     rtol : float
         Relative tolerance on the reported quantities, in [1e-12, 0.1].
     order : int
@@ -66,6 +72,8 @@ class Scene:
     h: float = 100.0
     beta: float = 1.0
     base: str = "robin"
+    specularity: float = 1.0
+    e_w: float = 0.7
     rtol: float = 1e-6
     order: int = 3
     mesh: str | None = None
@@ -85,6 +93,9 @@ class Scene:
         object.__setattr__(self, "h", check_range("h", self.h, 0.01, 1e6, low_open=False, high_open=False, unit="d"))
         object.__setattr__(self, "beta", check_range("beta", self.beta, -100.0, 1e4, low_open=False,
                                                       high_open=False, unit="1/d"))
+        object.__setattr__(self, "specularity", check_range("specularity", self.specularity, 0.0, 1.0,
+                                                             high_open=False))
+        object.__setattr__(self, "e_w", check_range("e_w", self.e_w, 0.0, 1.0, high_open=False))
         if not isinstance(self.base, str) or self.base not in BASE_CONDITIONS:
             raise InvalidInputError(f"base must be one of {', '.join(BASE_CONDITIONS)}, got {self.base!r}")
         self.base_condition  # the wall checks its own parameters

@@ -20,9 +20,8 @@ from fem_chute.physics import base as base_module
 from fem_chute.physics.base import BaseCondition, BaseState, Robin, as_base, register
 from fem_chute.physics.constitutive import rheology
 from fem_chute.scene import Scene
-from fem_chute.solvers.newton import newton
 
-from test_manufactured import MASS, MATERIAL, TAN, T_exact, chi_exact, dT_exact, sources
+from test_manufactured import MASS, MATERIAL, TAN, T_exact, chi_exact, dT_exact, errors
 
 #: the slip coefficient C of the test wall (the Johnson-Jackson wall has pi sqrt(3) phi'/(6 phi_max) rho_s)
 SLIP = 3.0
@@ -62,16 +61,7 @@ def wall_beta_for_the_exact_fields() -> float:
 
 
 def manufactured_errors(order, n):
-    space = LayerSpace(layer_mesh(np.linspace(0, 1, n + 1)), order)
-    eq = LayerEquations(space, LayerParameters(MATERIAL, TAN, MASS, SlippingWall(wall_beta_for_the_exact_fields())),
-                        sources())
-    x0 = np.concatenate([space.interpolate_function(lambda x: 0.9 * chi_exact(x)),
-                         space.interpolate_function(lambda x: 1.1 * T_exact(x))])
-    chi, T = eq.split(newton(eq, x0).x)
-    basis = space.basis
-    xq, w = basis.mapping.F(basis.X)[0], basis.dx
-    return [np.sqrt(np.sum((np.asarray(basis.interpolate(u)) - exact(xq)) ** 2 * w))
-            for u, exact in ((chi, chi_exact), (T, T_exact))]
+    return errors(order, n, SlippingWall(wall_beta_for_the_exact_fields()))[:2]
 
 
 def test_a_new_walls_weak_form_term_converges_on_a_manufactured_solution():
@@ -123,7 +113,7 @@ def test_a_registered_wall_is_a_scene_entry(slipping):
     scene = Scene(base="slipping", beta=0.5)
     assert scene.base_condition == SlippingWall(0.5) and scene.to_dict()["base"] == "slipping"
     assert Scene.from_dict(scene.to_dict()) == scene
-    with pytest.raises(InvalidInputError, match="base must be one of robin, slipping, got 'jj'"):
+    with pytest.raises(InvalidInputError, match="base must be one of robin, johnson-jackson, slipping, got 'jj'"):
         Scene(base="jj")
     with pytest.raises(InvalidInputError, match=r"beta = -1.0 is outside the valid range \(0, inf\)"):
         Scene(base="slipping", beta=-1.0)           # the wall checks its own parameters

@@ -37,11 +37,12 @@ def d2T_exact(x):
     return 0.4 * np.cos(2.0 * x) + 0.3 * x
 
 
-def sources():
+def sources(mass=MASS):
+    """The source terms that make chi_exact, T_exact solve the equations of a layer of hold-up ``mass``."""
     c = 6.0 * np.cos(np.arctan(TAN)) / np.pi
 
     def momentum(x):
-        return rheology(MATERIAL, TAN, chi=chi_exact(x)).F.val * T_exact(x) - c * MASS * x
+        return rheology(MATERIAL, TAN, chi=chi_exact(x)).F.val * T_exact(x) - c * mass * x
 
     def energy(x):
         r = rheology(MATERIAL, TAN, chi=chi_exact(x))
@@ -50,7 +51,7 @@ def sources():
         a = K_phi.val * np.sqrt(T)
         da = K_phi.der * dchi_exact(x) * np.sqrt(T) + K_phi.val * dT / (2 * np.sqrt(T))
         b = (r.S / r.phi).val * T**1.5
-        return -(da * dT + a * d2T_exact(x)) / MASS**2 - b
+        return -(da * dT + a * d2T_exact(x)) / mass**2 - b
 
     return {"momentum": momentum, "energy": energy}
 
@@ -61,9 +62,12 @@ def robin_beta():
     return -phi * dT_exact(1.0) / (MASS * T_exact(1.0))
 
 
-def errors(order, n):
+def errors(order, n, base=None, mass=MASS):
+    """L2 errors of chi and T and the H1-seminorm error of T on n elements of degree ``order``, on the
+    base condition ``base`` (default: the Robin base the exact fields satisfy) and hold-up ``mass``."""
     space = LayerSpace(layer_mesh(np.linspace(0, 1, n + 1)), order)
-    eq = LayerEquations(space, LayerParameters(MATERIAL, TAN, MASS, robin_beta()), sources())
+    base = robin_beta() if base is None else base
+    eq = LayerEquations(space, LayerParameters(MATERIAL, TAN, mass, base), sources(mass))
     x0 = np.concatenate([space.interpolate_function(lambda x: 0.9 * chi_exact(x)),
                          space.interpolate_function(lambda x: 1.1 * T_exact(x))])
     chi, T = eq.split(newton(eq, x0).x)

@@ -47,6 +47,7 @@ from .bulk import BulkState, DenseLimit
 from .constitutive import rheology
 from .dual import Dual, derivative, value
 from .material import Material
+from .pair import PHI_RCP
 
 DISSIPATIVE, ADIABATIC, ENERGISING = "dissipative", "adiabatic", "energising"
 
@@ -227,6 +228,67 @@ class Robin(BaseCondition):
 
     def jammed_robin_coefficient(self, material: Material, dense: DenseLimit, tan_theta: float) -> float | None:
         return self.beta
+
+
+#: the particles' density in particle masses per d^3 (a sphere of diameter d has volume pi/6)
+RHO_S = 6.0 / np.pi
+
+
+@register("johnson-jackson")
+@dataclass(frozen=True)
+class JohnsonJackson(BaseCondition):
+    """The Johnson & Jackson (1987) wall of MFiX and OpenFOAM's kineticTheory: specularity phi' in
+    (0, 1] (the fraction of collisions that are diffuse; 1 a fully rough wall) and particle-wall
+    restitution e_w in (0, 1].
+
+    With the wall's contact density n_w = (phi/phi_max) chi (phi, chi of the layer's base, phi_max =
+    0.64 the random close packing, whatever the pair function), rho_s = 6/pi and T the granular
+    temperature <C^2>/3 of the paper (the Theta of Johnson & Jackson, MFiX and OpenFOAM):
+
+        sigma_w = (pi sqrt(3)/6) phi' rho_s n_w T^(1/2) u_slip      (the wall's shear stress)
+        D_w     = (pi sqrt(3)/4) (1 - e_w^2) rho_s n_w T^(3/2)      (dissipation in wall contacts)
+
+    The shear stress is the layer's, tan(theta) c M, so u_slip follows; the flux into the wall is
+    D_w - sigma_w u_slip. Dissipative where phi' (1 - e_w^2) > (2/9) (sigma_w/(n_w T))^2, which
+    depends on the base density only (docs/derivations.md). No homotopy: no value of phi' or e_w
+    in range makes the flux vanish at every state.
+    """
+
+    specularity: float
+    e_w: float
+
+    def __post_init__(self):
+        for name in ("specularity", "e_w"):
+            object.__setattr__(self, name, check_range(name, getattr(self, name), 0.0, 1.0, high_open=False))
+
+    @staticmethod
+    def contact_density(b: BaseState):
+        """n_w = (phi/phi_max) chi at the wall (Johnson & Jackson's (nu/nu_max) g0), phi_max = PHI_RCP."""
+        return b.phi * b.chi / PHI_RCP
+
+    def slip_coefficient(self, b: BaseState):
+        """k with sigma_w = k u_slip (particle mass/d^2/(g d)^(1/2)): the tangential momentum that
+        diffuse wall contacts take from the layer per unit slip."""
+        return np.pi * np.sqrt(3.0) / 6.0 * self.specularity * RHO_S * self.contact_density(b) * b.T**0.5
+
+    def wall_dissipation(self, b: BaseState):
+        return np.pi * np.sqrt(3.0) / 4.0 * (1.0 - self.e_w**2) * RHO_S * self.contact_density(b) * b.T**1.5
+
+    def slip_velocity(self, b: BaseState):
+        return b.shear_stress / self.slip_coefficient(b)
+
+    def describe(self) -> str:
+        return f"Johnson-Jackson wall (specularity {self.specularity:g}, e_w = {self.e_w:g})"
+
+    def jammed_robin_coefficient(self, material: Material, dense: DenseLimit, tan_theta: float) -> float | None:
+        """As chi -> infinity at fixed overburden, phi -> phi_c, K -> K_c chi and sigma_w = tan(theta) F T ->
+        tan(theta) F_c chi T: dissipation, slip work and K_phi T^(3/2) all grow as chi T^(3/2), so the
+        flux is beta_j K_phi T^(3/2) with beta_j the Robin coefficient at any such state (chi = T = 1)."""
+        if dense.F_c is None:
+            return None
+        jammed = BaseState(T=1.0, chi=1.0, phi=dense.phi_ref, K=dense.K_c, shear_stress=tan_theta * dense.F_c,
+                           material=material)
+        return self.robin_coefficient(jammed)
 
 
 def as_base(base) -> BaseCondition:

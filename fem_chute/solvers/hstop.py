@@ -63,7 +63,12 @@ def _jammed_coefficient(base: BaseCondition, material: Material, state, limit) -
     """The base's Robin coefficient as the layer jams (``physics.base``), which must be positive;
     None where it has no closed form."""
     beta_j = base.jammed_robin_coefficient(material, limit, state.tan_theta)
-    return None if beta_j is None else _dissipative(beta_j)
+    if beta_j is None or base.flux_is_robin or beta_j > 0:
+        return None if beta_j is None else _dissipative(beta_j)
+    raise InvalidInputError(
+        f"h_stop exists only on a base that dissipates as the layer jams; the {base.describe()} energises it "
+        f"(jammed Robin coefficient beta_j d = {beta_j:.6g} <= 0): the static state is unstable at every height "
+        "in the linear limit, so there is no h_stop (docs/derivations.md, Base conditions)")
 
 
 def extrapolate_to_zero(a: BranchPoint, b: BranchPoint, power: int) -> float:

@@ -1,0 +1,274 @@
+"""The Johnson-Jackson wall (``physics.base.JohnsonJackson``, docs/derivations.md "Base conditions").
+
+Its formulas are checked by substitution against the derivation (and against the form in which
+OpenFOAM's kineticTheory writes them, with sqrt(3 T)); its weak-form term by a manufactured
+solution; its derivatives against central differences on both backends; and a solved layer for
+the energy balance with the slip work and the wall shear stress relation of its slip velocity.
+"""
+
+import numpy as np
+import pytest
+
+from fem_chute.errors import BelowHStop, InvalidInputError
+from fem_chute.fem.condensed import CondensedLayerEquations
+from fem_chute.fem.equations import LayerEquations, LayerParameters
+from fem_chute.fem.mesh import layer_mesh
+from fem_chute.fem.space import LayerSpace
+from fem_chute.io.scenefile import read_scene_file, write_scene_file
+from fem_chute.physics.base import BaseState, JohnsonJackson, bulk_base_state
+from fem_chute.physics.bulk import bulk_state, dense_limit
+from fem_chute.physics.constitutive import rheology
+from fem_chute.physics.hstop import dense_limit_hstop
+from fem_chute.physics.material import Material
+from fem_chute.scene import Scene
+from fem_chute.solvers.hstop import complete_hstop
+from fem_chute.solvers.layer import solve
+
+from test_manufactured import MATERIAL, TAN, T_exact, chi_exact, dT_exact, errors
+
+RHO_S = 6.0 / np.pi
+PHI_MAX = 0.64          # the random close packing: Johnson & Jackson's nu_max
+C = 6.0 * np.cos(np.arctan(TAN)) / np.pi
+
+
+def base_state(chi, T, mass, material=MATERIAL, tan=TAN):
+    r = rheology(material, tan, chi=np.array([chi]))
+    c = 6.0 * np.cos(np.arctan(tan)) / np.pi
+    return BaseState(T=T, chi=chi, phi=float(r.phi.val[0]), K=float(r.K.val[0]), shear_stress=tan * c * mass,
+                     material=material)
+
+
+# -- the formulas, by substitution ----------------------------------------------------------------------------
+
+@pytest.mark.parametrize("specularity, e_w", [(1.0, 0.7), (0.25, 0.9), (0.6, 1.0)])
+def test_the_wall_is_the_derivations_formulas(specularity, e_w):
+    """In particle units (rho_s = 6/pi): sigma_w = sqrt(3) phi' n_w T^(1/2) u_slip and
+    D_w = (3 sqrt(3)/2)(1 - e_w^2) n_w T^(3/2), n_w = phi chi/phi_max; q = D_w - sigma_w^2/(sqrt(3) phi' n_w T^(1/2)).
+    The same in OpenFOAM's form: slip coefficient pi phi' rho_s n_w sqrt(3 T)/6, and the flux
+    (pi rho_s n_w (1 - e_w^2) sqrt(3 T)/4)(T - T_ref), T_ref = (2/3) phi' u_slip^2/(1 - e_w^2)."""
+    wall = JohnsonJackson(specularity, e_w)
+    b = base_state(25.0, 0.3, 40.0)
+    n_w = b.phi * b.chi / PHI_MAX
+    sigma = TAN * C * 40.0
+    u = sigma / (np.sqrt(3.0) * specularity * n_w * np.sqrt(b.T))
+    D_w = 1.5 * np.sqrt(3.0) * (1.0 - e_w**2) * n_w * b.T**1.5
+    assert wall.slip_velocity(b) == pytest.approx(u, rel=1e-14)
+    assert wall.wall_dissipation(b) == pytest.approx(D_w, rel=1e-14, abs=1e-300)
+    assert wall.flux(b) == pytest.approx(D_w - sigma**2 / (np.sqrt(3.0) * specularity * n_w * np.sqrt(b.T)), rel=1e-13)
+    openfoam_slip = np.pi * specularity * RHO_S * n_w * np.sqrt(3 * b.T) / 6
+    assert wall.slip_coefficient(b) == pytest.approx(openfoam_slip, rel=1e-14)
+    if e_w < 1.0:
+        T_ref = 2.0 / 3.0 * specularity * u**2 / (1.0 - e_w**2)
+        openfoam = np.pi * RHO_S * n_w * (1.0 - e_w**2) * np.sqrt(3 * b.T) / 4 * (b.T - T_ref)
+        assert wall.flux(b) == pytest.approx(openfoam, rel=1e-12)
+    assert wall.robin_coefficient(b) == pytest.approx(float(wall.flux(b)) / (b.K * b.T**1.5), rel=1e-14)
+
+
+def dissipation_threshold(b):
+    """Pi = (2/9)(sigma_w/(n_w T))^2: the wall dissipates where phi'(1 - e_w^2) > Pi."""
+    return 2.0 / 9.0 * (b.shear_stress / (b.phi * b.chi / PHI_MAX * b.T)) ** 2
+
+
+@pytest.mark.parametrize("chi, T", [(3.0, 2.0), (21.0, 0.5), (300.0, 0.01)])
+def test_the_wall_dissipates_where_the_product_exceeds_the_threshold(chi, T):
+    b = base_state(chi, T, 20.0)
+    threshold = dissipation_threshold(b)
+    for specularity, e_w in [(1.0, 0.05), (1.0, 0.7), (0.5, 0.9), (0.05, 0.99)]:
+        product = specularity * (1.0 - e_w**2)
+        expected = "dissipative" if product > threshold else "energising"
+        assert JohnsonJackson(specularity, e_w).character(b) == expected, (specularity, e_w, threshold)
+    assert JohnsonJackson(1.0, 1.0).character(b) == "energising"      # an elastic wall only feeds the layer
+
+
+@pytest.mark.parametrize("pair, rate", [("torquato", 1.0), ("carnahan-starling", 1.0 / 3.0)])
+def test_the_jammed_limit_is_a_robin_form(pair, rate):
+    """As chi -> infinity at fixed overburden (phi -> phi_c of the pair function, n_w -> r chi with
+    r = phi_c/phi_max) the flux tends to beta_j K_phi T^(3/2) with
+    beta_j = [(3 sqrt(3)/2)(1 - e_w^2) r - (mu_c G_c)^2/(sqrt(3) phi' r)]/K_c (tan(theta) F_c = mu_c G_c):
+    the Robin coefficient of states on F(chi) T = c M approaches it as phi_c - phi, i.e. as 1/chi
+    (Torquato) or chi^(-1/3) (Carnahan-Starling, 1 - phi ~ chi^(-1/3))."""
+    material = Material("partially-rough", 0.7, 1.0, pair)
+    tan = bulk_state(material, phi_o=0.6).tan_theta
+    dense = dense_limit(material, tan, material.pair.phi_c)
+    r = material.pair.phi_c / PHI_MAX
+    assert tan * dense.F_c == pytest.approx(dense.mu_c * dense.G_c, rel=1e-14)
+    for specularity, e_w in [(1.0, 0.2), (1.0, 0.7), (0.5, 0.9)]:
+        wall = JohnsonJackson(specularity, e_w)
+        beta_j = (1.5 * np.sqrt(3.0) * (1 - e_w**2) * r
+                  - (dense.mu_c * dense.G_c) ** 2 / (np.sqrt(3.0) * specularity * r)) / dense.K_c
+        assert wall.jammed_robin_coefficient(material, dense, tan) == pytest.approx(beta_j, rel=1e-13)
+        gaps = []
+        for chi in (1e3, 1e4, 1e5):
+            F = float(rheology(material, tan, chi=np.array([chi])).F.val[0])
+            c = 6.0 * np.cos(np.arctan(tan)) / np.pi
+            gaps.append(wall.robin_coefficient(base_state(chi, c * 10.0 / F, 10.0, material, tan)) - beta_j)
+        assert np.abs(gaps[2] / gaps[1]) == pytest.approx(10.0**-rate, rel=0.1), gaps
+
+
+def test_parameters_are_checked():
+    for bad in ({"specularity": 0.0}, {"specularity": 1.5}, {"e_w": 0.0}, {"e_w": -0.5}, {"e_w": 1.01}):
+        with pytest.raises(InvalidInputError, match=f"{next(iter(bad))} = .* outside the valid range"):
+            Scene(base="johnson-jackson", **bad)
+        with pytest.raises(InvalidInputError):
+            JohnsonJackson(**{"specularity": 0.5, "e_w": 0.9, **bad})
+    with pytest.raises(InvalidInputError, match="specularity"):
+        Scene(specularity="rough")          # checked whatever the base
+    assert Scene(base="johnson-jackson", specularity=1.0, e_w=1.0).base_condition == JohnsonJackson(1.0, 1.0)
+
+
+# -- the weak-form term -----------------------------------------------------------------------------------------
+
+#: the manufactured problem's hold-up and specularity; e_w then follows from the exact fields
+MANUFACTURED_MASS, MANUFACTURED_SPECULARITY = 10.0, 0.5
+
+
+def manufactured_wall() -> JohnsonJackson:
+    """The wall whose condition -a dT/dm = q the manufactured fields satisfy at the base: the
+    conducted flux (here into the layer) is D_w - W_slip, solved for e_w at phi' = 0.5."""
+    b = base_state(chi_exact(1.0), T_exact(1.0), MANUFACTURED_MASS)
+    conducted = -b.K * b.phi * np.sqrt(b.T) * dT_exact(1.0) / MANUFACTURED_MASS
+    n_w = b.phi * b.chi / PHI_MAX
+    slip_work = b.shear_stress**2 / (np.sqrt(3.0) * MANUFACTURED_SPECULARITY * n_w * np.sqrt(b.T))
+    dissipation_per_inelasticity = 1.5 * np.sqrt(3.0) * n_w * b.T**1.5          # D_w/(1 - e_w^2)
+    e_w = np.sqrt(1.0 - (conducted + slip_work) / dissipation_per_inelasticity)
+    wall = JohnsonJackson(MANUFACTURED_SPECULARITY, e_w)
+    assert float(wall.flux(b)) == pytest.approx(conducted, rel=1e-12)
+    assert conducted < 0 < wall.wall_dissipation(b) < slip_work       # both terms matter; the wall energises
+    return wall
+
+
+def manufactured_errors(order, n):
+    return errors(order, n, manufactured_wall(), MANUFACTURED_MASS)[:2]
+
+
+@pytest.mark.parametrize("order", [1, 2])
+def test_the_walls_weak_form_term_converges_on_a_manufactured_solution(order):
+    """L2 errors of chi and T fall at order p + 1 with the Johnson-Jackson term (q/M at the base)."""
+    e = np.array([manufactured_errors(order, n) for n in (8, 16, 32)])
+    slopes = -np.diff(np.log2(e), axis=0)[-1]
+    assert slopes == pytest.approx([order + 1.0, order + 1.0], abs=0.1)
+
+
+# -- derivatives -----------------------------------------------------------------------------------------------
+
+def equations(formulation, backend, wall):
+    space = LayerSpace(layer_mesh(np.linspace(0, 1, 9) ** 2), 3)
+    p = LayerParameters(MATERIAL, TAN, 30.0, wall)
+    T = space.interpolate_function(lambda x: 0.05 + 0.6 * x * (1.2 - x))
+    if formulation == "condensed":
+        return CondensedLayerEquations(space, p, backend=backend), T
+    chi = space.interpolate_function(lambda x: 2.0 + 20.0 * x**0.5 + 5 * x**2)
+    return LayerEquations(space, p, backend=backend), np.concatenate([chi, T])
+
+
+@pytest.mark.parametrize("backend", ["reference", "compiled"])
+@pytest.mark.parametrize("formulation", ["mixed", "condensed"])
+def test_jacobian_and_parameter_derivatives_are_exact(formulation, backend):
+    """The Jacobian's Taylor remainder falls as e^2; its columns at the base DOFs (the wall term's
+    d/dchi_b, d/dT_b) and d/dM (through chi_b, T_b and the slip work), d/dphi', d/de_w agree with
+    central differences."""
+    eq, x = equations(formulation, backend, JohnsonJackson(0.4, 0.8))
+    r, J = eq.linearize(x)
+    J = J.tocsc() if hasattr(J, "tocsc") else J
+    d = np.random.default_rng(3).uniform(-1, 1, x.size) * eq.scale(x) * 0.1
+    rem = [np.linalg.norm(eq.residual(x + e * d) - r - e * (J @ d)) for e in (1e-2, 1e-3, 1e-4)]
+    assert np.all(np.diff(np.log10(rem)) < -1.9), rem
+    N, i = eq.space.N, eq.space.base_dof
+    for column in ([i, N + i] if formulation == "mixed" else [i]):
+        e = 1e-6 * abs(x[column])
+        step = np.zeros_like(x)
+        step[column] = e
+        fd = (eq.residual(x + step) - eq.residual(x - step)) / (2 * e)
+        exact = J @ (step / e)
+        assert np.linalg.norm(fd - exact) <= 1e-7 * np.linalg.norm(exact), column
+    for name in ("mass", "specularity", "e_w"):
+        p0 = getattr(eq.parameters, name)
+        e = 1e-6 * p0
+        up, down = eq.with_parameters(**{name: p0 + e}), eq.with_parameters(**{name: p0 - e})
+        fd = (up.residual(x) - down.residual(x)) / (2 * e)
+        analytic = eq.parameter_derivative(x, name)
+        assert np.linalg.norm(fd - analytic) <= 1e-7 * np.linalg.norm(analytic), name
+
+
+@pytest.mark.parametrize("formulation", ["mixed", "condensed"])
+def test_the_compiled_path_gives_the_reference_wall_term(formulation):
+    reference, x = equations(formulation, "reference", JohnsonJackson(0.4, 0.8))
+    compiled, _ = equations(formulation, "compiled", JohnsonJackson(0.4, 0.8))
+    rr, Jr = reference.linearize(x)
+    rc, Jc = compiled.linearize(x)
+    assert np.max(np.abs(rc - rr)) <= 1e-12 * np.max(np.abs(rr))
+    Jr, Jc = Jr.toarray(), (Jc.tocsc() if hasattr(Jc, "tocsc") else Jc).toarray()
+    assert np.max(np.abs(Jc - Jr)) <= 1e-12 * np.max(np.abs(Jr))
+    for name in ("mass", "specularity", "e_w"):
+        a, b = reference.parameter_derivative(x, name), compiled.parameter_derivative(x, name)
+        assert np.max(np.abs(a - b)) <= 1e-12 * np.max(np.abs(a)), name
+
+
+# -- solved layers ------------------------------------------------------------------------------------------------
+
+@pytest.mark.parametrize("specularity, e_w, h", [(1.0, 0.2, 10.0), (1.0, 0.7, 60.0), (0.5, 0.9, 30.0)])
+def test_a_solved_layer_slips_at_the_wall_shear_stress_and_balances_its_energy(specularity, e_w, h):
+    """The slip velocity satisfies sigma_w = (pi sqrt(3)/6) phi' rho_s n_w T^(1/2) u_slip with
+    sigma_w = tan(theta) c M (written out here), the velocity profile starts from it, and the
+    energy balance - production less dissipation in the layer = D_w - sigma_w u_slip - closes to
+    1e-10 of the turnover, the slip work a finite part of it."""
+    scene = Scene(base="johnson-jackson", specularity=specularity, e_w=e_w, h=h)
+    solution = solve(scene, max_seconds=60)
+    v, M, u = solution.verification, solution.M, solution.slip_velocity
+    tan = np.tan(np.radians(solution.theta_deg))
+    sigma = tan * 6.0 * np.cos(np.radians(solution.theta_deg)) / np.pi * M
+    n_w = solution.phi_base * solution.chi_base / PHI_MAX
+    assert np.pi * np.sqrt(3.0) / 6.0 * specularity * RHO_S * n_w * np.sqrt(solution.T_base) * u == pytest.approx(
+        sigma, rel=1e-12)
+    assert u > 0 and solution.profiles.velocity[0] == u and solution.summary()["slip_velocity"] == u
+    assert v["passed"] and v["energy_balance"] <= 1e-10
+    assert v["slip_work"] == pytest.approx(sigma * u, rel=1e-12)
+    assert v["production_minus_dissipation"] == pytest.approx(v["wall_dissipation"] - v["slip_work"], rel=1e-8,
+                                                              abs=1e-10 * v["slip_work"])
+    assert v["slip_work"] > 0.1 * abs(v["production_minus_dissipation"])
+    assert solution.flow_rate > M * u
+
+
+def test_h_stop_of_a_wall_that_dissipates_as_the_layer_jams():
+    """phi' (1 - e_w^2) above (2/9)(mu_c G_c)^2: beta_j > 0 and h_stop is the Bessel relation's, which
+    continuation in h reaches to its estimate; the branch bifurcates supercritically (every branch
+    point above h_stop), so a layer just above flows and one below is static."""
+    scene = Scene(base="johnson-jackson", specularity=1.0, e_w=0.2)
+    state = bulk_state(MATERIAL, phi_o=0.6)
+    closed = dense_limit_hstop(MATERIAL, state, scene.base_condition)
+    stop = complete_hstop(MATERIAL, phi_o=0.6, beta=scene.base_condition)
+    assert stop.h_stop == pytest.approx(closed.h_stop, rel=1e-8)
+    assert abs(stop.h_stop - closed.h_stop) < 10 * stop.error_estimate
+    assert all(point["h"] > closed.h_stop for point in stop.branch)
+    solution = solve(scene.with_changes(h=1.01 * closed.h_stop), max_seconds=60)
+    assert solution.verification["passed"] and solution.slip_velocity > 0
+    with pytest.raises(BelowHStop):
+        solve(scene.with_changes(h=0.99 * closed.h_stop))
+
+
+def test_no_h_stop_where_the_wall_energises_the_jammed_layer():
+    """The default wall (phi' = 1, e_w = 0.7) dissipates less than its slip work as the layer jams
+    (beta_j < 0): the static state is unstable at every height, there is no h_stop, and a layer of
+    two particle diameters flows."""
+    scene = Scene(base="johnson-jackson")
+    dense = dense_limit(MATERIAL, TAN, MATERIAL.pair.phi_c)
+    assert scene.base_condition.jammed_robin_coefficient(MATERIAL, dense, TAN) < 0
+    with pytest.raises(InvalidInputError, match="energises it"):
+        complete_hstop(MATERIAL, phi_o=0.6, beta=scene.base_condition)
+    solution = solve(scene.with_changes(h=2.0), max_seconds=60)
+    assert solution.verification["passed"] and solution.T_base > 0
+    assert scene.base_condition.character(bulk_base_state(MATERIAL, state=bulk_state(MATERIAL, phi_o=0.6),
+                                                          mass=1.2)) == "energising"
+
+
+# -- scene files and the command line ------------------------------------------------------------------------
+
+def test_a_johnson_jackson_scene_round_trips_through_a_scene_file(tmp_path):
+    scene = Scene(base="johnson-jackson", specularity=0.3, e_w=0.85, h=40.0)
+    path = write_scene_file(tmp_path / "jj.toml", scene)
+    text = path.read_text()
+    assert 'base = "johnson-jackson"' in text and "specularity = 0.3" in text and "e_w = 0.85" in text
+    assert read_scene_file(path).scene == scene
+    (tmp_path / "bad.toml").write_text('base = "johnson-jackson"\nspecularity = 2.0\n')
+    with pytest.raises(InvalidInputError, match=r"bad.toml.*specularity = 2.0 is outside the valid range \(0, 1\]"):
+        read_scene_file(tmp_path / "bad.toml")
