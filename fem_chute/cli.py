@@ -46,7 +46,8 @@ DEFAULT = Scene()
 # More profile curves than this in one figure cannot be told apart.
 MAX_PROFILE_CURVES = 12
 # Scene entries that can be given as flags; a flag that is given overrides the scene file.
-SCENE_FLAGS = ("model", "e_n", "e_t", "pair", "phi_o", "theta_deg", "h", "beta", "base", "rtol", "order", "mesh")
+SCENE_FLAGS = ("model", "e_n", "e_t", "pair", "phi_o", "theta_deg", "h", "beta", "base", "specularity", "e_w", "rtol",
+               "order", "mesh")
 
 
 # --- arguments ---------------------------------------------------------------------------------------------
@@ -65,11 +66,19 @@ def add_material_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def add_beta_argument(parser) -> None:
+    """The base condition and its parameters."""
     parser.add_argument("--base", choices=sorted(BASE_CONDITIONS),
-                        help=f"base condition (default {DEFAULT.base}: dT/dy = beta T, no slip)")
+                        help=f"base condition: robin (dT/dy = beta T, no slip) or johnson-jackson (a slipping wall "
+                             f"of specularity phi' and restitution e_w) (default {DEFAULT.base})")
     parser.add_argument("--beta", type=float,
                         help=f"beta d of the Robin base condition dT/dy = beta T: > 0 dissipative, < 0 energising "
                              f"(default {DEFAULT.beta:g})")
+    parser.add_argument("--specularity", type=float,
+                        help=f"specularity phi' in (0, 1] of the johnson-jackson wall "
+                             f"(default {DEFAULT.specularity:g})")
+    parser.add_argument("--e-w", type=float,
+                        help=f"particle-wall restitution e_w in (0, 1] of the johnson-jackson wall "
+                             f"(default {DEFAULT.e_w:g})")
 
 
 def add_layer_arguments(parser: argparse.ArgumentParser) -> None:
@@ -208,7 +217,7 @@ def scene_title(summary: dict) -> str:
     scene = summary["scene"]
     return (f"{scene['model']}, e_n = {scene['e_n']:g}, e_t = {scene['e_t']:g}, {scene['pair']}: "
             f"phi_o = {summary['phi_o']:.4g}, theta = {summary['theta_deg']:.3f} deg, h = {summary['h']:.4g} d, "
-            f"beta d = {summary['beta']:g}")
+            f"{Scene.from_dict(scene).base_condition.describe()}")
 
 
 def command_export(args) -> int:
@@ -249,7 +258,8 @@ def command_hstop(args) -> int:
         scene = scene_from_args(args)
         record = hstop_record(scene, args.method)
         what = (f"complete model, {scene.model}, e_n = {scene.e_n:g}, e_t = {scene.e_t:g}, {scene.pair}, "
-                f"theta = {record['theta_deg']:.4f} deg (phi_o = {record['phi_o']:.6g}), beta d = {scene.beta:g}")
+                f"theta = {record['theta_deg']:.4f} deg (phi_o = {record['phi_o']:.6g}), "
+                f"{scene.base_condition.describe()}")
     lines = [f"h_stop = {record['h_stop']:.10g} d  ({what})", f"  method: {record['method']}"]
     if args.method == "continuation" and record["closed_form"] == record["closed_form"]:   # not nan
         lines.append(f"  error estimate {record['error_estimate']:.2g} d; closed form of the linear limit "

@@ -6,9 +6,12 @@ solution; its derivatives against central differences on both backends; and a so
 the energy balance with the slip work and the wall shear stress relation of its slip velocity.
 """
 
+import json
+
 import numpy as np
 import pytest
 
+from fem_chute.cli import main
 from fem_chute.errors import BelowHStop, InvalidInputError
 from fem_chute.fem.condensed import CondensedLayerEquations
 from fem_chute.fem.equations import LayerEquations, LayerParameters
@@ -272,3 +275,18 @@ def test_a_johnson_jackson_scene_round_trips_through_a_scene_file(tmp_path):
     (tmp_path / "bad.toml").write_text('base = "johnson-jackson"\nspecularity = 2.0\n')
     with pytest.raises(InvalidInputError, match=r"bad.toml.*specularity = 2.0 is outside the valid range \(0, 1\]"):
         read_scene_file(tmp_path / "bad.toml")
+
+
+def test_the_command_line_solves_on_the_wall_and_reports_the_slip(capsys):
+    assert main(["solve", "--base", "johnson-jackson", "--specularity", "0.5", "--e-w", "0.9", "--h", "30",
+                 "--json"]) == 0
+    report = json.loads(capsys.readouterr().out)
+    assert report["slip_velocity"] > 0 and report["scene"]["base"] == "johnson-jackson"
+    assert report["scene"]["specularity"] == 0.5 and report["scene"]["e_w"] == 0.9
+    assert main(["solve", "--base", "johnson-jackson", "--h", "30"]) == 0
+    text = capsys.readouterr().out
+    assert "Johnson-Jackson wall (specularity 1, e_w = 0.7)" in text and "slip velocity" in text
+    assert main(["solve", "--h", "30", "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["slip_velocity"] == 0.0
+    assert main(["solve", "--base", "johnson-jackson", "--e-w", "1.5"]) == 2
+    assert "e_w = 1.5 is outside the valid range (0, 1]" in capsys.readouterr().err

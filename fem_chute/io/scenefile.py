@@ -12,6 +12,7 @@ takes the :class:`~fem_chute.scene.Scene` default) and, optionally, one
     phi_o = 0.6
     h = 60.0          # layer height M/phi_o, in particle diameters d
     beta = 1.0        # beta d of the base condition dT/dy = beta T
+    # or a Johnson-Jackson wall: base = "johnson-jackson", specularity = 0.5, e_w = 0.9
 
     [sweep]
     beta = [0.1, 1.0, 3.0]
