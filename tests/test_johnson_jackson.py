@@ -290,3 +290,21 @@ def test_the_command_line_solves_on_the_wall_and_reports_the_slip(capsys):
     assert json.loads(capsys.readouterr().out)["slip_velocity"] == 0.0
     assert main(["solve", "--base", "johnson-jackson", "--e-w", "1.5"]) == 2
     assert "e_w = 1.5 is outside the valid range (0, 1]" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("entry", ["fixed_top", "evolve", "stability"])
+def test_solvers_posed_with_the_robin_base_refuse_another_wall(entry):
+    """The fixed top and the time-dependent layer write the Robin flux: a Johnson-Jackson scene
+    is refused there with the reason, never run as Robin."""
+    from fem_chute import evolve, linear_stability
+    from fem_chute.solvers.fixed_top import solve as solve_fixed_top
+
+    scene = Scene(base="johnson-jackson")
+    steady = solve(scene) if entry == "stability" else None
+    with pytest.raises(InvalidInputError, match="Robin base"):
+        if entry == "fixed_top":
+            solve_fixed_top(scene.with_changes(top="fixed-zero-flux"))
+        elif entry == "evolve":
+            evolve(scene, "bagnold", t_end=1.0)
+        else:
+            linear_stability(steady)

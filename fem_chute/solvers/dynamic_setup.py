@@ -19,12 +19,18 @@ from ..errors import ConvergenceError, InvalidInputError
 from ..fem.dynamics import DynamicsParameters, LayerDynamics
 from ..fem.mesh import LayerScales, graded_nodes, layer_mesh, read_mesh
 from ..fem.space import LayerSpace
+from ..physics.base import Robin
 from ..results import LayerSolution
 from ..scene import Scene, bulk_for
 from .newton import newton
 
 
 def dynamics_parameters(scene: Scene, heat_capacity: float = 1.5) -> DynamicsParameters:
+    """The time-dependent layer's parameters. It is posed with no slip and the Robin base
+    dT/dy = beta T (``fem.dynamics.base_heat_loss``): another wall is refused, not run as Robin."""
+    if not isinstance(scene.base_condition, Robin):
+        raise InvalidInputError(f"the time-dependent layer is posed with no slip and the Robin base dT/dy = beta T, "
+                                f"not the {scene.base} base")
     state = bulk_for(scene)
     if not (np.isfinite(heat_capacity) and heat_capacity > 0):
         raise InvalidInputError(f"heat_capacity must be positive (3/2 for translation only), got {heat_capacity!r}")
