@@ -153,7 +153,15 @@ def files_line(paths) -> str:
 
 def solve_scene(args, scene: Scene):
     with refinement_progress(show_progress(args), scene.rtol) as progress:
-        return solve(scene, max_seconds=args.max_seconds, progress=progress)
+        return solve(scene, max_seconds=args.max_seconds, progress=progress,
+                     sensitivities=getattr(args, "sensitivities", False))
+
+
+def sensitivity_lines(derivatives: dict, estimates: dict) -> list[str]:
+    """One line per quantity: d quantity/d parameter (error estimate) for each parameter."""
+    return ["  d/d(" + ", ".join(next(iter(derivatives.values()))) + "):"] + [
+        f"    {q}: " + ", ".join(f"{v:.6g} (+-{estimates[q][k]:.1g})" for k, v in row.items())
+        for q, row in derivatives.items()]
 
 
 def solution_lines(s: dict) -> list[str]:
@@ -191,6 +199,8 @@ def command_solve(args) -> int:
         return report_no_flow(args, exc, **context)
     report = {**solution.summary(), "scene": scene.to_dict()}
     lines = solution_lines(report)
+    if solution.sensitivities is not None:
+        lines += sensitivity_lines(report["sensitivities"], report["sensitivity_error_estimate"])
     if outdir is not None:
         data = ProfileData.from_solution(solution)
         files = {"summary": outdir / "summary.json", "scene": outdir / "scene.toml"}
@@ -235,6 +245,8 @@ def command_export(args) -> int:
 # --- h_stop and bulk ---------------------------------------------------------------------------------------
 
 def command_hstop(args) -> int:
+    if args.simplified and args.sensitivities:
+        raise InvalidInputError("--sensitivities applies to the complete model's h_stop, not to --simplified")
     if args.simplified:
         if args.A_d2 is None or args.beta is None:
             raise InvalidInputError("--simplified needs --A-d2 X and --beta B")
@@ -261,6 +273,13 @@ def command_hstop(args) -> int:
         if not record["boundary_layer_exists"]:
             lines.append(f"  note: R_c = {record['R_c']:.4g} <= 0: no bottom boundary layer, so a layer of this "
                          "material does not flow steadily at any height")
+    if args.sensitivities:
+        from .solvers.hstop_sensitivity import hstop_sensitivities
+
+        S = hstop_sensitivities(scene)
+        record.update(sensitivities=dict(S.derivatives), sensitivity_error_estimate=dict(S.error_estimate),
+                      sensitivity_method=S.method)
+        lines += sensitivity_lines(S.derivatives, S.error_estimate)
     emit(args, record, lines)
     return EXIT_OK
 
@@ -438,6 +457,8 @@ def build_parser() -> argparse.ArgumentParser:
                                    "its JSON (status, reason, details).")
     add_scene_arguments(p)
     add_output_arguments(p, "write profiles.png/.pdf, summary.json, profile.vtu and scene.toml to DIR")
+    p.add_argument("--sensitivities", action="store_true",
+                   help="add the derivatives of every scalar in every scene parameter, with error estimates")
     p.set_defaults(run=command_solve)
 
     p = sub.add_parser("hstop", help="minimum flowing height h_stop",
@@ -450,6 +471,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--method", choices=HSTOP_METHODS, default="continuation",
                    help="continuation to the stop, with the closed form beside it (default), or the "
                         "closed form of the linear limit only")
+    p.add_argument("--sensitivities", action="store_true",
+                   help="add dh_stop/d(e_n, e_t, phi_o or theta, base parameters) from the closed form")
     add_output_arguments(p, "", progress=False)
     p.set_defaults(run=command_hstop)
 

@@ -146,6 +146,10 @@ def _summary(self) -> dict:
     out["newton_iterations"] = int(sum(self.newton_iterations))
     out["verification"] = self.verification
     out["warnings"] = warnings_summary(self.warnings)
+    if self.sensitivities is not None:
+        out["sensitivities"] = {q: dict(v) for q, v in self.sensitivities.derivatives.items()}
+        out["sensitivity_error_estimate"] = {q: dict(v) for q, v in self.sensitivities.error_estimate.items()}
+        out["sensitivity_method"] = self.sensitivities.method
     return out
 
 
@@ -155,7 +159,7 @@ LayerSolution = make_dataclass(
      ("error_estimate", ErrorEstimate), ("n_elements", int), ("order", int), ("formulation", str),
      ("newton_iterations", list), ("residual_history", list), ("refinement_history", list),
      ("verification", dict), ("mesh_nodes", np.ndarray, field(repr=False)), ("tier", str, field(default="complete")),
-     ("warnings", tuple, field(default=()))],
+     ("warnings", tuple, field(default=())), ("sensitivities", object, field(default=None, repr=False))],
     frozen=True, namespace={"status": property(_status), "summary": _summary, "__module__": __name__})
 LayerSolution.__doc__ = f"""A converged, verified flowing state of the complete model (``solvers.layer.solve``).
 
@@ -166,8 +170,10 @@ Scalars (``SCALARS``):
 and ``beta`` (the scene's), ``profiles`` (:class:`Profiles`), ``error_estimate`` (of the
 requested scalars), ``n_elements``, ``order``, ``formulation``, the Newton iterations and
 residual histories of every solve, the adaptive cycles (``refinement_history``), the checks
-passed (``verification``), the final mesh's nodes in m (``mesh_nodes``) and ``warnings``
-(:class:`ResultWarning`: where the result leaves the range in which the theory holds).
+passed (``verification``), the final mesh's nodes in m (``mesh_nodes``), ``warnings``
+(:class:`ResultWarning`: where the result leaves the range in which the theory holds) and
+``sensitivities`` (``solvers.sensitivity.Sensitivities``, quantity -> scene parameter ->
+derivative with error estimates; None unless ``solve(..., sensitivities=True)``).
 """
 
 

@@ -31,10 +31,12 @@ from ..errors import StressRatioUnattainable
 from ..physics.base import BaseState
 from ..physics.dual import Dual
 from ..physics.normal_stress import density_for_normal_stress
+from ..physics.parameters import LOCAL_PARAMETERS
 from .backend import default_backend, is_compiled
 from .equations import LayerForm, LayerParameters
 from .forms import (CondensedCoefficients, base_term, condensed_point_coefficients, energy_coefficient_change,
                     energy_jacobian_T, energy_mass_derivative, energy_residual)
+from .parameter_forms import local_parameter_derivative
 from .space import LayerSpace
 
 #: derivative directions of the condensed form's base state: d/dT_b (at fixed M), d/dM (at fixed T_b)
@@ -202,7 +204,10 @@ class CondensedLayerEquations(LayerForm):
         return self.residual(x), self.space.pattern(1).matrix({(0, 0): local}, base)
 
     def parameter_derivative(self, x, name: str) -> np.ndarray:
-        """d residual / d parameter at fixed T: 'mass' (chi follows), or a parameter of the base condition."""
+        """d residual / d parameter at fixed T: 'mass' (chi follows), a parameter of the base condition,
+        or of the rheology ('e_n', 'e_t', 'tan_theta': ``fem.parameter_forms``)."""
+        if name in LOCAL_PARAMETERS:
+            return local_parameter_derivative(self, x, name, condensed=True)
         s, p, i = self._state(x), self.parameters, self.space.base_dof
         tables = self.space.tables
         if name == "mass":

@@ -15,10 +15,12 @@ from ..physics.base import BaseCondition, BaseState, as_base
 from ..physics.constitutive import stress_ratio_discriminant
 from ..physics.dual import Dual
 from ..physics.material import Material
+from ..physics.parameters import LOCAL_PARAMETERS
 from .backend import default_backend, is_compiled
 from .forms import (PointCoefficients, base_term, energy_coefficient_change, energy_jacobian_T,
                     energy_mass_derivative, energy_residual, momentum_jacobian_T, momentum_jacobian_chi,
                     momentum_residual, point_coefficients)
+from .parameter_forms import local_parameter_derivative
 from .space import LayerSpace
 
 #: derivative directions of the mixed form's base state: d/dchi_b, d/dT_b, d/dM
@@ -294,7 +296,10 @@ class LayerEquations(LayerForm):
                                   else self.space.pattern(2).matrix(blocks, base))
 
     def parameter_derivative(self, x, name: str) -> np.ndarray:
-        """d residual / d parameter at fixed x: 'mass', or a parameter of the base condition."""
+        """d residual / d parameter at fixed x: 'mass', a parameter of the base condition, or of the
+        rheology ('e_n', 'e_t', 'tan_theta': ``fem.parameter_forms``)."""
+        if name in LOCAL_PARAMETERS:
+            return local_parameter_derivative(self, x, name, condensed=False)
         s = self._state(x)
         p, tables, i = self.parameters, self.space.tables, self.space.base_dof
         if name == "mass":

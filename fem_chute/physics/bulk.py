@@ -43,9 +43,16 @@ def tan_inclination(material: Material, phi):
     """tan(theta) of the bulk state at volume fraction phi, eq. (3.11), as a Dual in phi."""
     phi_d = Dual(np.asarray(phi, dtype=float), 1.0)
     chi_d = Dual(material.pair.chi(phi_d.val), material.pair.dchi_dphi(phi_d.val))
-    mu, D, p, B = (material.coefficient(n)(phi_d, chi_d) for n in ("mu", "D", "p", "B"))
-    eps2 = material.eps2
-    return np.sqrt(eps2) * sqrt(mu * D) / (p - B * eps2 * D / mu)
+    return balance_inclination({n: material.coefficient(n)(phi_d, chi_d) for n in ("mu", "D", "p", "B")},
+                               material.eps2)
+
+
+def balance_inclination(c: dict, eps2):
+    """tan(theta) of (3.11) from the coefficients ``c`` (mu, D, p, B) at the bulk state and eps^2;
+    any of them may be Duals along one direction (the density, or a material parameter:
+    ``physics.parameters``)."""
+    mu, D, p, B = c["mu"], c["D"], c["p"], c["B"]
+    return sqrt(eps2) * sqrt(mu * D) / (p - B * eps2 * D / mu)
 
 
 def inclination(material: Material, phi_o) -> float:

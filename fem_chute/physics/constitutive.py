@@ -48,7 +48,7 @@ def stress_ratio_root(mu, p, B, tan_theta: float):
         raise StressRatioUnattainable(
             "the stress ratio tan(theta) = mu G/(p - B G^2) (eq. 3.6) has no real root G: "
             f"discriminant mu^2 + 4 B p tan^2 = {float(disc.flat[worst]):.4g} <= 0",
-            tan_theta=float(t), discriminant=float(disc.flat[worst]), index=worst)
+            tan_theta=float(value(t)), discriminant=float(disc.flat[worst]), index=worst)
     return 2.0 * p * t / (mu + sqrt(discriminant))
 
 
@@ -98,7 +98,7 @@ def rheology(material: Material, tan_theta: float, *, chi=None, phi=None) -> Rhe
 
 
 @lru_cache(maxsize=64)
-def _coefficient_set(material: Material) -> LaurentSet:
+def coefficient_set(material: Material) -> LaurentSet:
     return LaurentSet({name: material.coefficient(name) for name in ("p", "mu", "D", "K", "B")})
 
 
@@ -106,14 +106,20 @@ def rheology_at(material: Material, tan_theta: float, phi: Dual, chi: Dual) -> R
     """The rheology at a state given as Duals (phi, chi) carrying the derivatives of both along
     one direction; that direction may differ from point to point (``physics.normal_stress``
     inverts in phi on its dilute half and in chi on its dense half, in one evaluation)."""
-    phi_d, chi_d = phi, chi
-    c = _coefficient_set(material)(phi_d, chi_d)
+    return rheology_of(coefficient_set(material)(phi, chi), tan_theta, material.eps2, phi, chi)
+
+
+def rheology_of(c: dict, tan_theta, eps2, phi, chi) -> Rheology:
+    """The stress ratio (3.6) and what follows from it, from the coefficients ``c`` (p, mu, D, K,
+    B) at (phi, chi). Any of the arguments may be Duals along one direction: a direction in the
+    state (``rheology_at``) or in the material and inclination at a fixed state
+    (``physics.parameters``)."""
     G = stress_ratio_root(c["mu"], c["p"], c["B"], tan_theta)
     G2 = G * G
     F = c["p"] - c["B"] * G2
-    S = c["mu"] * G2 - material.eps2 * c["D"]
-    Q = S / (material.eps2 * c["D"])
-    return Rheology(phi=phi_d, chi=chi_d, G=G, F=F, S=S, Q=Q, **c)
+    S = c["mu"] * G2 - eps2 * c["D"]
+    Q = S / (eps2 * c["D"])
+    return Rheology(phi=phi, chi=chi, G=G, F=F, S=S, Q=Q, **c)
 
 
 def chi_for_normal_stress(material: Material, tan_theta: float, F_target, *, iterations: int = 200):

@@ -54,6 +54,18 @@ def bessel_stop_root(b: float) -> float:
     return brentq(lambda k: j1(k) - b * j0(k), 0.0, J01, xtol=1e-300, rtol=8.9e-16, maxiter=500)
 
 
+def bessel_stop_root_rate(k: float, b: float) -> float:
+    """dk/db of the root of J1(k) = b J0(k): J1' = J0 - J1/k and J0' = -J1 give
+    dk/db = J0(k)/(J0(k) - J1(k)/k + b J1(k))."""
+    return float(j0(k) / (j0(k) - j1(k) / k + b * j1(k)))
+
+
+def stop_rate(eps2, D_c, K_c, Q_c, phi_c):
+    """lambda = eps^2 D_c Q_c/(2 K_c phi_c^2) (1/d^2) of the linear limit (m s')' + lambda m s = 0
+    (numbers or Duals)."""
+    return eps2 * D_c * Q_c / (2.0 * K_c * phi_c**2)
+
+
 def simplified_hstop(A: float, beta: float) -> float:
     """h_stop of the simplified equation (6.4) in d, for A d^2 > 0 and beta d > 0."""
     if not (np.isfinite(A) and A > 0):
@@ -102,7 +114,7 @@ def dense_limit_hstop(material: Material, state: BulkState, base: BaseCondition 
         raise InvalidInputError(
             f"Q_c = {limit.Q_c:.4g} <= 0: production does not exceed dissipation as chi -> infinity, "
             "so the flowing branch does not bifurcate from the static state")
-    lam = material.eps2 * limit.D_c * limit.Q_c / (2.0 * limit.K_c * phi_c**2)
+    lam = stop_rate(material.eps2, limit.D_c, limit.K_c, limit.Q_c, phi_c)
     k = bessel_stop_root(beta / (2.0 * phi_c * np.sqrt(lam)))
     M_stop = k / np.sqrt(lam)
     return DenseStop(lam=float(lam), k=float(k), M_stop=float(M_stop), h_stop=float(M_stop / state.phi_o),

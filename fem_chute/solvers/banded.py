@@ -73,8 +73,8 @@ def _band_solver(J: BandedJacobian, scale):
     if info != 0 or not np.all(np.isfinite(lu[lower + upper])):
         raise np.linalg.LinAlgError("Factor is exactly singular" if info > 0 else f"dgbtrf failed (info {info})")
 
-    def solve(rhs):
-        x, info = lapack.dgbtrs(lu, lower, upper, rhs[order], pivots)
+    def solve(rhs, transpose=False):
+        x, info = lapack.dgbtrs(lu, lower, upper, rhs[order], pivots, trans=int(transpose))
         if info != 0:
             raise np.linalg.LinAlgError(f"dgbtrs failed (info {info})")
         y = np.empty(layout.n)
@@ -86,7 +86,8 @@ def _band_solver(J: BandedJacobian, scale):
 
 def solver(J, scale=None):
     """Factorise J diag(scale) (scale = 1 if None) for a banded J or bordered matrix; returns
-    solve(rhs) -> y with J diag(scale) y = rhs. Raises LinAlgError if it is singular."""
+    solve(rhs) -> y with J diag(scale) y = rhs (banded J: also solve(rhs, transpose=True) for
+    (J diag(scale))^T y = rhs, the adjoint). Raises LinAlgError if it is singular."""
     scale = np.ones(J.shape[0]) if scale is None else np.asarray(scale, dtype=float)
     if isinstance(J, BandedJacobian):
         return _band_solver(J, scale)

@@ -46,13 +46,14 @@ from ..scene import Scene
 from .layer_setup import LayerSetup, setup
 from .newton import time_limit
 from .routes import solve_on
+from .sensitivity import with_sensitivities
 from .verification import verify, verify_outputs
 
 MAX_CYCLES = 14
 
 
 def solve(scene: Scene, *, max_seconds: float | None = None, progress=None,
-          start: LayerSolution | None = None) -> LayerSolution:
+          start: LayerSolution | None = None, sensitivities: bool = False) -> LayerSolution:
     """Solve the complete model for ``scene`` to its tolerance ``scene.rtol``.
 
     Returns a verified :class:`LayerSolution` (the degree-p solution, with error
@@ -63,7 +64,9 @@ def solve(scene: Scene, *, max_seconds: float | None = None, progress=None,
     ``progress(cycle, n_elements, worst)`` is called after each adaptive cycle.
     ``start``: a solution of a nearby scene (same material and inclination, other h
     and/or beta) to continue from first; without it the result does not depend on
-    any earlier call.
+    any earlier call. ``sensitivities=True`` adds ``solution.sensitivities``: the derivative of
+    every reported scalar in every scene parameter with its error estimate
+    (``solvers.sensitivity``; a few extra linear solves on the final Jacobians).
     """
     if not isinstance(scene, Scene):
         raise InvalidInputError(f"solve() needs a Scene, got {type(scene).__name__} {scene!r}")
@@ -74,7 +77,7 @@ def solve(scene: Scene, *, max_seconds: float | None = None, progress=None,
         # every returned number is checked finite by the verification: rounding-level overflows
         # in trial states (chi -> infinity at phi_c, say) are not worth a warning
         with time_limit(max_seconds), np.errstate(divide="ignore", over="ignore", invalid="ignore"):
-            return _solve(scene, progress, start)
+            return _solve(scene, progress, start, sensitivities)
     except _CallbackError as wrapped:
         raise wrapped.original from None
     except SolveTimeout as exc:
@@ -112,7 +115,7 @@ class _CallbackError(Exception):
         self.original = original
 
 
-def _solve(scene: Scene, progress, start=None) -> LayerSolution:
+def _solve(scene: Scene, progress, start=None, sensitivities: bool = False) -> LayerSolution:
     s = setup(scene)                                                             # 1. set up
     if start is not None:
         check_start(start, scene, s.state)
@@ -134,7 +137,8 @@ def _solve(scene: Scene, progress, start=None) -> LayerSolution:
             except Exception as exc:  # noqa: BLE001 - the caller's own exception, passed on as it is
                 raise _CallbackError(exc) from exc
         if worst <= scene.rtol:
-            return package(s, eq, x, estimate, work, cycles, verify(eq, x))      # 6. verify, 7. package
+            solution = package(s, eq, x, estimate, work, cycles, verify(eq, x))  # 6. verify, 7. package
+            return with_sensitivities(solution, s, eq, x, eq_r, x_r) if sensitivities else solution
         eta = element_indicator(eq, x, eq_r, x_r)                                # 5. adapt
         refined = LayerSpace(subdivide(eq.space.mesh, refinement_pieces(eta, worst / scene.rtol, order)), order)
         eq, x = work.add(_resolve(refined, s, eq_r.transfer_to(x_r, refined)))   # 3. Newton
