@@ -154,7 +154,16 @@ def files_line(paths) -> str:
 def solve_scene(args, scene: Scene):
     with refinement_progress(show_progress(args), scene.rtol) as progress:
         return solve(scene, max_seconds=args.max_seconds, progress=progress,
-                     sensitivities=getattr(args, "sensitivities", False))
+                     sensitivities=getattr(args, "sensitivities", False) or bool(getattr(args, "sd", None)))
+
+
+def parse_assignment(text: str, flag: str) -> tuple[str, float]:
+    """NAME=NUMBER of a repeatable flag."""
+    name, equals, number = text.partition("=")
+    try:
+        return name.strip(), float(number)
+    except ValueError:
+        raise InvalidInputError(f"{flag} takes NAME=NUMBER, got {text!r}") from None
 
 
 def sensitivity_lines(derivatives: dict, estimates: dict) -> list[str]:
@@ -201,6 +210,12 @@ def command_solve(args) -> int:
     lines = solution_lines(report)
     if solution.sensitivities is not None:
         lines += sensitivity_lines(report["sensitivities"], report["sensitivity_error_estimate"])
+    if args.sd:
+        inputs = dict(parse_assignment(text, "--sd") for text in args.sd)
+        report["standard_deviation_inputs"] = inputs
+        report["standard_deviation"] = solution.sensitivities.propagate(inputs)
+        lines.append("  first-order standard deviations from " + ", ".join(f"{k} +- {v:g}" for k, v in inputs.items())
+                     + ": " + ", ".join(f"{q} {v:.3g}" for q, v in report["standard_deviation"].items()))
     if outdir is not None:
         data = ProfileData.from_solution(solution)
         files = {"summary": outdir / "summary.json", "scene": outdir / "scene.toml"}
@@ -239,6 +254,36 @@ def command_export(args) -> int:
               "n_points": int(data.profiles.y.size), "summary": data.summary}
     emit(args, report, [f"exported the profile ({data.profiles.y.size} points, h = {data.summary['h']:.6g} d)",
                         files_line(files.values())])
+    return EXIT_OK
+
+
+# --- calibration -----------------------------------------------------------------------------------------
+
+def command_fit(args) -> int:
+    from .io.fit_plots import plot_fit
+    from .io.fitdata import read_data
+    from .solvers.fit import fit
+
+    data = read_data(args.data)
+    scene = scene_from_args(args)
+    free = [name.strip() for name in args.free.split(",") if name.strip()]
+    result = fit(scene, data, free, max_evaluations=args.max_evaluations)
+    report = {"status": "fitted", **result.summary(), "data": str(args.data)}
+    lines = [f"fit of {', '.join(free)} to {args.data} ({data.size} values, {result.evaluations} model evaluations; "
+             f"{result.message})",
+             *(f"  {n} = {v:.8g} +- {result.standard_deviations[n]:.3g}" for n, v in result.estimates.items()),
+             f"  chi^2 = {result.chi2:.4g}, reduced chi^2 = {result.reduced_chi2:.4g}",
+             f"  {result.statement}"]
+    if len(free) > 1:
+        lines.append("  correlations: " + "; ".join(f"{free[i]}-{free[j]} {result.correlations[i, j]:.3f}"
+                                                    for i in range(len(free)) for j in range(i + 1, len(free))))
+    if args.output:
+        outdir = Path(args.output)
+        figures = save_figure(plot_fit(result), outdir / "fit")
+        path = write_json(report, outdir / "fit.json")
+        report["output_files"] = {"json": str(path), "png": str(figures[0]), "pdf": str(figures[1])}
+        lines.append(files_line([path, *figures]))
+    emit(args, report, lines)
     return EXIT_OK
 
 
@@ -459,6 +504,9 @@ def build_parser() -> argparse.ArgumentParser:
     add_output_arguments(p, "write profiles.png/.pdf, summary.json, profile.vtu and scene.toml to DIR")
     p.add_argument("--sensitivities", action="store_true",
                    help="add the derivatives of every scalar in every scene parameter, with error estimates")
+    p.add_argument("--sd", action="append", metavar="NAME=SD",
+                   help="a scene parameter's standard deviation (repeatable, e.g. --sd e_n=0.02): adds the "
+                        "first-order standard deviation of every scalar (implies --sensitivities)")
     p.set_defaults(run=command_solve)
 
     p = sub.add_parser("hstop", help="minimum flowing height h_stop",
@@ -475,6 +523,18 @@ def build_parser() -> argparse.ArgumentParser:
                    help="add dh_stop/d(e_n, e_t, phi_o or theta, base parameters) from the closed form")
     add_output_arguments(p, "", progress=False)
     p.set_defaults(run=command_hstop)
+
+    p = sub.add_parser("fit", help="calibrate scene parameters against a measured profile or h_stop table",
+                       description="Weighted least squares of the complete model against DATA.csv: a profile "
+                                   "(columns y and any of T, phi, u with T_sd, phi_sd, u_sd) or an h_stop table "
+                                   "(theta_deg, h_stop, h_stop_sd). The scene (file and/or flags) is the first "
+                                   "guess and fixes the parameters that are not free.")
+    p.add_argument("data", metavar="DATA.csv", help="the measurements")
+    add_scene_arguments(p)
+    p.add_argument("--free", required=True, help="comma-separated parameters to fit, e.g. e_n,beta")
+    p.add_argument("--max-evaluations", type=int, default=60, help="model evaluations at most (default 60)")
+    add_output_arguments(p, "write fit.json and fit.png/.pdf (data against the fitted model) to DIR", progress=False)
+    p.set_defaults(run=command_fit)
 
     p = sub.add_parser("bulk", help="bulk state and boundary-layer parameters (sections 3-4)")
     add_scene_arguments(p, layer=False)

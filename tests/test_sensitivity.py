@@ -226,3 +226,33 @@ def test_cli_solve_and_hstop_sensitivities(capsys):
     record = json.loads(capsys.readouterr().out)
     assert record["sensitivities"]["h_stop"]["beta"] > 0          # a more dissipative base stops thicker layers
     assert main(["hstop", "--simplified", "--A-d2", "0.1", "--beta", "1", "--sensitivities"]) == 2
+
+
+def test_first_order_standard_deviations_against_a_small_monte_carlo():
+    """e_n = 0.7 +- 0.0005 and beta d = 1 +- 0.01, independent: the first-order standard deviation
+    sigma_q = (sum_i (dq/dp_i sigma_i)^2)^(1/2) against N = 24 seeded samples of the model.
+    On the same samples the linearised model q_0 + g . delta has a spread that differs from the
+    model's only by its curvature (T_base's spread differs by 7 % at e_n +- 0.003; it scales with the
+    inputs' spread: about 1 % here) and the values'
+    errors (rtol 1e-7): asserted within 2 %. Against the population value sigma_q, a sample standard
+    deviation of N normal values has the relative standard error 1/(2 (N - 1))^(1/2) = 0.147:
+    asserted within 3 of them plus the 2 %."""
+    scene = Scene(e_n=0.7, h=60.0, beta=1.0, rtol=1e-7)
+    base = solve(scene, sensitivities=True)
+    S = base.sensitivities
+    sd = np.array([0.0005, 0.01])
+    inputs = {"e_n": sd[0], "beta": sd[1]}
+    linear = S.propagate(inputs)
+    rng = np.random.default_rng(7)
+    n = 24
+    deltas = rng.standard_normal((n, 2)) * sd
+    samples = [solve(scene.with_changes(e_n=0.7 + a, beta=1.0 + b)) for a, b in deltas]
+    bound = 3.0 / np.sqrt(2 * (n - 1)) + 0.02
+    for q in ("T_base", "T_max", "chi_base", "flow_rate", "froude"):
+        g = np.array([S[q]["e_n"], S[q]["beta"]])
+        assert linear[q] == pytest.approx(float(np.hypot(*(g * sd))), rel=1e-12)
+        observed = np.std([getattr(s, q) for s in samples], ddof=1)
+        assert observed == pytest.approx(np.std(deltas @ g, ddof=1), rel=0.02), q
+        assert abs(observed / linear[q] - 1.0) <= bound, (q, observed, linear[q])
+    with pytest.raises(InvalidInputError, match="no sensitivities"):
+        S.propagate({"e_w": 0.1})

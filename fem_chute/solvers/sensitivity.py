@@ -31,12 +31,14 @@ Table 1 (a_t < 0), i.e. the derivative from below.
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 import scipy.sparse.linalg as spla
 
+from ..errors import InvalidInputError
 from ..fem.output_derivatives import LAYER_OUTPUTS, output_derivatives
+from ..fem.profile_derivatives import MEASURABLE, HeightProfile
 from ..fem.outputs import Evaluator
 from ..physics.bulk import BulkState, tan_inclination
 from ..physics.parameters import MATERIAL_PARAMETERS, inclination_along
@@ -59,6 +61,38 @@ class Sensitivities(Mapping):
     error_estimate: dict
     parameters: tuple
     method: str
+    #: the converged system, for derivatives of the profiles at given heights (``profile_at``)
+    context: "ProfileContext | None" = field(default=None, repr=False, compare=False)
+
+    def profile_at(self, y, fields=MEASURABLE):
+        """T, phi and/or the velocity at heights y (d above the base) and their derivatives in the
+        scene's parameters: ({field: values}, {field: {parameter: d values}}), the degree-p
+        solution's (direct method, one solve per layer parameter, on the final Jacobian)."""
+        if self.context is None:
+            raise InvalidInputError("these sensitivities hold no solution to evaluate profiles on")
+        return self.context.profile_at(y, fields)
+
+    def propagate(self, standard_deviations: dict, correlations=None) -> dict:
+        """First-order standard deviation of every quantity, sigma_q = (g^T C g)^(1/2), g the
+        quantity's derivatives in the parameters named in ``standard_deviations`` (their standard
+        deviations, in the parameters' units) and C their covariance: independent inputs, or
+        ``correlations`` (a matrix in the order of ``standard_deviations``)."""
+        names = list(standard_deviations)
+        unknown = sorted(set(names) - set(self.parameters))
+        if unknown:
+            raise InvalidInputError(f"no sensitivities in {unknown}; the parameters are {', '.join(self.parameters)}")
+        sd = np.array([float(standard_deviations[n]) for n in names])
+        if not np.all(np.isfinite(sd)) or np.any(sd < 0):
+            raise InvalidInputError(f"standard deviations must be finite and >= 0, got {standard_deviations}")
+        R = np.eye(len(names)) if correlations is None else np.asarray(correlations, dtype=float)
+        if R.shape != (len(names), len(names)):
+            raise InvalidInputError(f"correlations must be a {len(names)} x {len(names)} matrix")
+        C = sd[:, None] * R * sd[None, :]
+        out = {}
+        for q, row in self.derivatives.items():
+            g = np.array([row[n] for n in names])
+            out[q] = float(np.sqrt(max(g @ C @ g, 0.0)))
+        return out
 
     def __getitem__(self, quantity):
         return self.derivatives[quantity]
@@ -166,6 +200,36 @@ def layer_sensitivities(equations, x, method: str = "auto") -> tuple[dict, str]:
     return totals, method
 
 
+def direct_moves(equations, x) -> dict[str, np.ndarray]:
+    """dx/dp = -J^-1 dR/dp for each layer parameter p (the direct method)."""
+    solve = _factorised(equations.linearize(x)[1])
+    return {name: -solve(equations.parameter_derivative(x, name)) for name in layer_parameters(equations)}
+
+
+@dataclass
+class ProfileContext:
+    """A converged layer system and its scene, for ``Sensitivities.profile_at``."""
+
+    scene: Scene
+    state: BulkState
+    equations: object
+    x: np.ndarray
+    _moves: dict | None = None
+
+    def profile_at(self, y, fields=MEASURABLE):
+        unknown = sorted(set(fields) - set(MEASURABLE))
+        if unknown:
+            raise InvalidInputError(f"profile fields must be among {', '.join(MEASURABLE)}, got {unknown}")
+        if self._moves is None:
+            self._moves = direct_moves(self.equations, self.x)
+        names = layer_parameters(self.equations)
+        at = HeightProfile(self.equations, self.x, y, names)
+        layer = {f: {n: at.rows[f] @ self._moves[n] + at.partial[f][n] for n in names} for f in fields}
+        derivatives = {f: {name: sum(w * layer[f][j] for j, w in d.layer.items())
+                           for name, d in scene_directions(self.scene, self.state).items()} for f in fields}
+        return {f: at.values[f] for f in fields}, derivatives
+
+
 def scene_sensitivities(scene: Scene, state: BulkState, equations, x, values: dict,
                         method: str = "auto") -> tuple[dict, str]:
     """{quantity: {scene parameter: derivative}} of ``QUANTITIES``; ``values`` holds the solution's
@@ -200,4 +264,5 @@ def with_sensitivities(solution, s, equations, x, richer, x_richer, method: str 
     d_r, _ = scene_sensitivities(s.scene, s.state, richer, x_richer, values, used)
     how = (f"{used} method on the converged degree-{equations.space.order} system (one banded LU); error estimate "
            f"|d_p - d_(p+1)| from the degree-{richer.space.order} re-solve on the same mesh")
-    return replace(solution, sensitivities=Sensitivities(d_p, estimated(d_p, d_r), scene_parameters(s.scene), how))
+    return replace(solution, sensitivities=Sensitivities(d_p, estimated(d_p, d_r), scene_parameters(s.scene), how,
+                                                         ProfileContext(s.scene, s.state, equations, x)))
