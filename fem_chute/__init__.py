@@ -10,6 +10,10 @@ The public API, re-exported here (each object lives in the module named beside i
 * ``complete_hstop``, ``simplified_hstop_continuation`` (solvers.hstop): h_stop by continuation;
   ``simplified_hstop``, ``dense_limit_hstop`` (physics.hstop): the closed forms of the linear limit.
 * ``sweep``, ``grid`` (sweep): parameter grids through any concurrent.futures executor.
+* ``fit``, ``MeasuredProfile``, ``HStopTable`` (solvers.fit), ``read_data`` (io.fitdata): calibration of
+  scene parameters against measured profiles or h_stop tables; ``solve(scene, sensitivities=True)``
+  gives the derivatives it uses (solvers.sensitivity), ``hstop_sensitivities`` (solvers.hstop_sensitivity)
+  those of h_stop.
 * the exceptions of ``errors``.
 
 Units: particle mass = diameter d = g = 1; beta means beta d; angles in radians in the
@@ -23,7 +27,10 @@ from .physics.bulk import bulk_state
 from .physics.hstop import dense_limit_hstop, simplified_hstop
 from .physics.material import Material
 from .scene import Scene
+from .io.fitdata import read_data
+from .solvers.fit import HStopTable, MeasuredProfile, fit
 from .solvers.hstop import complete_hstop, simplified_hstop_continuation
+from .solvers.hstop_sensitivity import hstop_sensitivities
 from .solvers.layer import solve
 from .solvers.tiers import solve as solve_tiered
 from .sweep import grid, sweep
@@ -31,6 +38,7 @@ from .sweep import grid, sweep
 __version__ = "0.1.0"
 
 __all__ = ["Material", "Scene", "bulk_state", "solve", "solve_tiered", "complete_hstop", "simplified_hstop_continuation",
-           "simplified_hstop", "dense_limit_hstop", "sweep", "grid", "FemChuteError", "InvalidInputError",
+           "simplified_hstop", "dense_limit_hstop", "sweep", "grid", "fit", "MeasuredProfile", "HStopTable",
+           "read_data", "hstop_sensitivities", "FemChuteError", "InvalidInputError",
            "NoSteadyFlow", "BelowHStop", "NoBoundaryLayer", "BeyondFold", "StressRatioUnattainable", "NoBulkState",
            "ConvergenceError", "SolveTimeout", "BranchEndsBeforeTarget"]

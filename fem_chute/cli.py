@@ -3,7 +3,7 @@
 Subcommands: ``solve`` (one layer), ``hstop`` (minimum flowing height),
 ``bulk`` (bulk state), ``sweep`` (a parameter grid), ``validate`` (the
 repository's validation suite, run as a module by ``fem_chute.suite``), ``export``
-(VTU, XDMF, CSV, JSON of a profile).
+(VTU, XDMF, CSV, JSON of a profile), ``fit`` (calibration against measurements).
 Each takes ``--json`` (one JSON object on stdout) and prints a human summary
 otherwise; diagnostics and progress bars go to stderr.
 
@@ -157,13 +157,10 @@ def solve_scene(args, scene: Scene):
                      sensitivities=getattr(args, "sensitivities", False) or bool(getattr(args, "sd", None)))
 
 
-def parse_assignment(text: str, flag: str) -> tuple[str, float]:
-    """NAME=NUMBER of a repeatable flag."""
-    name, equals, number = text.partition("=")
-    try:
-        return name.strip(), float(number)
-    except ValueError:
-        raise InvalidInputError(f"{flag} takes NAME=NUMBER, got {text!r}") from None
+def standard_deviation(text: str) -> tuple[str, float]:
+    """NAME=SD of ``--sd`` (argparse reports a ValueError as invalid input)."""
+    name, _, number = text.partition("=")
+    return name.strip(), float(number)
 
 
 def sensitivity_lines(derivatives: dict, estimates: dict) -> list[str]:
@@ -211,7 +208,7 @@ def command_solve(args) -> int:
     if solution.sensitivities is not None:
         lines += sensitivity_lines(report["sensitivities"], report["sensitivity_error_estimate"])
     if args.sd:
-        inputs = dict(parse_assignment(text, "--sd") for text in args.sd)
+        inputs = dict(args.sd)
         report["standard_deviation_inputs"] = inputs
         report["standard_deviation"] = solution.sensitivities.propagate(inputs)
         lines.append("  first-order standard deviations from " + ", ".join(f"{k} +- {v:g}" for k, v in inputs.items())
@@ -269,14 +266,13 @@ def command_fit(args) -> int:
     free = [name.strip() for name in args.free.split(",") if name.strip()]
     result = fit(scene, data, free, max_evaluations=args.max_evaluations)
     report = {"status": "fitted", **result.summary(), "data": str(args.data)}
-    lines = [f"fit of {', '.join(free)} to {args.data} ({data.size} values, {result.evaluations} model evaluations; "
-             f"{result.message})",
-             *(f"  {n} = {v:.8g} +- {result.standard_deviations[n]:.3g}" for n, v in result.estimates.items()),
-             f"  chi^2 = {result.chi2:.4g}, reduced chi^2 = {result.reduced_chi2:.4g}",
-             f"  {result.statement}"]
-    if len(free) > 1:
-        lines.append("  correlations: " + "; ".join(f"{free[i]}-{free[j]} {result.correlations[i, j]:.3f}"
-                                                    for i in range(len(free)) for j in range(i + 1, len(free))))
+    pairs = [(i, j) for i in range(len(free)) for j in range(i + 1, len(free))]
+    lines = [f"fit of {', '.join(free)} to {args.data} ({data.size} values, {result.evaluations} evaluations; "
+             f"{result.message})", *(f"  {n} = {v:.8g} +- {result.standard_deviations[n]:.3g}"
+                                     for n, v in result.estimates.items()),
+             f"  chi^2 = {result.chi2:.4g}, reduced chi^2 = {result.reduced_chi2:.4g}; {result.statement}",
+             *(["  correlations: " + "; ".join(f"{free[i]}-{free[j]} {result.correlations[i, j]:.3f}" for i, j in pairs)]
+               if pairs else [])]
     if args.output:
         outdir = Path(args.output)
         figures = save_figure(plot_fit(result), outdir / "fit")
@@ -504,7 +500,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_output_arguments(p, "write profiles.png/.pdf, summary.json, profile.vtu and scene.toml to DIR")
     p.add_argument("--sensitivities", action="store_true",
                    help="add the derivatives of every scalar in every scene parameter, with error estimates")
-    p.add_argument("--sd", action="append", metavar="NAME=SD",
+    p.add_argument("--sd", action="append", metavar="NAME=SD", type=standard_deviation,
                    help="a scene parameter's standard deviation (repeatable, e.g. --sd e_n=0.02): adds the "
                         "first-order standard deviation of every scalar (implies --sensitivities)")
     p.set_defaults(run=command_solve)
@@ -525,10 +521,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(run=command_hstop)
 
     p = sub.add_parser("fit", help="calibrate scene parameters against a measured profile or h_stop table",
-                       description="Weighted least squares of the complete model against DATA.csv: a profile "
-                                   "(columns y and any of T, phi, u with T_sd, phi_sd, u_sd) or an h_stop table "
-                                   "(theta_deg, h_stop, h_stop_sd). The scene (file and/or flags) is the first "
-                                   "guess and fixes the parameters that are not free.")
+                       description="Weighted least squares of the complete model against DATA.csv: a profile (y and "
+                                   "any of T, phi, u with T_sd, phi_sd, u_sd) or an h_stop table (theta_deg, h_stop, "
+                                   "h_stop_sd); the scene is the first guess and fixes the parameters not free.")
     p.add_argument("data", metavar="DATA.csv", help="the measurements")
     add_scene_arguments(p)
     p.add_argument("--free", required=True, help="comma-separated parameters to fit, e.g. e_n,beta")

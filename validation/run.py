@@ -1,7 +1,7 @@
 """Run every validation script: figures per section, one JSON summary and the report (``fem-chute validate``).
 
 ``run_all(quick, outdir)`` imports the section modules (bulk, bottom_layer, top_layer, uniform
-and, when present, hstop and fixed_top), calls ``compute(quick)`` and
+and, when present, hstop, fixed_top and calibration), calls ``compute(quick)`` and
 ``make_figures(results, outdir/<name>)`` for each, and writes ``outdir/validation_summary.json``
 with every section's summary, checks, report records and wall time, and from it
 ``outdir/report.md`` (``validation.report``: the paper's figures, values and checks beside ours).
@@ -22,8 +22,9 @@ from fem_chute.io.jsonio import write_json
 
 from .report import write_report
 
-SECTIONS = ("bulk", "bottom_layer", "top_layer", "uniform", "hstop", "fixed_top")
-OPTIONAL = ("hstop", "fixed_top")   # run when they exist (fixed_top: the paper's top condition, issue 14)
+SECTIONS = ("bulk", "bottom_layer", "top_layer", "uniform", "hstop", "fixed_top", "calibration")
+OPTIONAL = ("hstop", "fixed_top", "calibration")   # run when they exist (fixed_top: the paper's top condition,
+                                                   # issue 14; calibration: R_c from the bottom layer, issue 15)
 
 
 def _section(name: str):
