@@ -256,3 +256,21 @@ def test_first_order_standard_deviations_against_a_small_monte_carlo():
         assert abs(observed / linear[q] - 1.0) <= bound, (q, observed, linear[q])
     with pytest.raises(InvalidInputError, match="no sensitivities"):
         S.propagate({"e_w": 0.1})
+
+
+def test_hstop_sensitivities_by_continuation_agree_with_the_closed_form():
+    """The bordered system along the amplitude branch, extrapolated to zero amplitude, against the
+    exact derivative of the closed form: within the continuation's own estimate (the extrapolation's
+    change and the degree p+1 space's)."""
+    from fem_chute.solvers.hstop_sensitivity import hstop_sensitivities
+
+    scene = Scene(e_n=0.8, e_t=0.9, phi_o=0.6, beta=1.0)
+    exact = hstop_sensitivities(scene, "closed-form")
+    by_continuation = hstop_sensitivities(scene, "continuation")
+    assert "bordered" in by_continuation.method
+    for q in ("h_stop", "M_stop"):
+        for name in exact.parameters:
+            assert abs(by_continuation[q][name] - exact[q][name]) <= by_continuation.error_estimate[q][name], (q, name)
+            assert by_continuation.error_estimate[q][name] < 1e-4 * abs(exact[q][name])
+    with pytest.raises(InvalidInputError, match="method"):
+        hstop_sensitivities(scene, "guess")

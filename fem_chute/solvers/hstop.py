@@ -99,6 +99,14 @@ def march_to_stop(family, name: str, ell, start: BranchPoint, *, vanishing_power
     if callback is not None:
         for point in points:
             callback(point)
+    last, previous, earlier = separated_points(points, steps_per_decade)
+    p0 = extrapolate_to_zero(previous, last, vanishing_power)
+    return p0, abs(p0 - extrapolate_to_zero(earlier, previous, vanishing_power)), points
+
+
+def separated_points(points, steps_per_decade: int = 3) -> list[BranchPoint]:
+    """The last branch point and the two before it that are each at least one step (a factor
+    10^(1/steps_per_decade) in tau) further back: the pairs the extrapolation to tau = 0 uses."""
     spacing = 10.0 ** (1.0 / steps_per_decade) * 0.999
     separated = [points[-1]]
     for point in reversed(points[:-1]):
@@ -108,9 +116,7 @@ def march_to_stop(family, name: str, ell, start: BranchPoint, *, vanishing_power
             break
     if len(separated) < 3:
         raise InvalidInputError("the march towards the stop needs at least three well-separated points")
-    last, previous, earlier = separated
-    p0 = extrapolate_to_zero(previous, last, vanishing_power)
-    return p0, abs(p0 - extrapolate_to_zero(earlier, previous, vanishing_power)), points
+    return separated
 
 
 def discretisation_change(family, richer_family, name: str, ell, ell_richer, point: BranchPoint, x_richer) -> float:
@@ -188,16 +194,8 @@ def complete_hstop(material: Material, *, phi_o: float | None = None, theta: flo
     if beta_j is None or limit.G_c is None or not limit.Q_c > 0:
         return _end_of_branch(material, state, base, limit, started)
     stop = dense_limit_hstop(material, state, base)
-    scene = Scene(model=material.model.name, e_n=material.e_n, e_t=material.e_t, pair=material.pair.name,
-                  phi_o=state.phi_o, h=2.0 * stop.h_stop, **base.scene_entries(), formulation="condensed",
-                  order=order)
-    s = setup(scene)
-    space = LayerSpace(initial_mesh(s.scales, s.scene.mesh), order)
-    equations = CondensedLayerEquations(space, s.parameters)
-    x = newton(equations, asymptotic_guess(equations, s, s.mass)).x
-    ell = equations.amplitude_functional("mean_temperature")
-    family = lambda M: equations.with_parameters(mass=M)
-    start = branch_point(family, "mass", ell, float(ell @ x), x, s.mass)
+    equations, ell, family, start = stop_branch(material, state, base, 2.0 * stop.h_stop, order)
+    space = equations.space
     M0, extrapolation_change, points = march_to_stop(family, "mass", ell, start, vanishing_power=1,
                                                      decades=decades, callback=callback)
     richer = equations.with_space(LayerSpace(space.mesh, order + 1))
@@ -216,6 +214,20 @@ def complete_hstop(material: Material, *, phi_o: float | None = None, theta: flo
                     **base.parameters(), "lambda": stop.lam, "Q_c": stop.Q_c},
         branch=[{"h": p.p / state.phi_o, "mean_T": p.tau} for p in points],
         seconds=time.perf_counter() - started)
+
+
+def stop_branch(material: Material, state, base: BaseCondition, h: float, order: int):
+    """The start of the amplitude-parameterised branch towards the stop at a layer of height h:
+    (condensed equations, the mean-temperature functional ell, the family M -> equations, the
+    first branch point)."""
+    scene = Scene(model=material.model.name, e_n=material.e_n, e_t=material.e_t, pair=material.pair.name,
+                  phi_o=state.phi_o, h=h, **base.scene_entries(), formulation="condensed", order=order)
+    s = setup(scene)
+    equations = CondensedLayerEquations(LayerSpace(initial_mesh(s.scales, s.scene.mesh), order), s.parameters)
+    x = newton(equations, asymptotic_guess(equations, s, s.mass)).x
+    ell = equations.amplitude_functional("mean_temperature")
+    family = lambda M: equations.with_parameters(mass=M)
+    return equations, ell, family, branch_point(family, "mass", ell, float(ell @ x), x, s.mass)
 
 
 def _end_of_branch(material: Material, state, base: BaseCondition, limit, started: float) -> HStopResult:

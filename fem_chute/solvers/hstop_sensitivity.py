@@ -12,8 +12,18 @@ through the bulk state as for a layer (``solvers.sensitivity.scene_directions``)
     dh_stop = dM_stop/phi_o - h_stop dphi_o/phi_o.
 
 The derivatives are exact to rounding (their estimate is a few units of rounding of the value).
-Continuation (``solvers.hstop``) reaches the same h_stop to ~1e-11 where the closed form exists;
-a wall without a closed-form linear limit has no h_stop sensitivity here.
+
+By continuation (``method="continuation"``, and for a wall without a closed-form linear limit):
+on the amplitude-parameterised branch of ``solvers.hstop`` (R(x, M; p) = 0, ell . x = tau), the
+bordered system gives dM/dp at fixed tau,
+
+    [J  R_M; ell^T  0] [dx/dp; dM/dp] = -[R_p; 0],
+
+on the same block-eliminated banded LU as the continuation's steps. Near the stop
+M(tau; p) = M_stop(p) + a(p) tau + O(tau^2 ln tau), so dM/dp(tau) = dM_stop/dp + a'(p) tau + ...:
+it is extrapolated linearly to tau = 0 from the last two well-separated points of the march
+(tau ~ 1e-4 of the start), and the change from the pair one step earlier is the estimate, plus
+the derivative's change on the degree p+1 space (as for the value).
 """
 
 from __future__ import annotations
@@ -23,6 +33,7 @@ import copy
 import numpy as np
 
 from ..errors import InvalidInputError
+from ..fem.space import LayerSpace
 from ..physics.constitutive import rheology_of
 from ..physics.dual import Dual, derivative, sqrt, value
 from ..physics.hstop import bessel_stop_root, bessel_stop_root_rate, dense_limit_hstop, stop_rate
@@ -31,6 +42,9 @@ from ..physics.models import COEFFICIENT_NAMES
 from ..physics.bulk import BulkState, dense_limit
 from ..physics.parameters import LOCAL_PARAMETERS, direction
 from ..scene import Scene, bulk_for
+from . import banded
+from .bordered import bordered, branch_point
+from .hstop import march_to_stop, separated_points, stop_branch
 from .sensitivity import Sensitivities, scene_directions, scene_parameters
 
 #: how many units of rounding of the value the closed-form derivative is taken to carry
@@ -68,25 +82,73 @@ def stop_mass_rates(material: Material, state: BulkState, base) -> dict[str, flo
     return rates
 
 
-def hstop_sensitivities(scene: Scene) -> Sensitivities:
+def _bordered_rates(family, ell, point, names) -> np.ndarray:
+    """dM/dp at fixed amplitude at a branch point, for the layer parameters ``names``."""
+    eq = family(point.p)
+    solve = banded.solver(bordered(eq.linearize(point.x)[1], eq.parameter_derivative(point.x, "mass"), ell))
+    return np.array([solve(np.append(-eq.parameter_derivative(point.x, n), 0.0))[-1] for n in names])
+
+
+def continuation_stop_rates(material: Material, state: BulkState, base, *, order: int = 4,
+                            decades: float = 4.0) -> tuple[dict, dict, float]:
+    """(dM_stop/dp, their estimates, M_stop) for the layer parameters p (e_n, e_t, tan_theta and the
+    base's) by the bordered system along the amplitude branch (module docstring)."""
+    names = ("e_n", "e_t", "tan_theta", *base.parameter_names)
+    try:
+        h_start = 2.0 * dense_limit_hstop(material, state, base).h_stop
+    except InvalidInputError:         # no closed form: from a thick layer, as solvers.hstop._end_of_branch
+        h_start = max(100.0, 40.0 * state.delta / state.alpha)
+    equations, ell, family, start = stop_branch(material, state, base, h_start, order)
+    M0, _, points = march_to_stop(family, "mass", ell, start, vanishing_power=1, decades=decades)
+    last, previous, earlier = separated_points(points)
+    r_last, r_previous, r_earlier = (_bordered_rates(family, ell, p, names) for p in (last, previous, earlier))
+
+    def at_zero(a, r_a, b, r_b):
+        return (a.tau * r_b - b.tau * r_a) / (a.tau - b.tau)
+
+    zero = at_zero(previous, r_previous, last, r_last)
+    richer = equations.with_space(LayerSpace(equations.space.mesh, order + 1))
+    richer_family = lambda M: richer.with_parameters(mass=M)
+    richer_ell = richer.amplitude_functional("mean_temperature")
+    on_richer = branch_point(richer_family, "mass", richer_ell, last.tau, equations.transfer_to(last.x, richer.space),
+                             last.p)
+    estimate = np.abs(zero - at_zero(earlier, r_earlier, previous, r_previous)) + np.abs(
+        _bordered_rates(richer_family, richer_ell, on_richer, names) - r_last)
+    return dict(zip(names, map(float, zero))), dict(zip(names, map(float, estimate))), M0
+
+
+def hstop_sensitivities(scene: Scene, method: str = "auto") -> Sensitivities:
     """d h_stop and d M_stop in the scene's parameters but h (e_n, e_t, phi_o or theta_deg, the
-    base's), from the closed form; raises as ``physics.hstop.dense_limit_hstop`` where it has none."""
+    base's). ``method``: 'closed-form' (exact; raises as ``physics.hstop.dense_limit_hstop`` where
+    it has none), 'continuation' (the bordered system along the branch to the stop) or 'auto' (the
+    closed form where the base has one, else continuation)."""
+    if method not in ("auto", "closed-form", "continuation"):
+        raise InvalidInputError(f"method must be 'auto', 'closed-form' or 'continuation', got {method!r}")
     state = bulk_for(scene)
-    base = scene.base_condition
-    if base.jammed_robin_coefficient(scene.material, dense_limit(scene.material, state.tan_theta,
-                                                                 scene.material.pair.phi_c), state.tan_theta) is None:
-        raise InvalidInputError(f"the {base.name} base has no closed-form linear limit: no h_stop sensitivities")
-    stop = dense_limit_hstop(scene.material, state, base)
-    rates = stop_mass_rates(scene.material, state, base)
-    values = {"h_stop": {}, "M_stop": {}}
+    material, base = scene.material, scene.base_condition
+    limit = dense_limit(material, state.tan_theta, material.pair.phi_c)
+    closed = base.jammed_robin_coefficient(material, limit, state.tan_theta) is not None
+    if method == "closed-form" and not closed:
+        raise InvalidInputError(f"the {base.name} base has no closed-form linear limit: use method='continuation'")
+    if method == "closed-form" or (method == "auto" and closed):
+        rates = stop_mass_rates(material, state, base)
+        M_stop = dense_limit_hstop(material, state, base).M_stop
+        rounding = ROUNDING_UNITS * np.finfo(float).eps
+        rate_estimate = {k: rounding * abs(v) for k, v in rates.items()}
+        how = ("closed form of the linear limit, differentiated exactly (Dual numbers and dk/db); estimate "
+               f"{ROUNDING_UNITS:g} units of rounding")
+    else:
+        rates, rate_estimate, M_stop = continuation_stop_rates(material, state, base)
+        how = ("bordered system along the amplitude continuation to the stop, dM/dp extrapolated to zero amplitude; "
+               "estimate: the extrapolation's change and the degree p+1 space's")
+    h_stop = M_stop / state.phi_o
+    values, estimate = {"h_stop": {}, "M_stop": {}}, {"h_stop": {}, "M_stop": {}}
     for name, d in scene_directions(scene, state).items():
         if name == "h":
             continue
         dM = sum(weight * rates[j] for j, weight in d.layer.items() if j in rates)
-        values["M_stop"][name] = dM
-        values["h_stop"][name] = dM / state.phi_o - stop.h_stop * d.phi_o / state.phi_o
-    rounding = ROUNDING_UNITS * np.finfo(float).eps
-    estimate = {q: {k: rounding * abs(v) for k, v in row.items()} for q, row in values.items()}
-    return Sensitivities(values, estimate, tuple(n for n in scene_parameters(scene) if n != "h"),
-                         "closed form of the linear limit, differentiated exactly (Dual numbers and dk/db); "
-                         f"estimate {ROUNDING_UNITS:g} units of rounding")
+        error = sum(abs(weight) * rate_estimate[j] for j, weight in d.layer.items() if j in rates)
+        values["M_stop"][name], estimate["M_stop"][name] = dM, error
+        values["h_stop"][name] = dM / state.phi_o - h_stop * d.phi_o / state.phi_o
+        estimate["h_stop"][name] = error / state.phi_o
+    return Sensitivities(values, estimate, tuple(n for n in scene_parameters(scene) if n != "h"), how)
