@@ -77,6 +77,18 @@ def test_hstop_table_round_trip():
     assert result.chi2 < 1e-8 and result.rank == 2
 
 
+def test_cli_fit_of_an_hstop_table(tmp_path, capsys):
+    from fem_chute.cli import main
+
+    table = HStopTable([19.95, 20.4, 21.2], [80.0, 35.0, 18.0], [4.0, 2.0, 1.0])
+    path = write_data(tmp_path / "stops.csv", table)
+    assert isinstance(read_data(path), HStopTable)
+    assert main(["fit", str(path), "--e-n", "0.805", "--beta", "2", "--free", "e_n,beta", "--json"]) == 0
+    report = json.loads(capsys.readouterr().out)
+    assert report["rank"] == 2 and len(report["residuals"]) == 3
+    assert main(["fit", str(path), "--free", "h"]) == 2       # h is not a parameter of h_stop
+
+
 def test_data_files_round_trip_and_errors(tmp_path, true_profile):
     data = synthetic(true_profile, 0)
     back = read_data(write_data(tmp_path / "p.csv", data))

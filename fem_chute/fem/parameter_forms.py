@@ -11,7 +11,9 @@ the shear stress sigma_w = tan(theta) c M). At fixed unknowns, along a parameter
                                chi_s = (c_s M xi/T - F_s)/F_chi, and a, b, K_phi, phi take their
                                total derivatives a_s + a_chi chi_s, ... (the base the same with xi = 1).
 
-F_s, K_s, S_s at fixed chi are exact Dual derivatives (``physics.parameters``). The derivative
+F_s, K_s, S_s at fixed chi are exact Dual derivatives (``physics.parameters``). A wall sees the
+material through its BaseState (K_phi, chi, phi, T, sigma_w), which carries the derivative; a wall
+whose flux read e_n or e_t from ``BaseState.material`` directly would need that dependence added here. The derivative
 is evaluated by the reference formulas on either backend: it is needed once per solution, not
 per Newton step (the compiled residual agrees with the reference to rounding).
 """
