@@ -45,7 +45,7 @@ from fem_chute.io.plots import new_figure, save_figure
 from fem_chute.physics.bulk import bulk_state
 from fem_chute.physics.constitutive import rheology
 from fem_chute.physics.hstop import dense_limit_hstop
-from fem_chute.scene import Scene, bulk_for
+from fem_chute.scene import Scene
 from fem_chute.solvers.fit import identifiability
 from fem_chute.solvers.layer import solve
 

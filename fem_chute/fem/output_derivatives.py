@@ -86,7 +86,7 @@ def temperature_rows(equations, points) -> sp.csr_matrix:
     return sp.hstack([sp.csr_matrix(E.shape), E], format="csr")
 
 
-def _velocity_integrand(equations, at: PointLinearisation, parameters):
+def velocity_integrand(equations, at: PointLinearisation, parameters):
     """f = G T^(1/2)/phi at the points, its gradient rows (sparse) and df/dp at fixed unknowns."""
     p = equations.parameters
     r, sqrt_T = at.rheology, np.sqrt(at.T)
@@ -102,9 +102,9 @@ def _velocity_integrand(equations, at: PointLinearisation, parameters):
     return f, rows, partial
 
 
-def _slip(equations, x, base: PointLinearisation, parameters) -> OutputDerivative:
-    """u_slip of the base condition with its derivatives (a BaseState of Duals along T_b, chi_b
-    and each parameter)."""
+def slip_derivative(equations, base: PointLinearisation, parameters) -> tuple[OutputDerivative, float]:
+    """(the derivatives of u_slip, u_slip) of the base condition at the base point ``base`` (a
+    BaseState of Duals along T_b, chi_b and each parameter)."""
     p = equations.parameters
     n = 2 + len(parameters)
     unit = np.eye(n)
@@ -146,13 +146,13 @@ def output_derivatives(equations, x, parameters, xi_max: float) -> dict[str, Out
     out["chi_base"] = OutputDerivative(chi_row, {name: float(base.chi_rate[name][0]) for name in parameters})
     phi_chi = float(base.rheology.phi.der[0])
     out["phi_base"] = OutputDerivative(phi_chi * chi_row, {k: phi_chi * v for k, v in out["chi_base"].partial.items()})
-    slip, u_slip = _slip(equations, x, base, parameters)
+    slip, u_slip = slip_derivative(equations, base, parameters)
     out["slip_velocity"] = slip
 
     # Q = M u_slip + M^2 sum xi f w on the equations' quadrature
     tables = space.tables
     at = PointLinearisation(equations, x, tables.x.ravel(), parameters)
-    f, rows, partial = _velocity_integrand(equations, at, parameters)
+    f, rows, partial = velocity_integrand(equations, at, parameters)
     w = (tables.x * tables.dx).ravel()
     integral = float(w @ f)
     out["flow_rate"] = OutputDerivative(
@@ -163,7 +163,7 @@ def output_derivatives(equations, x, parameters, xi_max: float) -> dict[str, Out
     # u_surface = u_slip + M sum f w on the Gauss points of ``Evaluator.cumulative_from_base``
     points, weights = Evaluator(equations, x)._integrand_points(space.nodes[:-1], space.nodes[1:])
     at = PointLinearisation(equations, x, points.ravel(), parameters)
-    f, rows, partial = _velocity_integrand(equations, at, parameters)
+    f, rows, partial = velocity_integrand(equations, at, parameters)
     w = weights.ravel()
     out["surface_velocity"] = OutputDerivative(
         slip.gradient + M * (rows.T @ w),

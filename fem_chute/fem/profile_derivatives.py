@@ -23,7 +23,7 @@ import numpy as np
 
 from ..errors import InvalidInputError
 from .condensed import CondensedLayerEquations
-from .output_derivatives import PointLinearisation, _slip, _velocity_integrand
+from .output_derivatives import PointLinearisation, slip_derivative, velocity_integrand
 from .outputs import Evaluator
 
 #: the profile fields that can be measured, by their ``results.PROFILE_FIELDS`` names
@@ -85,9 +85,9 @@ class HeightProfile:
                         "phi": {n: phi_chi * (at.chi_rate[n] + chi_slope * move * dy_partial[n]) for n in names}}
 
         # the velocity
-        f, f_rows, f_partial = _velocity_integrand(equations, gauss, names)
-        f_here = _velocity_integrand(equations, at, ())[0]
-        slip, u_slip = _slip(equations, x, PointLinearisation(equations, x, [1.0], names), names)
+        f, f_rows, f_partial = velocity_integrand(equations, gauss, names)
+        f_here = velocity_integrand(equations, at, ())[0]
+        slip, u_slip = slip_derivative(equations, PointLinearisation(equations, x, [1.0], names), names)
         integral = above @ f
         self.values["velocity"] = u_slip + M * integral
         self.rows["velocity"] = (slip.gradient[None, :] + M * (above @ f_rows.toarray())
