@@ -38,6 +38,7 @@
 from __future__ import annotations
 
 import numpy as np
+from matplotlib.ticker import NullFormatter, ScalarFormatter
 from scipy.optimize import least_squares
 
 from fem_chute.errors import ConvergenceError, FemChuteError, NoSteadyFlow
@@ -367,13 +368,16 @@ def make_figures(results: dict, outdir) -> list:
             hh = np.geomspace(h.min(), h.max(), 100)
             ax1.plot(hh, pouliquen_law(hh, t1, t2, p["L"]), "-", lw=0.8, color=color)
         ax2.semilogx(h / p["L"], (tan - t1) / (t2 - t1), style, color=color, lw=1)
-    g1, g2 = np.tan(np.radians(POULIQUEN_GLASS))
     ax1.set(xscale="log", xlabel=r"$h_\mathrm{stop}/d$", ylabel=r"$\tan\theta$")
+    ax1.set_xticks([1, 2, 5, 10, 20, 50])
+    ax1.xaxis.set_major_formatter(ScalarFormatter())
+    ax1.xaxis.set_minor_formatter(NullFormatter())
     ax1.set_title(r"model $h_\mathrm{stop}(\theta)$ (dots), Pouliquen's law fitted (lines), $\beta d$ = 1", fontsize=8)
     ax1.legend(fontsize=6)
     ax2.set(xlabel=r"$h_\mathrm{stop}/(L d)$", ylabel=r"$(\tan\theta - \tan\theta_1)/(\tan\theta_2 - \tan\theta_1)$")
-    ax2.set_title(r"collapse on the law's shape ($\beta d$ = 0.1 dotted, 1 solid, 10 dashed); glass beads: "
-                  f"$\\theta_1$ = {POULIQUEN_GLASS[0]:g}, $\\theta_2$ = {POULIQUEN_GLASS[1]:g} deg", fontsize=7)
+    ax2.set_title(r"collapse on the law's shape ($\beta d$ = 0.1 dotted, 1 solid, 10 dashed)", fontsize=8)
+    ax2.text(0.98, 0.6, f"glass beads (Pouliquen):\n$\\theta_1$ = {POULIQUEN_GLASS[0]:g} deg, "
+             f"$\\theta_2$ = {POULIQUEN_GLASS[1]:g} deg", transform=ax2.transAxes, ha="right", fontsize=7)
     ax2.legend(fontsize=6)
     fig.suptitle("Pouliquen's (1999) h_stop law fitted to the complete model (closed form)" + quick_note(quick, "beta d = 1"),
                  fontsize=9)
@@ -381,7 +385,7 @@ def make_figures(results: dict, outdir) -> list:
 
     fig = new_figure(10.0, 4.0)
     ax1, ax2 = fig.subplots(1, 2)
-    r = np.linspace(0.0, 42.0, 50)
+    r = np.geomspace(2.5, 42.0, 50)
     ax1.plot(r, POULIQUEN_B * r, "k-", lw=2, alpha=0.4, label=f"Pouliquen: Fr = {POULIQUEN_B} h/h_stop")
     for i, f in enumerate(figs["froude"]):
         color = f"C{CASES.index((f['e_n'], f['e_t']))}"
@@ -390,7 +394,7 @@ def make_figures(results: dict, outdir) -> list:
                      label=f"$e_n$ = {f['e_n']:g}, $e_t$ = {f['e_t']:g}" if j == 0 else None)
             ax1.plot(r, a["b"] * r - a["c"], "-", lw=0.5, color=color)
         ax2.plot([a["theta_deg"] for a in f["angles"]], [a["b"] for a in f["angles"]], "o-", ms=3, color=color,
-                 label=f"$e_n$ = {f['e_n']:g}: spread {f['b_spread']:.1%}")
+                 label=f"$e_n$ = {f['e_n']:g}, $e_t$ = {f['e_t']:g}: spread {f['b_spread']:.1%}")
     ax1.set(xlabel=r"$h/h_\mathrm{stop}$", ylabel=r"Fr $= u_\mathrm{mean}/(g h \cos\theta)^{1/2}$", yscale="log",
             xscale="log")
     ax1.set_title(r"complete model, $\beta d$ = 1: Fr = b h/h_stop - c per angle", fontsize=8)
