@@ -12,6 +12,10 @@ The public API, re-exported here (each object lives in the module named beside i
 * ``sweep``, ``grid`` (sweep): parameter grids through any concurrent.futures executor.
 * ``evolve`` (solvers.evolve): time integration of a layer; ``linear_stability``
   (solvers.stability): eigenvalues of a steady layer (docs/derivations.md, (D1)-(D11)).
+* ``fit``, ``MeasuredProfile``, ``HStopTable`` (solvers.fit), ``read_data`` (io.fitdata): calibration of
+  scene parameters against measured profiles or h_stop tables; ``solve(scene, sensitivities=True)``
+  gives the derivatives it uses (solvers.sensitivity), ``hstop_sensitivities`` (solvers.hstop_sensitivity)
+  those of h_stop.
 * the exceptions of ``errors``.
 
 Units: particle mass = diameter d = g = 1; beta means beta d; angles in radians in the
@@ -25,7 +29,10 @@ from .physics.bulk import bulk_state
 from .physics.hstop import dense_limit_hstop, simplified_hstop
 from .physics.material import Material
 from .scene import Scene
+from .io.fitdata import read_data
+from .solvers.fit import HStopTable, MeasuredProfile, fit
 from .solvers.hstop import complete_hstop, simplified_hstop_continuation
+from .solvers.hstop_sensitivity import hstop_sensitivities
 from .solvers.layer import solve
 from .solvers.tiers import solve as solve_tiered
 from .sweep import grid, sweep
@@ -35,6 +42,7 @@ from .solvers.stability import linear_stability
 __version__ = "0.1.0"
 
 __all__ = ["Material", "Scene", "bulk_state", "solve", "solve_tiered", "complete_hstop", "simplified_hstop_continuation",
-           "simplified_hstop", "dense_limit_hstop", "sweep", "grid", "evolve", "linear_stability", "FemChuteError", "InvalidInputError",
+           "simplified_hstop", "dense_limit_hstop", "sweep", "grid", "evolve", "linear_stability", "fit",
+           "MeasuredProfile", "HStopTable", "read_data", "hstop_sensitivities", "FemChuteError", "InvalidInputError",
            "NoSteadyFlow", "BelowHStop", "NoBoundaryLayer", "BeyondFold", "StressRatioUnattainable", "NoBulkState",
            "ConvergenceError", "SolveTimeout", "BranchEndsBeforeTarget"]

@@ -4,7 +4,7 @@ Subcommands: ``solve`` (one layer), ``hstop`` (minimum flowing height),
 ``bulk`` (bulk state), ``stability`` (eigenvalues of the steady layer), ``evolve``
 (time integration), ``sweep`` (a parameter grid), ``validate`` (the repository's
 validation suite, run as a module by ``fem_chute.suite``), ``export`` (VTU, XDMF, CSV,
-JSON of a profile).
+JSON of a profile), ``fit`` (calibration against measurements).
 Each takes ``--json`` (one JSON object on stdout) and prints a human summary
 otherwise; diagnostics and progress bars go to stderr.
 
@@ -175,7 +175,21 @@ def files_line(paths) -> str:
 
 def solve_scene(args, scene: Scene):
     with refinement_progress(show_progress(args), scene.rtol) as progress:
-        return solve(scene, max_seconds=args.max_seconds, progress=progress)
+        return solve(scene, max_seconds=args.max_seconds, progress=progress,
+                     sensitivities=getattr(args, "sensitivities", False) or bool(getattr(args, "sd", None)))
+
+
+def standard_deviation(text: str) -> tuple[str, float]:
+    """NAME=SD of ``--sd`` (argparse reports a ValueError as invalid input)."""
+    name, _, number = text.partition("=")
+    return name.strip(), float(number)
+
+
+def sensitivity_lines(derivatives: dict, estimates: dict) -> list[str]:
+    """One line per quantity: d quantity/d parameter (error estimate) for each parameter."""
+    return ["  d/d(" + ", ".join(next(iter(derivatives.values()))) + "):"] + [
+        f"    {q}: " + ", ".join(f"{v:.6g} (+-{estimates[q][k]:.1g})" for k, v in row.items())
+        for q, row in derivatives.items()]
 
 
 def solution_lines(s: dict) -> list[str]:
@@ -237,6 +251,14 @@ def command_solve(args) -> int:
         return report_no_flow(args, exc, **context)
     report = {"top": scene.top, **solution.summary(), "scene": scene.to_dict()}
     lines = solution_lines(report)
+    if solution.sensitivities is not None:
+        lines += sensitivity_lines(report["sensitivities"], report["sensitivity_error_estimate"])
+    if args.sd:
+        inputs = dict(args.sd)
+        report["standard_deviation_inputs"] = inputs
+        report["standard_deviation"] = solution.sensitivities.propagate(inputs)
+        lines.append("  first-order standard deviations from " + ", ".join(f"{k} +- {v:g}" for k, v in inputs.items())
+                     + ": " + ", ".join(f"{q} {v:.3g}" for q, v in report["standard_deviation"].items()))
     if outdir is not None:
         data = ProfileData.from_solution(solution)
         files = {"summary": outdir / "summary.json", "scene": outdir / "scene.toml"}
@@ -279,9 +301,40 @@ def command_export(args) -> int:
     return EXIT_OK
 
 
+# --- calibration -----------------------------------------------------------------------------------------
+
+def command_fit(args) -> int:
+    from .io.fit_plots import plot_fit
+    from .io.fitdata import read_data
+    from .solvers.fit import fit
+
+    data = read_data(args.data)
+    scene = scene_from_args(args)
+    free = [name.strip() for name in args.free.split(",") if name.strip()]
+    result = fit(scene, data, free, max_evaluations=args.max_evaluations)
+    report = {"status": "fitted", **result.summary(), "data": str(args.data)}
+    pairs = [(i, j) for i in range(len(free)) for j in range(i + 1, len(free))]
+    lines = [f"fit of {', '.join(free)} to {args.data} ({data.size} values, {result.evaluations} evaluations; "
+             f"{result.message})", *(f"  {n} = {v:.8g} +- {result.standard_deviations[n]:.3g}"
+                                     for n, v in result.estimates.items()),
+             f"  chi^2 = {result.chi2:.4g}, reduced chi^2 = {result.reduced_chi2:.4g}; {result.statement}",
+             *(["  correlations: " + "; ".join(f"{free[i]}-{free[j]} {result.correlations[i, j]:.3f}" for i, j in pairs)]
+               if pairs else [])]
+    if args.output:
+        outdir = Path(args.output)
+        figures = save_figure(plot_fit(result), outdir / "fit")
+        path = write_json(report, outdir / "fit.json")
+        report["output_files"] = {"json": str(path), "png": str(figures[0]), "pdf": str(figures[1])}
+        lines.append(files_line([path, *figures]))
+    emit(args, report, lines)
+    return EXIT_OK
+
+
 # --- h_stop and bulk ---------------------------------------------------------------------------------------
 
 def command_hstop(args) -> int:
+    if args.simplified and args.sensitivities:
+        raise InvalidInputError("--sensitivities applies to the complete model's h_stop, not to --simplified")
     if args.simplified:
         if args.A_d2 is None or args.beta is None:
             raise InvalidInputError("--simplified needs --A-d2 X and --beta B")
@@ -309,6 +362,13 @@ def command_hstop(args) -> int:
         if not record["boundary_layer_exists"]:
             lines.append(f"  note: R_c = {record['R_c']:.4g} <= 0: no bottom boundary layer, so a layer of this "
                          "material does not flow steadily at any height")
+    if args.sensitivities:
+        from .solvers.hstop_sensitivity import hstop_sensitivities
+
+        S = hstop_sensitivities(scene)
+        record.update(sensitivities=dict(S.derivatives), sensitivity_error_estimate=dict(S.error_estimate),
+                      sensitivity_method=S.method)
+        lines += sensitivity_lines(S.derivatives, S.error_estimate)
     emit(args, record, lines + warning_lines(record.get("warnings", ())))
     return EXIT_OK
 
@@ -539,6 +599,11 @@ def build_parser() -> argparse.ArgumentParser:
                                    "its JSON (status, reason, details).")
     add_scene_arguments(p)
     add_output_arguments(p, "write profiles.png/.pdf, summary.json, profile.vtu and scene.toml to DIR")
+    p.add_argument("--sensitivities", action="store_true",
+                   help="add the derivatives of every scalar in every scene parameter, with error estimates")
+    p.add_argument("--sd", action="append", metavar="NAME=SD", type=standard_deviation,
+                   help="a scene parameter's standard deviation (repeatable, e.g. --sd e_n=0.02): adds the "
+                        "first-order standard deviation of every scalar (implies --sensitivities)")
     p.set_defaults(run=command_solve)
 
     p = sub.add_parser("hstop", help="minimum flowing height h_stop",
@@ -551,8 +616,21 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--method", choices=HSTOP_METHODS, default="continuation",
                    help="continuation to the stop, with the closed form beside it (default), or the "
                         "closed form of the linear limit only")
+    p.add_argument("--sensitivities", action="store_true",
+                   help="add dh_stop/d(e_n, e_t, phi_o or theta, base parameters) from the closed form")
     add_output_arguments(p, "", progress=False)
     p.set_defaults(run=command_hstop)
+
+    p = sub.add_parser("fit", help="calibrate scene parameters against a measured profile or h_stop table",
+                       description="Weighted least squares of the complete model against DATA.csv: a profile (y and "
+                                   "any of T, phi, u with T_sd, phi_sd, u_sd) or an h_stop table (theta_deg, h_stop, "
+                                   "h_stop_sd); the scene is the first guess and fixes the parameters not free.")
+    p.add_argument("data", metavar="DATA.csv", help="the measurements")
+    add_scene_arguments(p)
+    p.add_argument("--free", required=True, help="comma-separated parameters to fit, e.g. e_n,beta")
+    p.add_argument("--max-evaluations", type=int, default=60, help="model evaluations at most (default 60)")
+    add_output_arguments(p, "write fit.json and fit.png/.pdf (data against the fitted model) to DIR", progress=False)
+    p.set_defaults(run=command_fit)
 
     p = sub.add_parser("bulk", help="bulk state and boundary-layer parameters (sections 3-4)")
     add_scene_arguments(p, layer=False)

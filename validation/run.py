@@ -1,7 +1,7 @@
 """Run every validation script: figures per section, one JSON summary and the report (``fem-chute validate``).
 
 ``run_all(quick, outdir)`` imports the section modules (bulk, bottom_layer, top_layer, uniform
-and, when present, hstop, fixed_top and dynamics), calls ``compute(quick)`` and
+and, when present, hstop, fixed_top, dynamics and calibration), calls ``compute(quick)`` and
 ``make_figures(results, outdir/<name>)`` for each, and writes ``outdir/validation_summary.json``
 with every section's summary, checks, report records and wall time, and from it
 ``outdir/report.md`` (``validation.report``: the paper's figures, values and checks beside ours).
@@ -22,9 +22,10 @@ from fem_chute.io.jsonio import write_json
 
 from .report import write_report
 
-SECTIONS = ("bulk", "bottom_layer", "top_layer", "uniform", "hstop", "fixed_top", "dynamics")
-#: run when they exist (fixed_top: the paper's top condition; dynamics: beyond the steady state)
-OPTIONAL = ("hstop", "fixed_top", "dynamics")
+SECTIONS = ("bulk", "bottom_layer", "top_layer", "uniform", "hstop", "fixed_top", "dynamics", "calibration")
+#: run when they exist (fixed_top: the paper's top condition; dynamics: beyond the steady state;
+#: calibration: R_c from the bottom layer and the flow-rule fits)
+OPTIONAL = ("hstop", "fixed_top", "dynamics", "calibration")
 
 
 def _section(name: str):
