@@ -1,9 +1,10 @@
 """The ``fem-chute`` command line.
 
 Subcommands: ``solve`` (one layer), ``hstop`` (minimum flowing height),
-``bulk`` (bulk state), ``sweep`` (a parameter grid), ``validate`` (the
-repository's validation suite, run as a module by ``fem_chute.suite``), ``export``
-(VTU, XDMF, CSV, JSON of a profile).
+``bulk`` (bulk state), ``stability`` (eigenvalues of the steady layer), ``evolve``
+(time integration), ``sweep`` (a parameter grid), ``validate`` (the repository's
+validation suite, run as a module by ``fem_chute.suite``), ``export`` (VTU, XDMF, CSV,
+JSON of a profile), ``fit`` (calibration against measurements).
 Each takes ``--json`` (one JSON object on stdout) and prints a human summary
 otherwise; diagnostics and progress bars go to stderr.
 
@@ -26,6 +27,7 @@ from pathlib import Path
 
 from tqdm import tqdm
 
+from .arguments import Parser
 from .errors import ConvergenceError, InvalidInputError, NoSteadyFlow
 from .io.export import FORMATS, ProfileData, export, read_profile_json, write_vtu
 from .io.jsonio import dumps, write_json
@@ -33,8 +35,10 @@ from .io.plots import describe_scene, plot_existence_map, plot_hstop_curves, plo
 from .io.scenefile import read_scene_file, write_scene_file
 from .physics.base import BASE_CONDITIONS
 from .physics.models import PARTICLE_MODELS
-from .physics.pair import PAIR_FUNCTIONS
-from .scene import Scene, bulk_for
+from .physics.pair import PAIR_FUNCTIONS, pair_label
+from .physics.validity import bulk_warnings
+from .results import warnings_summary
+from .scene import TOPS, Scene, bulk_for
 from .solvers.layer import solve
 from .suite import NO_RUN_ALL
 from .sweep import (HSTOP_METHODS, KINDS, grid, hstop_curve, hstop_record, outcome_of, parse_axis, points_from_table,
@@ -46,7 +50,8 @@ DEFAULT = Scene()
 # More profile curves than this in one figure cannot be told apart.
 MAX_PROFILE_CURVES = 12
 # Scene entries that can be given as flags; a flag that is given overrides the scene file.
-SCENE_FLAGS = ("model", "e_n", "e_t", "pair", "phi_o", "theta_deg", "h", "beta", "base", "rtol", "order", "mesh")
+SCENE_FLAGS = ("model", "e_n", "e_t", "pair", "phi_o", "theta_deg", "h", "beta", "base", "specularity", "e_w", "rtol",
+               "order", "mesh", "top")
 
 
 # --- arguments ---------------------------------------------------------------------------------------------
@@ -65,11 +70,19 @@ def add_material_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def add_beta_argument(parser) -> None:
+    """The base condition and its parameters."""
     parser.add_argument("--base", choices=sorted(BASE_CONDITIONS),
-                        help=f"base condition (default {DEFAULT.base}: dT/dy = beta T, no slip)")
+                        help=f"base condition: robin (dT/dy = beta T, no slip) or johnson-jackson (a slipping wall "
+                             f"of specularity phi' and restitution e_w) (default {DEFAULT.base})")
     parser.add_argument("--beta", type=float,
                         help=f"beta d of the Robin base condition dT/dy = beta T: > 0 dissipative, < 0 energising "
                              f"(default {DEFAULT.beta:g})")
+    parser.add_argument("--specularity", type=float,
+                        help=f"specularity phi' in (0, 1] of the johnson-jackson wall "
+                             f"(default {DEFAULT.specularity:g})")
+    parser.add_argument("--e-w", type=float,
+                        help=f"particle-wall restitution e_w in (0, 1] of the johnson-jackson wall "
+                             f"(default {DEFAULT.e_w:g})")
 
 
 def add_layer_arguments(parser: argparse.ArgumentParser) -> None:
@@ -80,6 +93,10 @@ def add_layer_arguments(parser: argparse.ArgumentParser) -> None:
                        help=f"relative tolerance on the reported quantities (default {DEFAULT.rtol:g})")
     group.add_argument("--order", type=int, help=f"finite element degree, 1 to 10 (default {DEFAULT.order})")
     group.add_argument("--mesh", help="initial mesh file (any meshio format, e.g. meshes/uniform_32.vtu)")
+    group.add_argument("--top", choices=TOPS,
+                       help="the top of the layer: a free surface (default) or the paper's fixed top at y = h with "
+                            "T = 0 or zero heat flux (no mesh-independent solution: solved on the paper's "
+                            "resolution, with its mesh dependence; docs/derivations.md)")
     group.add_argument("--max-seconds", type=float, help="wall-time bound of one solve, in s")
 
 
@@ -101,9 +118,14 @@ def add_output_arguments(parser, output_help: str, progress: bool = True) -> Non
 
 
 def scene_from_args(args, base: Scene | None = None) -> Scene:
-    """The scene file's scene (or ``base``, or the default), with the flags that were given applied."""
+    """The scene file's scene (or ``base``, or the default), with the flags that were given applied.
+    A scene file's [sweep] table is run by ``sweep`` only: other commands say so on stderr."""
     if base is None:
-        base = read_scene_file(args.scene).scene if getattr(args, "scene", None) else DEFAULT
+        file = read_scene_file(args.scene) if getattr(args, "scene", None) else None
+        if file is not None and file.sweep is not None:
+            print(f"fem-chute: note: {args.scene} has a [sweep] table, which `fem-chute {args.command}` does not run: "
+                  f"this is its base scene (`fem-chute sweep {args.scene}` runs the sweep)", file=sys.stderr)
+        base = file.scene if file is not None else DEFAULT
     changes = {name: getattr(args, name) for name in SCENE_FLAGS if getattr(args, name, None) is not None}
     return base.with_changes(**changes)
 
@@ -153,10 +175,26 @@ def files_line(paths) -> str:
 
 def solve_scene(args, scene: Scene):
     with refinement_progress(show_progress(args), scene.rtol) as progress:
-        return solve(scene, max_seconds=args.max_seconds, progress=progress)
+        return solve(scene, max_seconds=args.max_seconds, progress=progress,
+                     sensitivities=getattr(args, "sensitivities", False) or bool(getattr(args, "sd", None)))
+
+
+def standard_deviation(text: str) -> tuple[str, float]:
+    """NAME=SD of ``--sd`` (argparse reports a ValueError as invalid input)."""
+    name, _, number = text.partition("=")
+    return name.strip(), float(number)
+
+
+def sensitivity_lines(derivatives: dict, estimates: dict) -> list[str]:
+    """One line per quantity: d quantity/d parameter (error estimate) for each parameter."""
+    return ["  d/d(" + ", ".join(next(iter(derivatives.values()))) + "):"] + [
+        f"    {q}: " + ", ".join(f"{v:.6g} (+-{estimates[q][k]:.1g})" for k, v in row.items())
+        for q, row in derivatives.items()]
 
 
 def solution_lines(s: dict) -> list[str]:
+    if s.get("top", "free") != "free":
+        return fixed_top_lines(s)
     worst = max((v / abs(s[k]) for k, v in s["error_estimate"].items() if s.get(k)), default=0.0)
     slip = f", slip velocity {s['slip_velocity']:.6g} (g d)^(1/2)" if s["slip_velocity"] else ""
     return [
@@ -178,6 +216,28 @@ def warning_lines(warnings) -> list[str]:
     return [f"  warning ({w['code']}): {w['message']}" for w in warnings]
 
 
+def fixed_top_lines(s: dict) -> list[str]:
+    """The human summary of a fixed-top solution: its scalars and how they move on a finer top."""
+    change = s["mesh_dependence"].get("relative_change") or {}
+    moved = ", ".join(f"{k} {100 * v:+.2g} %" for k, v in change.items() if v is not None and k in ("T_max", "flow_rate"))
+    refined = s["mesh_dependence"]["top_sizes"][1]
+    stop = "" if s["h_stop_of_mesh"] is None else f" (this mesh's h_stop {s['h_stop_of_mesh']:.6g} d)"
+    return [
+        f"flowing state: theta = {s['theta_deg']:.4f} deg, phi_o = {s['phi_o']:.6g}, chi_o = {s['chi_o']:.6g}",
+        f"  layer: fixed top ({s['top']}) at h = {s['h']:.6g} d holding M = {s['M']:.6g} (M/phi_o = "
+        f"{s['M'] / s['phi_o']:.6g} d), beta d = {s['beta']:g}",
+        f"  base: T = {s['T_base']:.6g} g d, phi = {s['phi_base']:.6g}, chi = {s['chi_base']:.6g}",
+        f"  T_max = {s['T_max']:.6g} g d at y = {s['y_T_max']:.4g} d; T at the top {s['T_top']:.6g} g d, heat "
+        f"through the top {s['top_heat_flux']:.3g}",
+        f"  flow rate Q = {s['flow_rate']:.6g} d^2 (g d)^(1/2), mean velocity {s['mean_velocity']:.6g} (g d)^(1/2), "
+        f"Froude {s['froude']:.4g}",
+        f"  {s['n_elements']} elements of degree {s['order']}, top element {s['mesh']['top_size']:g} d{stop}; on a "
+        f"top element of {refined:g} d: "
+        + (moved or str(s["mesh_dependence"].get("refined"))),
+        "  (the fixed top has no mesh-independent solution: docs/derivations.md, \"The paper's fixed top\")",
+    ]
+
+
 def command_solve(args) -> int:
     scene = scene_from_args(args)
     outdir = Path(args.output) if args.output else None
@@ -189,8 +249,16 @@ def command_solve(args) -> int:
             path = write_json(no_flow_report(exc, **context), outdir / "summary.json")
             print(f"fem-chute: {files_line([path])}", file=sys.stderr)
         return report_no_flow(args, exc, **context)
-    report = {**solution.summary(), "scene": scene.to_dict()}
+    report = {"top": scene.top, **solution.summary(), "scene": scene.to_dict()}
     lines = solution_lines(report)
+    if solution.sensitivities is not None:
+        lines += sensitivity_lines(report["sensitivities"], report["sensitivity_error_estimate"])
+    if args.sd:
+        inputs = dict(args.sd)
+        report["standard_deviation_inputs"] = inputs
+        report["standard_deviation"] = solution.sensitivities.propagate(inputs)
+        lines.append("  first-order standard deviations from " + ", ".join(f"{k} +- {v:g}" for k, v in inputs.items())
+                     + ": " + ", ".join(f"{q} {v:.3g}" for q, v in report["standard_deviation"].items()))
     if outdir is not None:
         data = ProfileData.from_solution(solution)
         files = {"summary": outdir / "summary.json", "scene": outdir / "scene.toml"}
@@ -206,9 +274,10 @@ def command_solve(args) -> int:
 
 def scene_title(summary: dict) -> str:
     scene = summary["scene"]
-    return (f"{scene['model']}, e_n = {scene['e_n']:g}, e_t = {scene['e_t']:g}, {scene['pair']}: "
+    top = "" if scene.get("top", "free") == "free" else f", fixed top: {scene['top']}"
+    return (f"{scene['model']}, e_n = {scene['e_n']:g}, e_t = {scene['e_t']:g}, {pair_label(scene['pair'])}: "
             f"phi_o = {summary['phi_o']:.4g}, theta = {summary['theta_deg']:.3f} deg, h = {summary['h']:.4g} d, "
-            f"beta d = {summary['beta']:g}")
+            f"{Scene.from_dict(scene).base_condition.describe()}{top}")
 
 
 def command_export(args) -> int:
@@ -228,13 +297,44 @@ def command_export(args) -> int:
     report = {"status": "flowing", "output_files": {k: str(v) for k, v in files.items()},
               "n_points": int(data.profiles.y.size), "summary": data.summary}
     emit(args, report, [f"exported the profile ({data.profiles.y.size} points, h = {data.summary['h']:.6g} d)",
-                        files_line(files.values())])
+                        files_line(files.values()), *warning_lines(data.summary.get("warnings", ()))])
+    return EXIT_OK
+
+
+# --- calibration -----------------------------------------------------------------------------------------
+
+def command_fit(args) -> int:
+    from .io.fit_plots import plot_fit
+    from .io.fitdata import read_data
+    from .solvers.fit import fit
+
+    data = read_data(args.data)
+    scene = scene_from_args(args)
+    free = [name.strip() for name in args.free.split(",") if name.strip()]
+    result = fit(scene, data, free, max_evaluations=args.max_evaluations)
+    report = {"status": "fitted", **result.summary(), "data": str(args.data)}
+    pairs = [(i, j) for i in range(len(free)) for j in range(i + 1, len(free))]
+    lines = [f"fit of {', '.join(free)} to {args.data} ({data.size} values, {result.evaluations} evaluations; "
+             f"{result.message})", *(f"  {n} = {v:.8g} +- {result.standard_deviations[n]:.3g}"
+                                     for n, v in result.estimates.items()),
+             f"  chi^2 = {result.chi2:.4g}, reduced chi^2 = {result.reduced_chi2:.4g}; {result.statement}",
+             *(["  correlations: " + "; ".join(f"{free[i]}-{free[j]} {result.correlations[i, j]:.3f}" for i, j in pairs)]
+               if pairs else [])]
+    if args.output:
+        outdir = Path(args.output)
+        figures = save_figure(plot_fit(result), outdir / "fit")
+        path = write_json(report, outdir / "fit.json")
+        report["output_files"] = {"json": str(path), "png": str(figures[0]), "pdf": str(figures[1])}
+        lines.append(files_line([path, *figures]))
+    emit(args, report, lines)
     return EXIT_OK
 
 
 # --- h_stop and bulk ---------------------------------------------------------------------------------------
 
 def command_hstop(args) -> int:
+    if args.simplified and args.sensitivities:
+        raise InvalidInputError("--sensitivities applies to the complete model's h_stop, not to --simplified")
     if args.simplified:
         if args.A_d2 is None or args.beta is None:
             raise InvalidInputError("--simplified needs --A-d2 X and --beta B")
@@ -248,8 +348,9 @@ def command_hstop(args) -> int:
             raise InvalidInputError("--A-d2 belongs to the simplified model: add --simplified")
         scene = scene_from_args(args)
         record = hstop_record(scene, args.method)
-        what = (f"complete model, {scene.model}, e_n = {scene.e_n:g}, e_t = {scene.e_t:g}, {scene.pair}, "
-                f"theta = {record['theta_deg']:.4f} deg (phi_o = {record['phi_o']:.6g}), beta d = {scene.beta:g}")
+        what = (f"complete model, {scene.model}, e_n = {scene.e_n:g}, e_t = {scene.e_t:g}, {pair_label(scene.pair)}, "
+                f"theta = {record['theta_deg']:.4f} deg (phi_o = {record['phi_o']:.6g}), "
+                f"{scene.base_condition.describe()}")
     lines = [f"h_stop = {record['h_stop']:.10g} d  ({what})",
              f"  method: {record['method']}: {record['description']}",
              f"  error estimate {record['error_estimate']:.2g} d (relative {record['relative_error_estimate']:.2g})"]
@@ -266,15 +367,24 @@ def command_hstop(args) -> int:
     if record["model"] == "complete":
         lines.append(f"  h_stop = M_stop/phi_o; hold-up M_stop = {record['M_stop']:.6g}, compacted thickness "
                      f"M_stop/phi_c = {record['compacted_thickness']:.6g} d")
-    lines += warning_lines(record.get("warnings", ()))
-    emit(args, record, lines)
+    if args.sensitivities:
+        from .solvers.hstop_sensitivity import hstop_sensitivities
+
+        S = hstop_sensitivities(scene)
+        record.update(sensitivities=dict(S.derivatives), sensitivity_error_estimate=dict(S.error_estimate),
+                      sensitivity_method=S.method)
+        lines += sensitivity_lines(S.derivatives, S.error_estimate)
+    emit(args, record, lines + warning_lines(record.get("warnings", ())))
     return EXIT_OK
 
 
 def command_bulk(args) -> int:
     scene = scene_from_args(args)
     state = bulk_for(scene)
-    lines = [f"bulk state: theta = {state.theta_deg:.4f} deg, phi_o = {state.phi_o:.6g}, "
+    warnings = warnings_summary(bulk_warnings(scene.material, state))
+    lines = [f"material: {scene.model}, e_n = {scene.e_n:g}, e_t = {scene.e_t:g}, pair function "
+             f"{pair_label(scene.pair)}",
+             f"bulk state: theta = {state.theta_deg:.4f} deg, phi_o = {state.phi_o:.6g}, "
              f"chi_o = {state.chi_o:.6g}, G = {state.G:.6g}",
              f"series (7.5): tan(theta_c) = {state.series.tan_theta_c:.6g}, "
              f"C1 = {state.series.C1:.6g}, C2 = {state.series.C2:.6g}"]
@@ -284,8 +394,55 @@ def command_bulk(args) -> int:
                      f"(delta = {state.delta:.4g} d)")
     else:
         lines.append(f"no bottom boundary layer: R_c = {state.R_c:.6g} <= 0 (no steady flow of a thick layer)")
-    emit(args, {"material": scene.material.describe(), **state.summary()}, lines)
+    emit(args, {"material": scene.material.describe(), **state.summary(), "warnings": warnings},
+         lines + warning_lines(warnings))
     return EXIT_OK
+
+
+# --- stability and evolve ----------------------------------------------------------------------------------
+
+def command_stability(args) -> int:
+    from .solvers.stability import linear_stability
+
+    scene = scene_from_args(args)
+    try:
+        result = linear_stability(solve_scene(args, scene), n=args.n)
+    except NoSteadyFlow as exc:
+        return report_no_flow(args, exc, **scene_context(scene))
+    report = {**result.summary(), "units": "(g/d)^(1/2)", "scene": scene.to_dict()}
+    lines = [f"{'stable' if result.stable else 'UNSTABLE'}: leading eigenvalue s = {result.leading.real:.6g}"
+             f"{result.leading.imag:+.3g}i (g/d)^(1/2) (x-independent perturbations ~ e^(s t))"]
+    lines += [f"  s_{k} = {s.real:.6g}{s.imag:+.3g}i  (error estimate {e:.2g})"
+              for k, (s, e) in enumerate(zip(result.eigenvalues, result.error_estimate))]
+    emit(args, report, lines)
+    return EXIT_OK
+
+
+def command_evolve(args) -> int:
+    from .io.timeseries import write_evolution
+    from .solvers.evolve import evolve
+
+    scene = scene_from_args(args)
+    if args.t_end is None and not args.until_steady:
+        raise InvalidInputError("give --t-end T (in (d/g)^(1/2)) or --until-steady (or both: then T bounds the run)")
+    try:
+        result = evolve(scene, args.initial, perturb=args.perturb, t_end=args.t_end, until_steady=args.until_steady,
+                        max_seconds=args.max_seconds, progress=show_progress(args))
+    except NoSteadyFlow as exc:                # --initial steady where the scene has no steady flow
+        return report_no_flow(args, exc, **scene_context(scene))
+    report = {**result.summary(), "scene": scene.to_dict()}
+    lines = [f"{result.status} at t = {result.t_end:.6g} (d/g)^(1/2) from {args.initial}"
+             + (f": {result.reason}" if result.reason else ""),
+             f"  T_base = {result.T_base:.6g} g d, T_max = {result.T_max:.6g} g d, flow rate Q = "
+             f"{result.flow_rate:.6g} d^2 (g d)^(1/2)",
+             f"  {result.statistics['accepted_steps']} steps ({result.statistics['rejected_steps']} rejected), "
+             f"energy budget closed to {result.energy_budget['relative_to_energy']:.2g} of E_kin + E_th"]
+    if args.output:
+        files = write_evolution(result, args.output, scene, bulk_for(scene).phi_o)
+        report["output_files"] = {k: str(v) for k, v in files.items()}
+        lines.append(files_line(files.values()))
+    emit(args, report, lines)
+    return EXIT_NOT_CONVERGED if result.status == "failed" else EXIT_OK
 
 
 # --- sweep -------------------------------------------------------------------------------------------------
@@ -359,9 +516,10 @@ def command_sweep(args) -> int:
              + ", ".join(f"{n} {status}" for status, n in result.counts().items())]
     value = "T_max" if kind == "solve" else "h_stop"
     for r in result.records:
-        where = ", ".join(f"{n} = {r[n]:g}" for n in result.parameters)
+        where = ", ".join(f"{n} = {r[n]:g}" for n in result.parameters if r.get(n) is not None)
         shown = f"{value} = {r[value]:.6g}" if r.get(value) is not None else (r["reason"] or r["error_type"] or "")
-        lines.append(f"  [{r['index']}] {where}: {r['status']} {shown}")
+        noted = "; ".join(w["code"] for w in r.get("warnings") or ())
+        lines.append(f"  [{r['index']}] {where}: {r['status']} {shown}" + (f" (warnings: {noted})" if noted else ""))
     if outdir is not None:
         files = [result.write_csv(outdir / "sweep.csv"), write_json(report, outdir / "sweep.json")]
         files += sweep_figures(result, kind, outdir, scene)
@@ -413,6 +571,8 @@ def command_validate(args) -> int:
         # keep stdout for the one JSON object: whatever the suite prints goes to stderr
         summary = run_suite(directory, args.quick, outdir, sys.stderr if args.json else sys.stdout)
     except SuiteFailed as exc:
+        if args.json:
+            print(dumps({"status": "error", "message": str(exc)}))
         print(f"fem-chute: {exc}", file=sys.stderr)
         return EXIT_UNEXPECTED
     path = write_json(summary, outdir / "validation_summary.json")
@@ -430,7 +590,7 @@ def command_validate(args) -> int:
 # --- parser ------------------------------------------------------------------------------------------------
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="fem-chute",
+    parser = Parser(prog="fem-chute",
                                      description="Steady dense granular flow down an incline from kinetic theory "
                                                  "(Kumaran, J. Fluid Mech. 2008), by finite elements. Units: "
                                                  "particle mass, diameter d and gravity g are 1.",
@@ -444,6 +604,11 @@ def build_parser() -> argparse.ArgumentParser:
                                    "its JSON (status, reason, details).")
     add_scene_arguments(p)
     add_output_arguments(p, "write profiles.png/.pdf, summary.json, profile.vtu and scene.toml to DIR")
+    p.add_argument("--sensitivities", action="store_true",
+                   help="add the derivatives of every scalar in every scene parameter, with error estimates")
+    p.add_argument("--sd", action="append", metavar="NAME=SD", type=standard_deviation,
+                   help="a scene parameter's standard deviation (repeatable, e.g. --sd e_n=0.02): adds the "
+                        "first-order standard deviation of every scalar (implies --sensitivities)")
     p.set_defaults(run=command_solve)
 
     p = sub.add_parser("hstop", help="minimum flowing height h_stop",
@@ -458,13 +623,48 @@ def build_parser() -> argparse.ArgumentParser:
                         "thickness, else the fold of the flowing branch by continuation; continuation: the branch "
                         "followed to its bifurcation and folds, checked against the closed form; closed-form: "
                         "the closed form only, where it is h_stop")
+    p.add_argument("--sensitivities", action="store_true",
+                   help="add dh_stop/d(e_n, e_t, phi_o or theta, base parameters) from the closed form")
     add_output_arguments(p, "", progress=False)
     p.set_defaults(run=command_hstop)
+
+    p = sub.add_parser("fit", help="calibrate scene parameters against a measured profile or h_stop table",
+                       description="Weighted least squares of the complete model against DATA.csv: a profile (y and "
+                                   "any of T, phi, u with T_sd, phi_sd, u_sd) or an h_stop table (theta_deg, h_stop, "
+                                   "h_stop_sd); the scene is the first guess and fixes the parameters not free.")
+    p.add_argument("data", metavar="DATA.csv", help="the measurements")
+    add_scene_arguments(p)
+    p.add_argument("--free", required=True, help="comma-separated parameters to fit, e.g. e_n,beta")
+    p.add_argument("--max-evaluations", type=int, default=60, help="model evaluations at most (default 60)")
+    add_output_arguments(p, "write fit.json and fit.png/.pdf (data against the fitted model) to DIR", progress=False)
+    p.set_defaults(run=command_fit)
 
     p = sub.add_parser("bulk", help="bulk state and boundary-layer parameters (sections 3-4)")
     add_scene_arguments(p, layer=False)
     add_output_arguments(p, "", progress=False)
     p.set_defaults(run=command_bulk)
+
+    p = sub.add_parser("stability", help="linear stability of the steady layer",
+                       description="Eigenvalues s of x-independent perturbations ~ e^(s t) of the steady state "
+                                   "(generalised eigenproblem of the time-dependent discretisation), largest real "
+                                   "part first, in (g/d)^(1/2), with error estimates from degree p + 1.")
+    add_scene_arguments(p)
+    p.add_argument("--n", type=int, default=10, help="how many leading eigenvalues (default 10)")
+    add_output_arguments(p, "")
+    p.set_defaults(run=command_stability)
+
+    p = sub.add_parser("evolve", help="time integration of the layer",
+                       description="Integrate the time-dependent layer (adaptive L-stable ESDIRK3(2)) from the steady "
+                                   "state (--perturb: relative change of T), the Bagnold profile or a static layer "
+                                   "(--perturb: its largest T, default 1e-4 g d). Ends steady, arrested, running at "
+                                   "--t-end, or failed (exit 4) with the reason.")
+    add_scene_arguments(p)
+    p.add_argument("--initial", choices=("steady", "bagnold", "rest"), default="steady", help="start (default steady)")
+    p.add_argument("--perturb", type=float, metavar="EPS", help="perturbation of the start (see above)")
+    p.add_argument("--t-end", type=float, metavar="T", help="end time in (d/g)^(1/2)")
+    p.add_argument("--until-steady", action="store_true", help="stop at a (stable) steady state")
+    add_output_arguments(p, "write evolution.xdmf/.h5 (ParaView), scalars.csv, evolution.png/.pdf, summary.json")
+    p.set_defaults(run=command_evolve)
 
     p = sub.add_parser("sweep", help="a parameter grid, locally or on a dask cluster",
                        description="Evaluate a kind of computation over a grid around a scene. Failed points are "
@@ -500,13 +700,16 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = build_parser()
-    args = parser.parse_args(argv)
-    if args.command == "export" and not args.output:
-        parser.error("export needs --output DIR")
+    argv = sys.argv[1:] if argv is None else list(argv)
+    args = argparse.Namespace(json="--json" in argv)         # until the arguments are parsed
     try:
+        args = build_parser().parse_args(argv)
+        if args.command == "export" and not args.output:
+            raise InvalidInputError("export needs --output DIR")
         return args.run(args)
     except InvalidInputError as exc:
+        if args.json:
+            print(dumps({"status": "invalid_input", "message": str(exc)}))
         print(f"fem-chute: invalid input: {exc}", file=sys.stderr)
         return EXIT_INVALID
     except NoSteadyFlow as exc:

@@ -10,7 +10,10 @@ the (6.4) tier).
 
 Units: particle mass = d = g = 1; lengths in d, T in g d, strain rate in (g/d)^(1/2),
 velocity in (g d)^(1/2), stresses in particle mass g/d^2, heat flux in particle mass
-(g d)^(3/2)/d^3, flow rate (particle volume flux per unit width) in d^2 (g d)^(1/2).
+(g d)^(3/2)/d^3, flow rate (particle volume flux per unit width) in d^2 (g d)^(1/2). The
+overburden m and the hold-up M are solid volumes per unit area (int phi dy, in d): a particle
+of mass 1 has volume pi/6, so the solid's density is 6/pi, the mass per area is (6/pi) m and
+the pressure is P = (6/pi) m g cos(theta).
 """
 
 from __future__ import annotations
@@ -21,6 +24,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from .errors import InvalidInputError
+from .physics.validity import ResultWarning  # noqa: F401 - a result's warning (defined with its checks)
 from .scene import Scene
 
 if TYPE_CHECKING:
@@ -46,7 +50,8 @@ class Quantity:
 
 
 PROFILE_FIELDS = (
-    Quantity("m", "particle masses per d^2", "overburden, the mass above the level (0 at the free surface)"),
+    Quantity("m", "d", "overburden: the solid volume per unit area above the level, int phi dy, 0 at the free "
+                     "surface; the mass per area is (6/pi) m particle masses per d^2"),
     Quantity("y", "d", "height above the base"),
     Quantity("phi", "1", "volume fraction"),
     Quantity("chi", "1", "pair distribution function at contact"),
@@ -65,7 +70,8 @@ SCALARS = (
     Quantity("phi_o", "1", "bulk volume fraction"),
     Quantity("chi_o", "1", "bulk pair distribution function"),
     Quantity("h", "d", "layer height M/phi_o"),
-    Quantity("M", "particle masses per d^2", "hold-up, the mass per unit area"),
+    Quantity("M", "d", "hold-up: the solid volume per unit area, int phi dy; the mass per area is (6/pi) M "
+                     "particle masses per d^2"),
     Quantity("T_base", "g d", "temperature at the base"),
     Quantity("T_top", "g d", "temperature at the free surface"),
     Quantity("T_max", "g d", "largest temperature"),
@@ -104,19 +110,6 @@ surface m = 0, where y is infinite, excluded); one array per entry of ``PROFILE_
 """
 
 
-@dataclass(frozen=True)
-class ResultWarning:
-    """A note that a result, correct as computed, lies where the theory or the model is doubtful:
-    ``code`` (a short identifier, e.g. 'dilute_bulk') and ``message`` (what and why, with the
-    numbers). A warning never changes a number."""
-
-    code: str
-    message: str
-
-    def as_dict(self) -> dict:
-        return {"code": self.code, "message": self.message}
-
-
 def warnings_summary(warnings) -> list[dict]:
     """The warnings of a result as plain data ({code, message} each; empty when none)."""
     return [w.as_dict() for w in warnings]
@@ -146,6 +139,10 @@ def _summary(self) -> dict:
     out["newton_iterations"] = int(sum(self.newton_iterations))
     out["verification"] = self.verification
     out["warnings"] = warnings_summary(self.warnings)
+    if self.sensitivities is not None:
+        out["sensitivities"] = {q: dict(v) for q, v in self.sensitivities.derivatives.items()}
+        out["sensitivity_error_estimate"] = {q: dict(v) for q, v in self.sensitivities.error_estimate.items()}
+        out["sensitivity_method"] = self.sensitivities.method
     return out
 
 
@@ -155,7 +152,7 @@ LayerSolution = make_dataclass(
      ("error_estimate", ErrorEstimate), ("n_elements", int), ("order", int), ("formulation", str),
      ("newton_iterations", list), ("residual_history", list), ("refinement_history", list),
      ("verification", dict), ("mesh_nodes", np.ndarray, field(repr=False)), ("tier", str, field(default="complete")),
-     ("warnings", tuple, field(default=()))],
+     ("warnings", tuple, field(default=())), ("sensitivities", object, field(default=None, repr=False))],
     frozen=True, namespace={"status": property(_status), "summary": _summary, "__module__": __name__})
 LayerSolution.__doc__ = f"""A converged, verified flowing state of the complete model (``solvers.layer.solve``).
 
@@ -166,8 +163,10 @@ Scalars (``SCALARS``):
 and ``beta`` (the scene's), ``profiles`` (:class:`Profiles`), ``error_estimate`` (of the
 requested scalars), ``n_elements``, ``order``, ``formulation``, the Newton iterations and
 residual histories of every solve, the adaptive cycles (``refinement_history``), the checks
-passed (``verification``), the final mesh's nodes in m (``mesh_nodes``) and ``warnings``
-(:class:`ResultWarning`: where the result leaves the range in which the theory holds).
+passed (``verification``), the final mesh's nodes in m (``mesh_nodes``), ``warnings``
+(:class:`ResultWarning`: where the result leaves the range in which the theory holds) and
+``sensitivities`` (``solvers.sensitivity.Sensitivities``, quantity -> scene parameter ->
+derivative with error estimates; None unless ``solve(..., sensitivities=True)``).
 """
 
 
@@ -317,3 +316,31 @@ class TieredResult:
                 "decisions": [{"tier": d.tier, "relative_estimate": d.relative_estimate, "accepted": d.accepted,
                                "reason": d.reason} for d in self.decisions],
                 "warnings": warnings_summary(self.warnings)}
+
+
+@dataclass(frozen=True)
+class FixedTopSolution(LayerSolution):
+    """A flowing state of the paper's fixed-top problem on a stated mesh (``solvers.fixed_top``).
+
+    Here ``h`` is the height of the top (the paper's h, geometric) and ``M`` the mass the layer
+    holds, an outcome; ``T_top`` is T at y = h (0 for 'fixed-zero-temperature'),
+    ``top_heat_flux`` the heat leaving through the top; ``vacuum_depth`` the depth below the top
+    of the empty elements above the layer (d); ``h_stop_of_mesh`` the h at which this mesh's
+    branch of flowing states ends (None where not followed there). The problem has no
+    mesh-independent limit: ``error_estimate`` and ``mesh_dependence`` give the change of every
+    scalar on a mesh whose top element is ``mesh_dependence['top_sizes'][1]`` d instead of
+    ``mesh['top_size']`` (``docs/derivations.md``, "The paper's fixed top").
+    """
+
+    top: str = "fixed-zero-flux"
+    top_heat_flux: float = 0.0
+    vacuum_depth: float = 0.0
+    h_stop_of_mesh: float | None = None
+    mesh: dict = field(default_factory=dict)
+    mesh_dependence: dict = field(default_factory=dict)
+
+    def summary(self) -> dict:
+        out = super().summary()
+        out.update(top=self.top, top_heat_flux=self.top_heat_flux, vacuum_depth=self.vacuum_depth,
+                   h_stop_of_mesh=self.h_stop_of_mesh, mesh=dict(self.mesh), mesh_dependence=dict(self.mesh_dependence))
+        return out

@@ -48,6 +48,7 @@ import numpy as np
 from tqdm import tqdm
 
 from .errors import ConvergenceError, InvalidInputError, NoSteadyFlow
+from .physics.pair import pair_label
 from .solvers.hstop import METHODS, complete_hstop, simplified_model_hstop
 from .results import LayerSolution
 from .scene import Scene, bulk_for
@@ -97,10 +98,18 @@ def check_points(kind: str, points: Sequence[Mapping]) -> list[dict]:
     return points
 
 
+#: the details of a no-steady-flow result that say where the flow ends, kept as record columns
+#: (an h_stop sweep's curves end at h_end where the branch stops abruptly, StressRatioUnattainable)
+BOUNDARY_DETAILS = ("h_stop", "h_end", "beta_fold", "beta_end")
+
+
 def outcome_of(exc: BaseException) -> dict:
-    """The record fields describing a point that did not give a flowing state."""
+    """The record fields describing a point that did not give a flowing state (for a no-flow
+    result, with those of its details that locate where the flow ends, ``BOUNDARY_DETAILS``)."""
+    details = {}
     if isinstance(exc, NoSteadyFlow):
         status, reason = "no_steady_flow", exc.reason
+        details = {k: exc.details[k] for k in BOUNDARY_DETAILS if exc.details.get(k) is not None}
     elif isinstance(exc, InvalidInputError):
         status, reason = "invalid_input", None
     elif isinstance(exc, ConvergenceError):
@@ -108,7 +117,8 @@ def outcome_of(exc: BaseException) -> dict:
     else:
         status, reason = "error", None
     message = str(exc).splitlines()[0] if str(exc) else ""
-    return {"status": status, "reason": reason, "error_type": type(exc).__name__, "error_message": message}
+    return {"status": status, "reason": reason, "error_type": type(exc).__name__, "error_message": message,
+            **details}
 
 
 def flatten_solution(solution: LayerSolution) -> dict:
@@ -141,7 +151,7 @@ def hstop_record(scene: Scene, method: str = "auto") -> dict:
     """
     state = bulk_for(scene)
     common = {"theta_deg": state.theta_deg, "phi_o": state.phi_o, "beta": scene.beta, "e_n": scene.e_n,
-              "e_t": scene.e_t, "particle_model": scene.material.model.name, "pair": scene.material.pair.name,
+              "e_t": scene.e_t, "particle_model": scene.material.model.name, "pair": pair_label(scene.material.pair),
               "boundary_layer_exists": bool(state.boundary_layer_exists), "R_c": state.R_c}
     summary = complete_hstop(scene.material, phi_o=state.phi_o, beta=scene.base_condition, method=method).summary()
     summary.pop("material", None)
@@ -180,6 +190,15 @@ def simplified_hstop_record(A_d2: float, beta: float, method: str = "auto") -> d
     return {**simplified_model_hstop(A_d2, beta, method=method).summary(), "A_d2": float(A_d2), "beta": float(beta)}
 
 
+def fixed_parameters(kind: str, base: dict, point: dict) -> dict:
+    """The base scene's values of the parameters of ``kind`` that ``point`` leaves as they are, so that
+    every record, failed or not, says where it was computed (a point that gives phi_o or theta_deg
+    replaces both)."""
+    bulk = {"phi_o", "theta_deg"}
+    kept = [n for n in KINDS[kind] if n not in point and not (n in bulk and bulk & set(point))]
+    return {n: base[n] for n in kept if base.get(n) is not None}
+
+
 def evaluate_point(kind: str, base: dict, point: dict, max_seconds: float | None,
                    keep_solution: bool) -> tuple[dict, LayerSolution | None]:
     """Run one point; never raises for a failure of the point itself (it is recorded).
@@ -188,6 +207,7 @@ def evaluate_point(kind: str, base: dict, point: dict, max_seconds: float | None
     """
     start = time.perf_counter()
     solution = None
+    fixed = fixed_parameters(kind, base, point)
     try:
         if kind == "hstop-simplified":
             values = simplified_hstop_record(point["A_d2"], point.get("beta", base["beta"]))
@@ -202,7 +222,7 @@ def evaluate_point(kind: str, base: dict, point: dict, max_seconds: float | None
         values = outcome_of(exc)
         if kind == "hstop" and isinstance(exc, NoSteadyFlow) and "h_end" in exc.details:
             values["h_end"] = exc.details["h_end"]     # where the branch ends abruptly (no h_stop of T -> 0)
-    record = {"kind": kind, **point, **NO_FAILURE, **values, "seconds": time.perf_counter() - start}
+    record = {"kind": kind, **point, **fixed, **NO_FAILURE, **values, "seconds": time.perf_counter() - start}
     record.update(point)  # the swept values exactly as given (a computed theta_deg may differ in the last bit)
     return record, (solution if keep_solution else None)
 
@@ -253,8 +273,17 @@ class SweepResult:
         with path.open("w", newline="", encoding="utf-8") as handle:
             writer = csv.DictWriter(handle, fieldnames=self.columns, restval="")
             writer.writeheader()
-            writer.writerows({k: ("" if v is None else v) for k, v in r.items()} for r in self.records)
+            writer.writerows({k: _cell(v) for k, v in r.items()} for r in self.records)
         return path
+
+
+def _cell(value):
+    """A CSV cell: empty for a missing value, the codes (';'-separated) for a list of warnings."""
+    if value is None:
+        return ""
+    if isinstance(value, list) and all(isinstance(w, dict) and "code" in w for w in value):
+        return ";".join(w["code"] for w in value)
+    return value
 
 
 def sweep(base: Scene, points: Sequence[Mapping], *, kind: str = "solve", executor: Executor | None = None,
@@ -302,7 +331,9 @@ def sweep(base: Scene, points: Sequence[Mapping], *, kind: str = "solve", execut
                 try:
                     record, solution = future.result()
                 except Exception as exc:  # the worker itself died or could not run the point
-                    record, solution = {"kind": kind, **points[i], **outcome_of(exc)}, None
+                    record = {"kind": kind, **points[i], **fixed_parameters(kind, base_data, points[i]),
+                              **outcome_of(exc)}
+                    solution = None
                 records[i] = {"index": i, **record}
                 solutions[i] = solution
                 bar.update(1)
@@ -328,6 +359,11 @@ def parse_axis(text: str) -> tuple[str, list[float]]:
             start, stop, n = float(parts[0]), float(parts[1]), int(parts[2])
             if n < 1:
                 raise ValueError("N must be at least 1")
+            if not (np.isfinite(start) and np.isfinite(stop)):
+                raise ValueError("START and STOP must be finite")
+            if len(parts) == 4 and not start * stop > 0:
+                raise ValueError(f"a log axis needs START and STOP of one sign, neither zero (got {start:g} and "
+                                 f"{stop:g}); use START:STOP:N for an evenly spaced one")
             values = (np.geomspace if len(parts) == 4 else np.linspace)(start, stop, n)
         else:
             values = [float(v) for v in spec.split(",")]

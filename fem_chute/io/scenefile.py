@@ -12,6 +12,7 @@ takes the :class:`~fem_chute.scene.Scene` default) and, optionally, one
     phi_o = 0.6
     h = 60.0          # layer height M/phi_o, in particle diameters d
     beta = 1.0        # beta d of the base condition dT/dy = beta T
+    # or a Johnson-Jackson wall: base = "johnson-jackson", specularity = 0.5, e_w = 0.9
 
     [sweep]
     beta = [0.1, 1.0, 3.0]
@@ -93,6 +94,10 @@ def write_scene_file(path: str | os.PathLike, scene: Scene, sweep: dict | None =
     """
     path = Path(path)
     data = scene.to_dict()
+    if not isinstance(data["pair"], (str, dict)):
+        raise InvalidInputError(f"the scene's pair function ({type(data['pair']).__name__}) has no name a scene file "
+                                "can hold: make its class a frozen dataclass and register it with "
+                                "fem_chute.physics.pair.register_pair")
     if "mesh" in data and not os.path.isabs(data["mesh"]):
         data["mesh"] = os.path.relpath(os.path.abspath(data["mesh"]), os.path.abspath(path.parent))
     if sweep:

@@ -53,6 +53,7 @@ from ..physics.bulk import bulk_of, dense_limit
 from ..physics.existence import energy_bound
 from ..physics.hstop import J01, DenseStop, dense_limit_hstop, simplified_hstop, stop_criticality
 from ..physics.material import Material
+from ..physics.validity import hstop_warnings
 from ..results import HStopResult
 from ..scene import Scene
 from .bordered import BranchPoint, branch_point, follow_amplitude, locate_fold
@@ -79,9 +80,10 @@ def _base_coefficient(base: BaseCondition, material: Material, limit, tan_theta:
     beta_j = base.jammed_robin_coefficient(material, limit, tan_theta)
     if beta_j is not None and not beta_j >= 0:
         raise InvalidInputError(
-            f"h_stop exists only for a dissipative or adiabatic base, got {base.describe()} (jammed Robin "
-            f"coefficient {beta_j:g}): an energising base has no static state to stop at (it has a fold in "
-            "beta instead, which solve() locates)")
+            f"h_stop exists only for a dissipative or adiabatic base (as the layer jams); the {base.describe()} "
+            f"energises it (jammed Robin coefficient beta_j d = {beta_j:.6g} < 0): the static state is unstable at "
+            "every height in the linear limit, so there is no h_stop (an energising base has a fold in beta "
+            "instead, which solve() locates; docs/derivations.md, Base conditions)")
     return beta_j
 
 
@@ -287,7 +289,7 @@ def _degree_error(equations, points: list[BranchPoint], parameter_floor: float, 
         richer = lower.with_space(LayerSpace(lower.space.mesh, lower.space.order + 1))
         ell = richer.amplitude_functional("mean_temperature")
         raised = [branch_point(lambda M: richer.with_parameters(mass=M), "mass", ell, point.tau,
-                               richer.space.raised_order(lower.space, x), point.p, parameter_floor=parameter_floor,
+                               lower.transfer_to(x, richer.space), point.p, parameter_floor=parameter_floor,
                                tangent=False) for point, x in zip(points, xs)]
         values.append(combine([point.p for point in raised]))
         lower, xs = richer, [point.x for point in raised]
@@ -346,8 +348,16 @@ def complete_hstop(material: Material, *, phi_o: float | None = None, theta: flo
     h_stop exists), StressRatioUnattainable where the branch ends at finite temperature (with
     where), InvalidInputError (an energising base, an unknown method, or 'closed-form' where the
     closed form is not h_stop) and ConvergenceError (a continuation that fails, or disagrees with
-    the closed form beyond both estimates).
+    the closed form beyond both estimates). ``warnings``: those of ``physics.validity.hstop_warnings``
+    (with the layer at phi_c as it stops where the static state it stops to is jammed, the closed form's).
     """
+    result = _complete_hstop(material, phi_o, theta, beta, method, order, callback)
+    jammed = np.isfinite(result.closed_form)
+    return replace(result, warnings=hstop_warnings(result.h_stop, material, _state_of(material, phi_o, theta),
+                                                   material.pair.phi_c if jammed else None))
+
+
+def _complete_hstop(material: Material, phi_o, theta, beta, method: str, order: int, callback) -> HStopResult:
     started = time.perf_counter()
     if method not in METHODS:
         raise InvalidInputError(f"h_stop method must be one of {', '.join(METHODS)}, got {method!r}")
@@ -362,7 +372,8 @@ def complete_hstop(material: Material, *, phi_o: float | None = None, theta: flo
                               R_c=state.R_c, h_stop=None, **common)
     if beta_j is None or limit.G_c is None or not limit.Q_c > 0:
         if method == "closed-form":
-            raise InvalidInputError(_no_closed_form(beta_j, limit))
+            raise InvalidInputError(f"no closed form of h_stop here: {_why_no_closed_form(beta_j, limit)}; use "
+                                    "method 'auto' or 'continuation'")
         return _end_of_branch(material, state, base, limit, started, common)
     stop = dense_limit_hstop(material, state, base)
     closed = {"closed_form": stop.h_stop, "closed_form_estimate": stop.relative_error * stop.h_stop,
@@ -374,11 +385,14 @@ def complete_hstop(material: Material, *, phi_o: float | None = None, theta: flo
                                        "((7.4): h_stop -> beta/A); every layer flows",
                            M_stop=0.0, **closed, parameters=parameters, seconds=time.perf_counter() - started)
     criticality = stop_criticality(material, state, base)
+    modelled = criticality is not None or base.flux_is_robin
+    if not modelled:     # a wall's own first-order correction is not modelled: the Robin base of its jammed
+        criticality = stop_criticality(material, state, beta_j)    # coefficient starts the branch, which decides
     supercritical = criticality is not None and criticality.supercritical
     parameters["criticality"] = None if criticality is None else ("supercritical" if supercritical else "subcritical")
     if criticality is not None:
         parameters.update(criticality_coefficient=criticality.coefficient, criticality_exponent=criticality.exponent)
-    if method != "continuation" and supercritical:
+    if method != "continuation" and supercritical and modelled:
         return HStopResult(model="complete", h_stop=stop.h_stop, error_estimate=closed["closed_form_estimate"],
                            method="closed_form", description=CLOSED_FORM_DESCRIPTION, M_stop=stop.M_stop, **closed,
                            parameters=parameters, seconds=time.perf_counter() - started)
@@ -386,14 +400,17 @@ def complete_hstop(material: Material, *, phi_o: float | None = None, theta: flo
         raise InvalidInputError(
             f"the closed form h = {stop.h_stop:.10g} d is where the flowing branch bifurcates from the static "
             f"state, but here the branch leaves it towards thinner layers ({parameters['criticality']}) and folds "
-            "below it: h_stop is that fold, found by method 'auto' or 'continuation'" if criticality is not None else
+            "below it: h_stop is that fold, found by method 'auto' or 'continuation'" if modelled and criticality else
             f"the closed form h = {stop.h_stop:.10g} d cannot be shown to be h_stop here (the side the branch leaves "
             "the bifurcation on is undecided): use method 'auto' or 'continuation'")
     if criticality is None:
         raise ConvergenceError("the branch next to the stop cannot be started: the first-order shift of the "
                                "hold-up with amplitude is undecided (zero, or of changing sign)", parameters=parameters)
-    branch = _branch(material, state, base, stop, criticality, order=order, bifurcation=method == "continuation",
-                     callback=callback)
+    branch = _branch(material, state, base, stop, criticality, order=order,
+                     bifurcation=method == "continuation" or not modelled, callback=callback)
+    if not modelled:     # supercritical where every branch point is above the bifurcation
+        supercritical = all(point.p > stop.M_stop for point in branch.points)
+        parameters["criticality"] = f"{'super' if supercritical else 'sub'}critical (by continuation)"
     return _result(material, stop, state, branch, closed, parameters, supercritical, started)
 
 
@@ -406,10 +423,6 @@ def _why_no_closed_form(beta_j, limit) -> str:
     return ("the base has no jammed Robin limit" if beta_j is None else
             f"the dense-limit stress ratio (3.6) has no real root (discriminant {limit.discriminant:.4g})"
             if limit.G_c is None else f"Q_c = {limit.Q_c:.4g} <= 0: the branch does not bifurcate from the static state")
-
-
-def _no_closed_form(beta_j, limit) -> str:
-    return f"no closed form of h_stop here: {_why_no_closed_form(beta_j, limit)}; use method 'auto' or 'continuation'"
 
 
 def _result(material: Material, stop: DenseStop, state, branch: _Branch, closed: dict, parameters: dict,
@@ -436,7 +449,8 @@ def _result(material: Material, stop: DenseStop, state, branch: _Branch, closed:
         return HStopResult(
             model="complete", h_stop=M / phi_o, error_estimate=branch.fold_estimate / phi_o, method="fold",
             description=(f"the fold of the flowing branch below its bifurcation from the static state at the closed "
-                         f"form ({shape}), by {how}; estimate: the change with degree p + 1 at the fold"),
+                         f"form ({shape}), by {how}; estimate: the changes with degrees p + 1 and p + 2 at the "
+                         "fold"),
             M_stop=M, **{**out, "compacted_thickness": M / phi_c}, parameters=parameters, branch=points,
             seconds=time.perf_counter() - started)
     if not supercritical:
@@ -505,11 +519,14 @@ def _end_of_branch(material: Material, state, base: BaseCondition, limit, starte
                 h_end=h_end, chi_base=chi_b, T_base=T_b, kind="h", h_stop=None, **common) from None
         fold = end.kind == FOLD
         method = ("fold of the flowing branch, located by amplitude continuation in h from a thick layer (Q_c <= 0: "
-                  "the static state stays stable, so the branch cannot end at T = 0)" if fold else
+                  "the static state stays stable, so the branch cannot end at T = 0); estimate: the changes with "
+                  "degrees p + 1 and p + 2 at the fold" if fold else
                   "the flowing branch meets the static state: amplitude continuation in h to a hundredth of a "
                   "percent of the thick layer's mean temperature, extrapolated linearly to zero amplitude")
+        estimate = (_degree_error(equations, [BranchPoint(end.amplitude, end.state, end.parameter, None, np.nan)],
+                                  1e-3 * end.parameter) if fold else np.nan)     # dM/dtau = 0: second order in tau
         return HStopResult(
-            model="complete", h_stop=end.parameter / state.phi_o, error_estimate=float("nan"),
+            model="complete", h_stop=end.parameter / state.phi_o, error_estimate=estimate / state.phi_o,
             method="fold" if fold else "continuation", description=method, M_stop=end.parameter,
             compacted_thickness=end.parameter / material.pair.phi_c, parameters=common,
             seconds=time.perf_counter() - started)
@@ -543,7 +560,7 @@ def simplified_model_hstop(A: float, beta: float, *, method: str = "auto", order
                        "beta/(2 A^(1/2)) to machine precision; estimate: rounding")
         return HStopResult(model="simplified", h_stop=closed, error_estimate=closed_estimate, method="closed_form",
                            description=description, closed_form=closed, closed_form_estimate=closed_estimate,
-                           parameters=common, seconds=time.perf_counter() - started)
+                           parameters=common, seconds=time.perf_counter() - started, warnings=hstop_warnings(closed))
     parameters = SimplifiedParameters(A, closed, beta)
     space = LayerSpace(mesh_for(parameters), order)
     equations = SimplifiedEquations(space, parameters)
@@ -578,4 +595,4 @@ def simplified_model_hstop(A: float, beta: float, *, method: str = "auto", order
         closed_form=closed, closed_form_estimate=closed_estimate, continuation=h0, continuation_estimate=estimate,
         eigenproblem=linear_limit_length(A, beta / 2.0), parameters=common,
         branch=[{"h": p.p, "mean_v": p.tau} for p in sorted(points + up[1:], key=lambda p: p.tau)],
-        seconds=time.perf_counter() - started)
+        seconds=time.perf_counter() - started, warnings=hstop_warnings(closed if use_closed else h0))

@@ -42,18 +42,20 @@ from ..fem.mesh import initial_mesh, subdivide
 from ..fem.outputs import Evaluator, base_upwards
 from ..fem.space import LayerSpace
 from ..physics.bulk import BulkState
+from ..physics.validity import layer_warnings
 from ..results import SCALARS, ErrorEstimate, LayerSolution
 from ..scene import Scene
 from .layer_setup import LayerSetup, setup
 from .newton import check_budget, time_limit
 from .routes import solve_on
+from .sensitivity import with_sensitivities
 from .verification import verify, verify_outputs
 
 MAX_CYCLES = 14
 
 
 def solve(scene: Scene, *, max_seconds: float | None = None, progress=None,
-          start: LayerSolution | None = None) -> LayerSolution:
+          start: LayerSolution | None = None, sensitivities: bool = False) -> LayerSolution:
     """Solve the complete model for ``scene`` to its tolerance ``scene.rtol``.
 
     Returns a verified :class:`LayerSolution` (the degree-p solution, with error
@@ -64,10 +66,17 @@ def solve(scene: Scene, *, max_seconds: float | None = None, progress=None,
     ``progress(cycle, n_elements, worst)`` is called after each adaptive cycle.
     ``start``: a solution of a nearby scene (same material and inclination, other h
     and/or beta) to continue from first; without it the result does not depend on
-    any earlier call.
+    any earlier call. A scene with a fixed top (``scene.top`` other than 'free') is solved by
+    ``solvers.fixed_top``: the paper's condition at y = h, on the paper's spacing.
+    any earlier call. ``sensitivities=True`` adds ``solution.sensitivities``: the derivative of
+    every reported scalar in every scene parameter with its error estimate
+    (``solvers.sensitivity``; a few extra linear solves on the final Jacobians).
     """
     if not isinstance(scene, Scene):
         raise InvalidInputError(f"solve() needs a Scene, got {type(scene).__name__} {scene!r}")
+    if scene.top != "free":
+        from .fixed_top import solve as solve_fixed_top
+        return solve_fixed_top(scene, max_seconds=max_seconds)
     if max_seconds is not None:
         max_seconds = check_range("max_seconds", max_seconds, 0.0, np.inf, unit="s")
     started = time.perf_counter()
@@ -75,7 +84,7 @@ def solve(scene: Scene, *, max_seconds: float | None = None, progress=None,
         # every returned number is checked finite by the verification: rounding-level overflows
         # in trial states (chi -> infinity at phi_c, say) are not worth a warning
         with time_limit(max_seconds), np.errstate(divide="ignore", over="ignore", invalid="ignore"):
-            return _solve(scene, progress, start)
+            return _solve(scene, progress, start, sensitivities)
     except _CallbackError as wrapped:
         raise wrapped.original from None
     except SolveTimeout as exc:
@@ -113,7 +122,7 @@ class _CallbackError(Exception):
         self.original = original
 
 
-def _solve(scene: Scene, progress, start=None) -> LayerSolution:
+def _solve(scene: Scene, progress, start=None, sensitivities: bool = False) -> LayerSolution:
     s = setup(scene)                                                             # 1. set up
     if start is not None:
         check_start(start, scene, s.state)
@@ -136,7 +145,8 @@ def _solve(scene: Scene, progress, start=None) -> LayerSolution:
             except Exception as exc:  # noqa: BLE001 - the caller's own exception, passed on as it is
                 raise _CallbackError(exc) from exc
         if worst <= scene.rtol:
-            return package(s, eq, x, estimate, work, cycles, verify(eq, x))      # 6. verify, 7. package
+            solution = package(s, eq, x, estimate, work, cycles, verify(eq, x))  # 6. verify, 7. package
+            return with_sensitivities(solution, s, eq, x, eq_r, x_r) if sensitivities else solution
         eta = element_indicator(eq, x, eq_r, x_r)                                # 5. adapt
         refined = LayerSpace(subdivide(eq.space.mesh, refinement_pieces(eta, worst / scene.rtol, order)), order)
         budget.check("refined", refined.N, f"the solve on the refined mesh of cycle {cycle + 1} ({refined.N} DOFs a field)")
@@ -297,7 +307,8 @@ def package(s: LayerSetup, equations, x, estimate, work: _Work, cycles, verifica
                                                f"{space.order + 1} on the same mesh (p = {space.order})"),
         n_elements=space.n_elements, order=space.order, formulation=scene.formulation,
         newton_iterations=list(work.iterations), residual_history=[list(h_) for h_ in work.histories],
-        refinement_history=cycles, verification=verification, mesh_nodes=space.nodes * s.mass)
+        refinement_history=cycles, verification=verification, mesh_nodes=space.nodes * s.mass,
+        warnings=layer_warnings(scene.material, state, h, float(np.max(profiles.chi))))
     estimates = {f"error_estimate[{k}]": v for k, v in estimate.items()}
     verification.update(verify_outputs({**scalars, **estimates}, profiles.as_dict(), phi_c=scene.material.pair.phi_c,
                                        mass=s.mass, x=x))

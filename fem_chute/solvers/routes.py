@@ -53,7 +53,7 @@ class BranchEnd(Exception):
     ``kind``: FOLD, ZERO_AMPLITUDE or STRESS_LIMIT; ``parameter``: where (the fold, the
     parameter extrapolated to zero amplitude, or the last one reached before the stress
     limit); ``amplitude``: at the fold, or at the last branch point before zero amplitude
-    (``at`` its parameter); ``state``: the last state before the stress limit.
+    (``at`` its parameter); ``state``: the last state before the stress limit, or the fold's.
     """
 
     def __init__(self, kind: str, parameter: float, *, amplitude: float = float("nan"), at: float = float("nan"),
@@ -78,7 +78,7 @@ def follow(family, name: str, amplitude: str, target, s: LayerSetup, x, p_from: 
         return reach(family, name, target.amplitude_functional(amplitude), x, p_from, p_to,
                      terminal=at_limit if terminal else None, newton_options=options)
     except FoldReached as fold:
-        raise BranchEnd(FOLD, fold.point.p, amplitude=fold.point.tau) from None
+        raise BranchEnd(FOLD, fold.point.p, amplitude=fold.point.tau, state=fold.point.x) from None
     except ZeroAmplitudeReached as end:
         raise BranchEnd(ZERO_AMPLITUDE, end.p_zero, amplitude=end.point.tau, at=end.point.p) from None
     except ConvergenceError as stall:

@@ -64,6 +64,7 @@ from ..physics.asymptotics import composite_temperature, robin_constant
 from ..physics.base import Robin
 from ..physics.hstop import dense_limit_hstop, simplified_hstop, stop_criticality
 from ..physics.normal_stress import density_for_normal_stress
+from ..physics.validity import layer_warnings
 from ..results import TierDecision, TieredResult
 from ..scene import QUANTITIES, Scene
 from . import layer, simplified
@@ -287,11 +288,13 @@ def solve(scene: Scene, tolerance: float | None = None, quantities=None) -> Tier
     decisions = []
 
     def finish(tier, values, relative, reason, solution=None):
+        chi_base = values.get("chi_base") or solution.chi_base
         values = {q: float(values[q]) for q in quantities}
         return TieredResult(scene, tolerance, quantities, tier, values,
                             {q: float(relative[q]) * abs(values[q]) for q in quantities},
                             {q: float(relative[q]) for q in quantities}, reason, decisions, solution,
-                            time.perf_counter() - started)
+                            time.perf_counter() - started,
+                            warnings=layer_warnings(scene.material, ctx.state, scene.h, chi_base))
 
     cheap = None
     excluded = eligibility(ctx)
