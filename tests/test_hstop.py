@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from scipy.special import j0, j1
 
-from fem_chute.errors import BelowHStop, ConvergenceError, InvalidInputError, StressRatioUnattainable
+from fem_chute.errors import BelowHStop, ConvergenceError, InvalidInputError, NoSteadyFlow, StressRatioUnattainable
 from fem_chute.physics.bulk import bulk_state
 from fem_chute.physics.constitutive import rheology
 from fem_chute.physics.hstop import J01, dense_limit_hstop, simplified_hstop, stop_criticality
@@ -268,3 +268,21 @@ def test_without_a_real_dense_root_the_branch_ends_at_finite_temperature():
 def test_with_q_c_negative_the_branch_ends_at_a_fold():
     r = complete_hstop(Material("rough", 0.8, 0.8), phi_o=0.6, beta=1e-4)
     assert r.method == "fold" and np.isnan(r.closed_form) and 250 < r.h_stop < 350
+    assert 0 < r.error_estimate < 1e-6 * r.h_stop
+
+
+def test_a_fold_from_a_thick_layer_has_an_error_estimate():
+    """fuzz_hstop (seed 8, scene 75: rough, Carnahan-Starling, e_n 0.9343, e_t 0.8402, phi_o 0.3086,
+    beta d 0.0813): the fold reached from a thick layer was reported with error_estimate nan, so the
+    two methods' equal answers (49.04516387 d) could not be shown to agree. The estimate is the change
+    of the fold's hold-up with degrees p + 1 and p + 2 at its amplitude; the solver flows 2 % above it
+    and not 2 % below."""
+    material = Material("rough", 0.9342987238523337, 0.8402307767260984, "carnahan-starling")
+    r = complete_hstop(material, phi_o=0.3086062338613148, beta=0.08128700069938687)
+    assert r.method == "fold" and r.h_stop == pytest.approx(49.0451639, rel=1e-8)
+    assert 0 < r.error_estimate < 1e-8 * r.h_stop
+    scene = Scene(model="rough", pair="carnahan-starling", e_n=material.e_n, e_t=material.e_t,
+                  phi_o=0.3086062338613148, beta=0.08128700069938687)
+    assert solve(scene.with_changes(h=1.02 * r.h_stop)).verification["passed"]
+    with pytest.raises(NoSteadyFlow):
+        solve(scene.with_changes(h=0.98 * r.h_stop))
