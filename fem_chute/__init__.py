@@ -16,19 +16,37 @@ Units: particle mass = diameter d = g = 1; beta means beta d; angles in radians 
 physics layer and in degrees (``theta_deg``) in scenes and outputs.
 """
 
+import importlib
+
 from .errors import (BelowHStop, BeyondFold, BranchEndsBeforeTarget, ConvergenceError, FemChuteError,
                      InvalidInputError, NoBoundaryLayer, NoBulkState, NoSteadyFlow, SolveTimeout,
                      StressRatioUnattainable)
-from .physics.bulk import bulk_state
-from .physics.hstop import dense_limit_hstop, simplified_hstop
-from .physics.material import Material
-from .scene import Scene
-from .solvers.hstop import complete_hstop, simplified_hstop_continuation
-from .solvers.layer import solve
-from .solvers.tiers import solve as solve_tiered
-from .sweep import grid, sweep
+from .sweep import grid, sweep   # eagerly: the function sweep must shadow the module of the same name
 
 __version__ = "0.1.0"
+
+#: the public names and (module, attribute) they come from, imported on first use: ``import
+#: fem_chute`` (which every ``fem-chute`` command runs first) then costs nothing that a command
+#: does not use (scikit-fem, scipy.optimize, matplotlib, numba; ``sweep`` imports them where it computes)
+_LAZY = {"Material": ("physics.material", "Material"), "Scene": ("scene", "Scene"),
+         "bulk_state": ("physics.bulk", "bulk_state"), "solve": ("solvers.layer", "solve"),
+         "solve_tiered": ("solvers.tiers", "solve"), "complete_hstop": ("solvers.hstop", "complete_hstop"),
+         "simplified_hstop_continuation": ("solvers.hstop", "simplified_hstop_continuation"),
+         "simplified_hstop": ("physics.hstop", "simplified_hstop"),
+         "dense_limit_hstop": ("physics.hstop", "dense_limit_hstop")}
+
+
+def __getattr__(name):
+    if name in _LAZY:
+        module, attribute = _LAZY[name]
+        value = getattr(importlib.import_module(f".{module}", __name__), attribute)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def __dir__():
+    return sorted(set(globals()) | set(_LAZY))
 
 __all__ = ["Material", "Scene", "bulk_state", "solve", "solve_tiered", "complete_hstop", "simplified_hstop_continuation",
            "simplified_hstop", "dense_limit_hstop", "sweep", "grid", "FemChuteError", "InvalidInputError",

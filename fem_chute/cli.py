@@ -29,16 +29,17 @@ from tqdm import tqdm
 from .errors import ConvergenceError, InvalidInputError, NoSteadyFlow
 from .io.export import FORMATS, ProfileData, export, read_profile_json, write_vtu
 from .io.jsonio import dumps, write_json
-from .io.plots import describe_scene, plot_existence_map, plot_hstop_curves, plot_profiles, point_label, save_figure
 from .io.scenefile import read_scene_file, write_scene_file
 from .physics.base import BASE_CONDITIONS
 from .physics.models import PARTICLE_MODELS
 from .physics.pair import PAIR_FUNCTIONS
 from .scene import Scene, bulk_for
-from .solvers.layer import solve
 from .suite import NO_RUN_ALL
 from .sweep import (HSTOP_METHODS, KINDS, grid, hstop_curve, hstop_record, outcome_of, parse_axis, points_from_table,
                     simplified_hstop_record, sweep)
+
+# Imported where a command uses them, so that `fem-chute bulk`, `hstop` and `--help` load neither:
+# the solver (scikit-fem, numba: ``solve_scene``) and the figures (matplotlib: ``fem_chute.io.plots``).
 
 EXIT_OK, EXIT_UNEXPECTED, EXIT_INVALID, EXIT_NO_FLOW, EXIT_NOT_CONVERGED, EXIT_VALIDATION_FAILED = 0, 1, 2, 3, 4, 5
 
@@ -152,7 +153,12 @@ def files_line(paths) -> str:
 # --- solve and export --------------------------------------------------------------------------------------
 
 def solve_scene(args, scene: Scene):
-    with refinement_progress(show_progress(args), scene.rtol) as progress:
+    """One scene, on ``fem.backend.one_shot_backend`` (the reference path unless $FEM_CHUTE_BACKEND says
+    otherwise: numba's start-up costs more than a single solve)."""
+    from .fem.backend import one_shot_backend, use_backend
+    from .solvers.layer import solve
+
+    with refinement_progress(show_progress(args), scene.rtol) as progress, use_backend(one_shot_backend()):
         return solve(scene, max_seconds=args.max_seconds, progress=progress)
 
 
@@ -192,6 +198,8 @@ def command_solve(args) -> int:
     report = {**solution.summary(), "scene": scene.to_dict()}
     lines = solution_lines(report)
     if outdir is not None:
+        from .io.plots import plot_profiles, save_figure
+
         data = ProfileData.from_solution(solution)
         files = {"summary": outdir / "summary.json", "scene": outdir / "scene.toml"}
         figures = save_figure(plot_profiles([data], title=scene_title(report)), outdir / "profiles")
@@ -315,6 +323,8 @@ def sweep_figures(result, kind: str, outdir: Path, base: Scene) -> list[Path]:
     """h_stop curves (h_stop kinds); for solve, an existence map (2 or more parameters, with the
     h_stop boundary when one of them is h) and the profiles of the flowing points (when there are
     at most MAX_PROFILE_CURVES). Titles name the material and the scene."""
+    from .io.plots import describe_scene, plot_existence_map, plot_hstop_curves, plot_profiles, point_label, save_figure
+
     names = result.parameters
     scene = base.to_dict()
     if kind != "solve":

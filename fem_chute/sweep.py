@@ -48,11 +48,11 @@ import numpy as np
 from tqdm import tqdm
 
 from .errors import ConvergenceError, InvalidInputError, NoSteadyFlow
-from .physics.hstop import dense_limit_hstop, simplified_hstop
-from .solvers.hstop import complete_hstop, simplified_hstop_continuation
 from .results import LayerSolution
 from .scene import Scene, bulk_for
-from .solvers.layer import solve
+
+# the solvers (scikit-fem, numba) and the closed forms (scipy.optimize, scipy.special) are imported
+# where a point is computed: the CLI imports this module for its constants and grids
 
 SCENE_PARAMETERS = ("phi_o", "theta_deg", "e_n", "e_t", "h", "beta")
 KINDS = {
@@ -150,10 +150,14 @@ def hstop_record(scene: Scene, method: str = "continuation") -> dict:
               "e_t": scene.e_t, "particle_model": scene.material.model.name, "pair": scene.material.pair.name,
               "boundary_layer_exists": bool(state.boundary_layer_exists), "R_c": state.R_c}
     if method == "continuation":
+        from .solvers.hstop import complete_hstop
+
         result = complete_hstop(scene.material, phi_o=state.phi_o, beta=scene.base_condition)
         summary = result.summary()
         summary.pop("material", None)
         return {"status": "ok", **summary, **common}
+    from .physics.hstop import dense_limit_hstop
+
     stop = dense_limit_hstop(scene.material, state, scene.base_condition)
     return {"status": "ok", "model": "complete", "method": CLOSED_FORM_METHOD, "h_stop": stop.h_stop,
             "closed_form": stop.h_stop, "error_estimate": 0.0, "M_stop": stop.M_stop,
@@ -191,7 +195,11 @@ def simplified_hstop_record(A_d2: float, beta: float, method: str = "continuatio
     if method not in HSTOP_METHODS:
         raise InvalidInputError(f"h_stop method must be one of {', '.join(HSTOP_METHODS)}, got {method!r}")
     if method == "continuation":
+        from .solvers.hstop import simplified_hstop_continuation
+
         return {"status": "ok", **simplified_hstop_continuation(A_d2, beta).summary()}
+    from .physics.hstop import simplified_hstop
+
     value = simplified_hstop(A_d2, beta)
     return {"status": "ok", "model": "simplified", "method": CLOSED_FORM_METHOD, "h_stop": value,
             "closed_form": value, "error_estimate": 0.0, "A_d2": float(A_d2), "beta": float(beta)}
@@ -211,6 +219,8 @@ def evaluate_point(kind: str, base: dict, point: dict, max_seconds: float | None
         else:
             scene = Scene.from_dict(base).with_changes(**point)
             if kind == "solve":
+                from .solvers.layer import solve
+
                 solution = solve(scene, max_seconds=max_seconds)
                 values = {"status": "flowing", **flatten_solution(solution)}
             else:

@@ -10,6 +10,7 @@ from fem_chute import cli
 from fem_chute.cli import EXIT_INVALID, EXIT_NO_FLOW, EXIT_NOT_CONVERGED, EXIT_OK, EXIT_VALIDATION_FAILED, main
 from fem_chute.errors import ConvergenceError
 from fem_chute.io.scenefile import read_scene_file
+from fem_chute.solvers import layer
 
 SOLVE_KEYS = {"status", "h", "M", "theta_deg", "beta", "T_base", "T_max", "phi_base", "chi_base", "flow_rate",
               "error_estimate", "n_elements", "newton_iterations"}
@@ -83,7 +84,7 @@ def test_not_converged_exits_4_with_the_residual_history(capsys, monkeypatch):
     def fail(scene, **kwargs):
         raise ConvergenceError("Newton stalled", residual_history=[1.0, 0.5], parameters={"h": scene.h})
 
-    monkeypatch.setattr(cli, "solve", fail)
+    monkeypatch.setattr(layer, "solve", fail)       # the CLI imports the solver where it solves
     code, out, err = run(capsys, "solve", "--json")
     data = json.loads(out)
     assert code == EXIT_NOT_CONVERGED and data["status"] == "not_converged"

@@ -14,7 +14,9 @@ variable ``FEM_CHUTE_BACKEND``, else ``"compiled"``. A material whose pair funct
 
 Nothing here imports numba: the compiled modules are imported on the first compiled
 evaluation, so commands that evaluate no equations (``fem-chute bulk``, closed-form h_stop)
-never load it.
+never load it. A command that solves one scene in a new process (``fem-chute solve``, ``export``)
+takes :func:`one_shot_backend`: numba's start-up (about 0.5 s of import and target setup, then
+the kernels loaded from the cache) costs more than the whole solve on the reference path.
 """
 
 from __future__ import annotations
@@ -53,6 +55,14 @@ def use_backend(name: str):
         yield name
     finally:
         _ACTIVE.reset(token)
+
+
+def one_shot_backend() -> str:
+    """The backend of a one-scene command in a fresh process: $FEM_CHUTE_BACKEND if set, else
+    'reference'. Measured (``validation/results/benchmark_solve.md``): ``solve(Scene())`` as the first
+    solve of a process takes about 25 ms on the reference path against 0.3-0.6 s compiled (numba's
+    import and the cached kernels' loading), and 2-5 ms per solve once loaded."""
+    return check_backend(os.environ.get("FEM_CHUTE_BACKEND", "reference"))
 
 
 def is_compiled(backend: str, material) -> bool:

@@ -20,7 +20,6 @@ import os
 from dataclasses import dataclass
 from pathlib import Path
 
-import meshio
 import numpy as np
 
 from ..errors import InvalidInputError
@@ -61,8 +60,10 @@ class ProfileData:
                 "profiles": self.profiles.as_dict()}
 
 
-def to_meshio(data: ProfileData) -> meshio.Mesh:
+def to_meshio(data: ProfileData) -> "meshio.Mesh":
     """The profile as a meshio mesh: points (0, y, 0), line cells, every field as point data."""
+    import meshio      # here: 40 ms that the commands writing no mesh file do not pay
+
     y = np.asarray(data.profiles.y, dtype=float)
     points = np.column_stack([np.zeros_like(y), y, np.zeros_like(y)])
     segments = np.column_stack([np.arange(y.size - 1), np.arange(1, y.size)])
@@ -74,7 +75,7 @@ def write_vtu(data: ProfileData, path: str | os.PathLike) -> Path:
     """VTK unstructured grid (binary, compressed); readable by ParaView and meshio."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    meshio.write(path, to_meshio(data), file_format="vtu")
+    to_meshio(data).write(path, file_format="vtu")
     return path
 
 
@@ -83,7 +84,7 @@ def write_xdmf(data: ProfileData, path: str | os.PathLike) -> Path:
     digits (exact for float64). meshio's XDMF writer needs h5py installed even so."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    meshio.write(path, to_meshio(data), file_format="xdmf", data_format="XML")
+    to_meshio(data).write(path, file_format="xdmf", data_format="XML")
     return path
 
 

@@ -31,7 +31,6 @@ from dataclasses import asdict, dataclass
 from functools import lru_cache
 
 import numpy as np
-from scipy.optimize import brentq
 
 from ..errors import InvalidInputError, NoBulkState, StressRatioUnattainable, check_range
 from .constitutive import rheology, stress_ratio_root
@@ -85,6 +84,9 @@ def _bulk_root(material: Material, tan_theta: float, grid) -> float | None:
     crossings = [i for i in np.nonzero(np.sign(f[:-1]) * np.sign(f[1:]) <= 0)[0] if finite[i] and finite[i + 1]]
     if not crossings:
         return None
+    from scipy.optimize import brentq       # here: scipy.optimize costs 0.2 s to import, and fem-chute bulk
+    # at a given phi_o needs no root
+
     g = lambda phi: float(value(tan_inclination(material, phi))) - tan_theta
     roots = [brentq(g, grid[i], grid[i + 1], xtol=1e-300, rtol=8.9e-16, maxiter=200) for i in crossings]
     decreasing = [r for r in roots if tan_inclination(material, r).der < 0]
@@ -377,4 +379,6 @@ def critical_restitution(model, a_t: float, phi_o: float, pair="torquato") -> fl
     if change.size == 0:
         return None
     i = change[-1]
+    from scipy.optimize import brentq
+
     return brentq(R_c, grid[i], grid[i + 1], xtol=1e-12)

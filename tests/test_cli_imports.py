@@ -1,0 +1,41 @@
+"""Each command imports only what it uses (issue 13 item 7): the bulk state, the closed-form h_stop
+and --help load neither the solver (scikit-fem, numba), the figures (matplotlib) nor scipy.optimize
+where they need no root, and a one-scene solve runs on the reference path (no numba)."""
+
+import subprocess
+import sys
+
+import pytest
+
+SCRIPT = """
+import contextlib, io, sys
+from fem_chute.cli import main
+with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):
+    try:
+        code = main({argv!r})
+    except SystemExit as exc:       # --help
+        code = exc.code
+print(code, sorted(m for m in {modules!r} if m in sys.modules))
+"""
+
+
+def imported(argv, modules):
+    env = {k: v for k, v in __import__("os").environ.items() if k != "FEM_CHUTE_BACKEND"}
+    out = subprocess.run([sys.executable, "-c", SCRIPT.format(argv=argv, modules=modules)], check=True,
+                         capture_output=True, text=True, env=env).stdout.split(maxsplit=1)
+    return int(out[0]), eval(out[1])
+
+
+HEAVY = ("numba", "matplotlib", "skfem", "fem_chute.solvers.layer", "meshio")
+
+
+@pytest.mark.parametrize("argv", [["bulk", "--json"], ["hstop", "--json", "--method", "closed-form"], ["--help"],
+                                  ["solve", "--help"]])
+def test_commands_that_solve_nothing_import_no_solver_and_no_figures(argv):
+    code, heavy = imported(argv, HEAVY + ("scipy.optimize",) * (argv[0] != "hstop"))
+    assert code == 0 and heavy == []
+
+
+def test_a_one_scene_solve_runs_on_the_reference_path():
+    code, heavy = imported(["solve", "--json"], ("numba", "matplotlib", "meshio"))
+    assert code == 0 and heavy == []
