@@ -236,8 +236,9 @@ def test_solve_gives_the_reference_solution_with_the_same_iterations(formulation
     assert fast.newton_iterations == reference.newton_iterations and fast.n_elements == reference.n_elements
     for name in ("T_base", "T_max", "chi_base", "flow_rate", "surface_velocity"):
         assert getattr(fast, name) == pytest.approx(getattr(reference, name), rel=1e-12), name
-    if formulation == "mixed":
-        assert fast.T_base == pytest.approx(0.04765637406689682, rel=1e-12)
+    # the reference value (validation/reference/thick.json, exact to 7e-16) within a factor 3 of the
+    # error estimate, as test_solver's test of the estimate asks
+    assert abs(fast.T_base - 0.047656358670827195) <= 3 * fast.error_estimate.values["T_base"]
 
 
 def test_commands_that_evaluate_no_equations_do_not_import_numba():

@@ -22,7 +22,9 @@ def test_bulk_correction_exponents(results):
     exps = results["summary"]["bulk_correction"]
     assert exps["difference_exponents"] == pytest.approx([-2.0057, -2.0014], abs=2e-4)
     assert exps["remainder_exponents"] == pytest.approx([-4.0316, -4.0079], abs=2e-3)
-    assert exps["fe_error_at_largest_h"] < 1e-14
+    # the finite element error of phi(M/2) is negligible against the remainder it measures (the
+    # validation check asks 1 %; rtol 1e-10 bounds it by about 1e-10 phi_o, not by 1e-14)
+    assert exps["fe_error_at_largest_h"] < 1e-3 * abs(exps["rows"][-1]["remainder"])
     row = exps["rows"][0]                                      # h = 200 d
     assert row["difference"] == pytest.approx(-4.3429e-5, rel=1e-4)
     assert row["remainder"] == pytest.approx(-2.272e-7, rel=1e-3)

@@ -30,11 +30,11 @@ import numpy as np
 from ..errors import StressRatioUnattainable
 from ..physics.base import BaseState
 from ..physics.dual import Dual
-from ..physics.normal_stress import density_for_normal_stress
 from .backend import default_backend, is_compiled
 from .equations import LayerForm, LayerParameters
 from .forms import (CondensedCoefficients, base_term, condensed_point_coefficients, energy_coefficient_change,
                     energy_jacobian_T, energy_mass_derivative, energy_residual)
+from . import polynomials
 from .space import LayerSpace
 
 #: derivative directions of the condensed form's base state: d/dT_b (at fixed M), d/dM (at fixed T_b)
@@ -83,24 +83,31 @@ class CondensedLayerEquations(LayerForm):
         """PointDensity at levels xi with temperatures T, and dchi-variable/dT."""
         p = self.parameters
         target = p.c * p.mass * np.asarray(xi) / np.asarray(T)
-        if self._compiled:
-            from ..physics import compiled
-
-            d = compiled.density_for_normal_stress(p.material, p.tan_theta, target, guess)
-        else:
-            d = density_for_normal_stress(p.material, p.tan_theta, target, guess)
+        d = self.invert_density(target, guess)
         dv_dT = -target / np.asarray(T) * d.dv_dF
         return d, dv_dT
 
     def fields_at(self, points, x):
         """(chi, T) at arbitrary levels xi."""
-        T = self.space.evaluation_matrix(points) @ x
         points = np.asarray(points, dtype=float)
+        T = self.space.values_at(x, points)[0]
         chi = np.full(points.shape, self.parameters.material.pair.chi_0)
         inside = points > 0
         if np.any(inside):
             chi[inside] = self.density(points[inside], T[inside])[0].chi
         return chi, T
+
+    def density_level_series(self, x, chi_target: float, element: int) -> np.ndarray:
+        """Legendre series in the reference coordinate of ``element`` (``fem.polynomials``) whose
+        roots are where chi = chi_target there: where F(chi_target) T = c M xi, F(chi_target) T - c M xi
+        (F is increasing in chi)."""
+        p, space = self.parameters, self.space
+        F_target = float(self.rheology(np.array([chi_target])).F.val[0])
+        series = F_target * polynomials.element_polynomials(space, x)[element]
+        left, size = space.nodes[element], space.element_sizes[element]
+        series[0] -= p.c * p.mass * (left + 0.5 * size)        # xi = left + size (s + 1)/2
+        series[1] -= p.c * p.mass * 0.5 * size
+        return series
 
     def base_values(self, x):
         """(chi, T) at the base."""

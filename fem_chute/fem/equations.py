@@ -12,13 +12,15 @@ import numpy as np
 
 from ..errors import StressRatioUnattainable
 from ..physics.base import BaseCondition, BaseState, as_base
-from ..physics.constitutive import stress_ratio_discriminant
+from ..physics.constitutive import rheology, stress_ratio_discriminant
 from ..physics.dual import Dual
 from ..physics.material import Material
+from ..physics.normal_stress import PointDensity, density_for_normal_stress
 from .backend import default_backend, is_compiled
 from .forms import (PointCoefficients, base_term, energy_coefficient_change, energy_jacobian_T,
                     energy_mass_derivative, energy_residual, momentum_jacobian_T, momentum_jacobian_chi,
                     momentum_residual, point_coefficients)
+from . import polynomials
 from .space import LayerSpace
 
 #: derivative directions of the mixed form's base state: d/dchi_b, d/dT_b, d/dM
@@ -72,7 +74,27 @@ class LayerForm:
     """What the mixed and condensed equations share: the amplitudes that parameterise a branch in
     continuation and the distance of a state from the end of the principal root of (3.6).
     Subclasses have ``space``, ``parameters``, ``n_unknowns``, ``T_slice`` (where the T DOFs are
-    in x), ``quadrature_fields(x)`` and ``_state(x)``."""
+    in x), ``quadrature_fields(x)``, ``_state(x)`` and ``_compiled`` (``fem.backend``)."""
+
+    def rheology(self, chi):
+        """The rheology (``constitutive.Rheology``) at densities chi of any shape, evaluated by these
+        equations' backend (the compiled one imports numba)."""
+        p = self.parameters
+        if self._compiled:
+            from ..physics import compiled
+
+            return compiled.rheology(p.material, p.tan_theta, chi=chi)
+        return rheology(p.material, p.tan_theta, chi=chi)
+
+    def invert_density(self, F_target, guess=None) -> PointDensity:
+        """The density at which F(chi) = F_target at each point (``physics.normal_stress``; ``guess``:
+        chi near the answer), by these equations' backend."""
+        p = self.parameters
+        if self._compiled:
+            from ..physics import compiled
+
+            return compiled.density_for_normal_stress(p.material, p.tan_theta, F_target, guess)
+        return density_for_normal_stress(p.material, p.tan_theta, F_target, guess)
 
     def amplitude_functional(self, kind: str) -> np.ndarray:
         """A linear functional ell with ell . x = the base temperature ('base_temperature')
@@ -151,9 +173,15 @@ class LayerEquations(LayerForm):
 
     def fields_at(self, points, x):
         """(chi, T) at arbitrary levels xi."""
-        E = self.space.evaluation_matrix(points)
         chi, T = self.split(x)
-        return E @ chi, E @ T
+        return self.space.values_at(chi, points)[0], self.space.values_at(T, points)[0]
+
+    def density_level_series(self, x, chi_target: float, element: int) -> np.ndarray:
+        """Legendre series in the reference coordinate of ``element`` (``fem.polynomials``) whose
+        roots are where chi = chi_target there: chi - chi_target."""
+        series = polynomials.element_polynomials(self.space, self.split(x)[0])[element]
+        series[0] -= chi_target
+        return series
 
     def quadrature_fields(self, x):
         """(chi, T) at the quadrature points, arrays of shape (elements, points)."""

@@ -50,7 +50,7 @@ from ..physics.base import BaseCondition, BaseState
 from ..physics.constitutive import Rheology, rheology
 from ..physics.dual import Dual
 from ..physics.material import Material
-from ..physics.normal_stress import density_for_normal_stress
+from ..physics.normal_stress import PointDensity, density_for_normal_stress
 
 
 @dataclass(frozen=True)
@@ -117,8 +117,14 @@ def condensed_point_coefficients(material: Material, tan_theta: float, P, T, gue
     StressRatioUnattainable where no density carries P/T (see ``physics.normal_stress``).
     """
     P, T = np.asarray(P, dtype=float), np.asarray(T, dtype=float)
+    return condensed_coefficients_of(density_for_normal_stress(material, tan_theta, P / T, guess), P, T)
+
+
+def condensed_coefficients_of(d: PointDensity, P, T) -> CondensedCoefficients:
+    """The condensed coefficients from the density ``d`` that carries P at T (F(chi) = P/T), however it
+    was found (``physics.normal_stress`` or its compiled twin)."""
+    P, T = np.asarray(P, dtype=float), np.asarray(T, dtype=float)
     target = P / T
-    d = density_for_normal_stress(material, tan_theta, target, guess)
     r = d.rheology
     dv_dT, dv_dP = -target / T * d.dv_dF, d.dv_dF / T      # v: the inversion's variable
     sqrt_T = np.sqrt(T)

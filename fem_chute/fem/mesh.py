@@ -40,30 +40,33 @@ class LayerScales:
 
 
 def name_boundaries(mesh: MeshLine) -> MeshLine:
-    """Name the end points 'top' (smallest m) and 'base' (largest m)."""
-    lo, hi = float(mesh.p[0].min()), float(mesh.p[0].max())
-    tol = 1e-12 * max(hi - lo, 1.0)
-    return mesh.with_boundaries({"top": lambda x: x[0] < lo + tol, "base": lambda x: x[0] > hi - tol})
+    """Name the end points 'top' (smallest m) and 'base' (largest m): the facets (points, in 1D) of the
+    two extreme vertices, given as index arrays (no search over the facets)."""
+    facet_vertex = mesh.facets[0]
+    ends = {name: np.flatnonzero(facet_vertex == vertex) for name, vertex in
+            (("top", int(np.argmin(mesh.p[0]))), ("base", int(np.argmax(mesh.p[0]))))}
+    return mesh.with_boundaries(ends)
 
 
-def graded_nodes(scales: LayerScales, *, resolution: float = 1.0, growth: float = 1.25) -> np.ndarray:
+def graded_nodes(scales: LayerScales, *, resolution: float = 1.0, growth: float = 1.25,
+                 base_resolution: float | None = None) -> np.ndarray:
     """Node positions on [0, M] graded geometrically from both ends.
 
-    The element size is h(m) = min(h_bulk, h_top + g m, h_base + g (M - m)) with
-    g = growth - 1, h_top = top_drop/8, h_base = min(bottom_layer, base)/8 and
-    h_bulk = min(top_layer, bottom_layer)/2, all divided by ``resolution``
-    (resolution 2 halves every size). Sizes are capped so that at least four
-    elements span the layer.
+    The element size is h(m) = min(h_bulk, h_top + g m, h_base + g_b (M - m)) with
+    g = (growth - 1)/resolution^(1/2), h_top = top_drop/8, h_bulk = min(top_layer, bottom_layer)/2, all
+    divided by ``resolution`` (resolution 2 halves every size), and at the base
+    h_base = min(bottom_layer, base)/8 and g_b the same with ``base_resolution`` (default:
+    ``resolution``). Sizes are capped so that at least four elements span the layer.
     """
     M = scales.mass
     if not (np.isfinite(M) and M > 0):
         raise InvalidInputError(f"the layer mass M must be positive and finite, got {M!r}")
-    g = (growth - 1.0) / np.sqrt(resolution)
+    base_resolution = resolution if base_resolution is None else base_resolution
+    g, g_base = (growth - 1.0) / np.sqrt(resolution), (growth - 1.0) / np.sqrt(base_resolution)
     h_bulk = min(scales.top_layer, scales.bottom_layer, M / 4.0) / (2.0 * resolution)
     h_top = min(scales.top_drop / 8.0 / resolution, h_bulk)
-    h_base = min(min(scales.bottom_layer, scales.base) / 8.0 / resolution, h_bulk)
-
-    return _march(lambda m: min(h_bulk, h_top + g * m, h_base + g * (M - m)), M)
+    h_base = min(min(scales.bottom_layer, scales.base) / 8.0 / base_resolution, h_bulk)
+    return _march(lambda m: min(h_bulk, h_top + g * m, h_base + g_base * (M - m)), M)
 
 
 def _march(size, M: float) -> np.ndarray:
@@ -83,39 +86,66 @@ MAX_INITIAL_ELEMENTS = 1000
 LAYER_SPAN = 12.0
 
 
-def initial_nodes(scales: LayerScales) -> np.ndarray:
-    """Nodes on [0, M]: ``graded_nodes`` unless that needs more than MAX_INITIAL_ELEMENTS
-    elements (a hold-up many layer thicknesses deep).
+def initial_nodes(scales: LayerScales, resolution: float = 1.0, base_resolution: float | None = None) -> np.ndarray:
+    """Nodes on [0, M]: ``graded_nodes`` at these resolutions unless that needs more than
+    MAX_INITIAL_ELEMENTS elements (a hold-up many layer thicknesses deep).
 
     Then the same sizes near the ends, but the bulk cap min(top, bottom layer)/2 holds only
     within LAYER_SPAN e-folding lengths of each layer (the layers decay exponentially; the
     bulk correction (3.17) algebraically, which the geometric growth g = 0.25 per element
     follows), beyond which the elements grow geometrically to the middle.
     """
-    nodes = graded_nodes(scales)
+    nodes = graded_nodes(scales, resolution=resolution, base_resolution=base_resolution)
     if nodes.size - 1 <= MAX_INITIAL_ELEMENTS:
         return nodes
     M = scales.mass
-    g = 0.25
-    top_cap = min(scales.top_layer, M / 4.0) / 2.0
-    base_cap = min(scales.bottom_layer, M / 4.0) / 2.0
-    h_top = min(scales.top_drop / 8.0, top_cap)
-    h_base = min(min(scales.bottom_layer, scales.base) / 8.0, base_cap)
+    base_resolution = resolution if base_resolution is None else base_resolution
+    g, g_base = 0.25 / np.sqrt(resolution), 0.25 / np.sqrt(base_resolution)
+    top_cap = min(scales.top_layer, M / 4.0) / (2.0 * resolution)
+    base_cap = min(scales.bottom_layer, M / 4.0) / (2.0 * resolution)
+    h_top = min(scales.top_drop / 8.0 / resolution, top_cap)
+    h_base = min(min(scales.bottom_layer, scales.base) / 8.0 / base_resolution, base_cap)
     top_span, base_span = LAYER_SPAN * scales.top_layer, LAYER_SPAN * scales.bottom_layer
 
     def size(m):
         cap = min(max(top_cap, g * (m - top_span)), max(base_cap, g * (M - m - base_span)))
-        return min(cap, h_top + g * m, h_base + g * (M - m))
+        return min(cap, h_top + g * m, h_base + g_base * (M - m))
 
     return _march(size, M)
 
 
-def initial_mesh(scales: LayerScales, mesh_file: str | Path | None = None) -> MeshLine:
-    """The first mesh of a layer in xi = m/M: ``initial_nodes`` of its scales, or the nodes of
-    ``mesh_file`` scaled onto [0, 1]."""
+#: the base region (the base length and the bottom layer, graded from the wall) of a solve's first
+#: mesh is graded this much finer than the rest: where the bottom layer is strong (chi_base/chi_o of
+#: 20 in the default scene) the errors of every reported scalar come from there
+BASE_REFINEMENT = 2.0
+#: the a-priori error model of a solve's first mesh: at resolution r (and BASE_REFINEMENT r at the base)
+#: and degree p the largest relative error of the reported scalars is about FIRST_ERROR[p] r^-(p+1).
+#: Calibrated by ``python -m validation.initial_mesh`` (``validation/results/initial_mesh.md``)
+FIRST_ERROR = {1: 1e-2, 2: 1.1e-4, 3: 1.4e-6, 4: 7e-8, 5: 2e-9}
+#: beyond the calibrated degrees each degree gains about this factor
+FIRST_ERROR_RATIO = 0.03
+#: the range of first resolutions: coarser meshes are no cheaper to solve, finer ones are left to
+#: the adaptive refinement (where the first estimate saturates)
+RESOLUTIONS = (0.5, 4.0)
+
+
+def first_resolutions(rtol: float, order: int) -> tuple[float, float]:
+    """(r, r_b) of a solve's first mesh (``initial_mesh``): the r at which the a-priori error model
+    FIRST_ERROR predicts that it meets ``rtol`` at degree ``order``, (E_p/rtol)^(1/(p+1)) within
+    RESOLUTIONS, and BASE_REFINEMENT r at the base."""
+    top = max(FIRST_ERROR)
+    error = FIRST_ERROR.get(order, FIRST_ERROR[top] * FIRST_ERROR_RATIO ** (order - top))
+    r = float(np.clip((error / rtol) ** (1.0 / (order + 1)), *RESOLUTIONS))
+    return r, BASE_REFINEMENT * r
+
+
+def initial_mesh(scales: LayerScales, mesh_file: str | Path | None = None, *, resolution: float = 1.0,
+                 base_resolution: float | None = None) -> MeshLine:
+    """The first mesh of a layer in xi = m/M: ``initial_nodes`` of its scales at these resolutions,
+    or the nodes of ``mesh_file`` scaled onto [0, 1]."""
     if mesh_file is not None:
         return read_mesh(mesh_file, mass=1.0)
-    return layer_mesh(initial_nodes(scales) / scales.mass)
+    return layer_mesh(initial_nodes(scales, resolution, base_resolution) / scales.mass)
 
 
 def union_mesh(*node_sets, merge: float = 0.2) -> MeshLine:

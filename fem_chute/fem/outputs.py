@@ -11,6 +11,12 @@ exponential atmosphere), so profiles start at the first sample point below it
 and the surface height is reported as the level where phi = phi_o/2. The
 flux uses integration by parts so that it is a single quadrature (finite: G/phi
 stays bounded as phi -> 0). Heat flux (upward): q = -K dT/dy = K_phi T^(1/2) phi dT/dm.
+
+Everything is evaluated from the space's tables and the element polynomials
+(``fem.polynomials``), never by building a basis at a point: the temperature maximum is the
+largest root of dT/dxi in the elements around the largest sample, the surface level a root of
+the polynomial whose zero is phi = phi_o/2 (``density_level_series`` of the equations), the
+flux a sum over the equations' own quadrature points.
 """
 
 from __future__ import annotations
@@ -18,11 +24,10 @@ from __future__ import annotations
 from functools import cached_property
 
 import numpy as np
-from scipy.optimize import brentq, minimize_scalar
 
-from ..physics.constitutive import rheology
 from ..physics.dual import value
 from ..results import PROFILE_FIELDS, Profiles
+from . import polynomials
 
 _GAUSS_X, _GAUSS_W = np.polynomial.legendre.leggauss(12)
 
@@ -42,91 +47,107 @@ class Evaluator:
         """The layer's velocity over the base, (g d)^(1/2) (``physics.base``; 0: no slip)."""
         return float(value(self.p.base.slip_velocity(self.eq.base_state(self.x))))
 
+    @cached_property
+    def temperature_polynomials(self) -> np.ndarray:
+        """T on each element as a Legendre series (``polynomials.element_polynomials``)."""
+        return polynomials.element_polynomials(self.space, self.T_dofs)
+
     def at(self, xi):
         """(chi, T) at points xi."""
         return self.eq.fields_at(np.atleast_1d(np.asarray(xi, dtype=float)), self.x)
 
-    def _integrand_points(self, a, b):
-        """Gauss points and weights on the intervals [a_i, b_i] (vectorised)."""
+    def _integrals(self, a, b):
+        """int_a^b dxi/phi and int_a^b G T^(1/2)/phi dxi on each interval [a_i, b_i] (12-point Gauss)."""
         a, b = np.asarray(a, float), np.asarray(b, float)
         half = 0.5 * (b - a)
         pts = 0.5 * (a + b)[:, None] + half[:, None] * _GAUSS_X[None, :]
-        return pts, half[:, None] * _GAUSS_W[None, :]
-
-    def _local(self, chi, T):
-        r = rheology(self.p.material, self.p.tan_theta, chi=chi)
-        return r.phi.val, r.G.val, r.K.val
-
-    def cumulative_from_base(self, xi, integrand):
-        """int_xi^1 integrand(chi, T, phi, G) dxi' at sorted points xi (xi[-1] = 1)."""
-        pts, w = self._integrand_points(xi[:-1], xi[1:])
         chi, T = self.at(pts.ravel())
-        phi, G, _ = self._local(chi, T)
-        pieces = (integrand(chi, T, phi, G).reshape(pts.shape) * w).sum(axis=1)
-        return np.append(np.cumsum(pieces[::-1])[::-1], 0.0)
+        r = self.eq.rheology(chi)
+        w = (half[:, None] * _GAUSS_W[None, :]).ravel()
+        inverse = w / r.phi.val
+        return ((inverse.reshape(pts.shape)).sum(axis=1),
+                ((inverse * r.G.val * np.sqrt(T)).reshape(pts.shape)).sum(axis=1))
 
+    @cached_property
     def flow_rate(self) -> float:
         """Q = M u_slip + M^2 int_0^1 xi G T^(1/2)/phi dxi on the equations' own quadrature."""
-        basis = self.space.basis
+        tables = self.space.tables
         chi, T = self.eq.quadrature_fields(self.x)
-        phi, G, _ = self._local(chi, T)
-        xi = basis.mapping.F(basis.X)[0]
-        return float(self.p.mass * self.slip_velocity + self.p.mass**2 * np.sum(xi * G * np.sqrt(T) / phi * basis.dx))
+        r = self.eq.rheology(chi)
+        return float(self.p.mass * self.slip_velocity
+                     + self.p.mass**2 * np.sum(tables.x * r.G.val * np.sqrt(T) / r.phi.val * tables.dx))
 
-    def maximum_temperature(self, sample_xi, sample_T):
-        """(T_max, xi at T_max), polished by a bounded search around the best sample."""
-        k = int(np.argmax(sample_T))
-        lo, hi = sample_xi[max(k - 1, 0)], sample_xi[min(k + 1, sample_xi.size - 1)]
-        if hi <= lo:
-            return float(sample_T[k]), float(sample_xi[k])
-        # T alone: the condensed form would otherwise invert the density at every trial point
-        temperature = lambda s: float((self.space.evaluation_matrix([s]) @ self.T_dofs)[0])
-        found = minimize_scalar(lambda s: -temperature(s), bounds=(lo, hi), method="bounded",
-                                options={"xatol": 1e-13 * max(hi, 1e-300)})
-        if -found.fun >= sample_T[k]:
-            return float(-found.fun), float(found.x)
-        return float(sample_T[k]), float(sample_xi[k])
+    @cached_property
+    def maximum_temperature(self) -> tuple[float, float]:
+        """(T_max, xi at T_max): the largest sample (``max(p, 2)`` per element) and the maximum of
+        the element polynomial of each element around it, at a root of dT/dxi or an end."""
+        space, per = self.space, max(self.space.order, 2)
+        sampler = space.sampler(per)
+        samples = sampler.values(self.T_dofs)
+        k = int(np.argmax(samples))
+        best, xi_best = float(samples[k]), float(sampler.points[k])
+        element = min(k // per, space.n_elements - 1)
+        for e in {element, element - 1} if k % per == 0 and k > 0 else {element}:
+            T_e, s = polynomials.maximum(self.temperature_polynomials[e])
+            if T_e > best:
+                best, xi_best = T_e, float(space.nodes[e] + 0.5 * (s + 1.0) * space.element_sizes[e])
+        return best, xi_best
 
     def level_of_density(self, phi_target: float, sample_xi, sample_phi):
-        """The xi below the free surface where phi first reaches phi_target (None if never)."""
+        """The xi below the free surface where phi first reaches phi_target (None if never): the
+        root, between the two samples that bracket it (in one element), of the equations'
+        ``density_level_series``."""
         above = np.nonzero(sample_phi >= phi_target)[0]
         if above.size == 0 or above[0] == 0:
             return None
-        i = above[0]
+        low, high = sample_xi[above[0] - 1], sample_xi[above[0]]
+        space = self.space
+        e = int(polynomials.locate(space.nodes, 0.5 * (low + high))[0][0])
+        left, size = space.nodes[e], space.element_sizes[e]
+        s_low, s_high = 2.0 * (low - left) / size - 1.0, 2.0 * (high - left) / size - 1.0
+        chi_target = float(self.p.material.pair.chi(phi_target))
+        series = self.eq.density_level_series(self.x, chi_target, e)
+        width = 1e-9 * (s_high - s_low)
+        roots = polynomials.roots_in(series, s_low - width, s_high + width)
+        s = float(np.clip(roots[0], s_low, s_high)) if roots.size else 0.5 * (s_low + s_high)
+        return left + 0.5 * (s + 1.0) * size
 
-        def f(s):
-            chi, T = self.at(s)
-            return float(self._local(chi, T)[0][0]) - phi_target
-
-        return brentq(f, sample_xi[i - 1], sample_xi[i], xtol=1e-15)
-
-    def height_above_base(self, xi: float) -> float:
-        """y at a single level xi, integrated element by element (the bottom layer needs it)."""
-        if xi >= 1.0:
-            return 0.0
-        nodes = self.space.nodes
-        pts = np.concatenate([[xi], nodes[nodes > xi]])
-        return float(self.p.mass * self.cumulative_from_base(pts, lambda chi, T, phi, G: 1.0 / phi)[0])
-
-    def fields(self, per_element: int | None = None) -> dict[str, np.ndarray]:
-        """The profile fields of ``results.PROFILE_FIELDS`` but the scaled ones, and ``xi``, at the
-        vertices and interior sample points from the free surface (excluded) down."""
-        sampler = self.space.sampler(per_element)
+    @cached_property
+    def _profile(self) -> dict[str, np.ndarray]:
+        """The fields of :meth:`fields` at the sample points, with the heights and velocities
+        integrated from the base, and the velocity at the free surface (``surface_velocity``)."""
+        sampler = self.space.sampler()
         xi = sampler.points[1:]       # y is infinite at xi = 0 (the free surface)
         chi, T = self.at(xi)
         dT = sampler.gradients(self.T_dofs)[1:] / self.p.mass
-        r = rheology(self.p.material, self.p.tan_theta, chi=chi)
+        r = self.eq.rheology(chi)
         phi, G, K = r.phi.val, r.G.val, r.K.val
         M = self.p.mass
-        y = M * self.cumulative_from_base(xi, lambda c, t, ph, g: 1.0 / ph)
-        u = self.slip_velocity + M * self.cumulative_from_base(xi, lambda c, t, ph, g: g * np.sqrt(t) / ph)
+        # the pieces between samples, and from the free surface to the first (the surface velocity)
+        heights, rates = self._integrals(np.append(xi[:-1], 0.0), np.append(xi[1:], xi[0]))
+        y = M * np.append(np.cumsum(heights[-2::-1])[::-1], 0.0)
+        u = self.slip_velocity + M * np.append(np.cumsum(rates[-2::-1])[::-1], 0.0)
         pressure = self.p.c * M * xi
         return dict(xi=xi, m=M * xi, y=y, phi=phi, chi=chi, T=T, strain_rate=G * np.sqrt(T), velocity=u,
-                    pressure=pressure, shear_stress=self.p.tan_theta * pressure, heat_flux=K * np.sqrt(T) * phi * dT)
+                    pressure=pressure, shear_stress=self.p.tan_theta * pressure, heat_flux=K * np.sqrt(T) * phi * dT,
+                    surface_velocity=float(u[0] + M * rates[-1]))
+
+    def fields(self) -> dict[str, np.ndarray]:
+        """The profile fields of ``results.PROFILE_FIELDS`` but the scaled ones, and ``xi``, at the
+        vertices and ``p`` interior sample points per element, from the free surface (excluded) down."""
+        return {k: v for k, v in self._profile.items() if k != "surface_velocity"}
+
+    def heights_above_base(self, levels) -> np.ndarray:
+        """y at levels xi in (0, 1]: the profile's height at the next sample point below each plus the
+        integral up to it (one quadrature for all)."""
+        levels = np.minimum(np.asarray(levels, dtype=float), 1.0)
+        samples = self._profile["xi"]
+        k = np.minimum(np.searchsorted(samples, levels), samples.size - 1)
+        return self._profile["y"][k] + self.p.mass * self._integrals(levels, samples[k])[0]
 
     def surface_velocity(self) -> float:
-        return float(self.slip_velocity + self.p.mass * self.cumulative_from_base(
-            self.space.nodes, lambda c, t, ph, g: g * np.sqrt(t) / ph)[0])
+        """u at the free surface, (g d)^(1/2)."""
+        return self._profile["surface_velocity"]
 
 
 def base_upwards(fields: dict, T_scale: float, strain_rate_scale: float) -> Profiles:

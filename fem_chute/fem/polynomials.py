@@ -1,15 +1,16 @@
-"""FE functions as element polynomials, and their compiled evaluation at arbitrary points.
+"""FE functions as element polynomials, evaluated at any points without building a basis.
 
 On element [x_e, x_(e+1)] a function of the space is a polynomial of degree p in the reference
 coordinate X = (xi - x_e)/h_e; here it is written in Legendre polynomials of s = 2 X - 1,
 u = sum_k c_ek P_k(s), a well-conditioned form at every degree (monomials would lose digits at
-p ~ 10). ``element_polynomials`` gives the coefficients c (one matrix product per function);
-``evaluate`` gives u and du/dxi at any points in one compiled pass (an interior vertex belongs to
-the element on its right, as ``LayerSpace.evaluation_matrix``). The derivative of an element's
-polynomial, its roots (``numpy.polynomial.legendre.legder``, ``legroots``) or its integral
-follow from c directly (a temperature maximum inside an element, for instance).
+p ~ 10). ``legendre_coefficients`` writes each local basis function so, once per degree;
+``element_polynomials`` gives the coefficients c of an FE function (one matrix product);
+``evaluate`` gives u and du/dxi at any points (an interior vertex belongs to the element on its
+right, as ``LayerSpace.evaluation_matrix``); ``maximum`` and ``roots_in`` find an element's
+maximum (a root of its derivative) and where it takes a value (``legroots``), exactly instead of
+by a search that evaluates the function point by point.
 
-Importing this module imports numba.
+Plain numpy: the outputs of a solve on the reference path need no compiler.
 """
 
 from __future__ import annotations
@@ -19,58 +20,83 @@ from functools import lru_cache
 import numpy as np
 from numpy.polynomial import legendre
 
-from ..physics.compiled import jit
-from .space import line_element
-
 
 @lru_cache(maxsize=None)
 def legendre_coefficients(order: int) -> np.ndarray:
     """(p + 1, p + 1): row i holds the Legendre coefficients in s = 2X - 1 of the i-th local basis
     function (interpolated exactly at p + 1 Chebyshev-Lobatto points)."""
+    from .space import line_element
+
     s = -np.cos(np.pi * np.arange(order + 1) / order) if order > 0 else np.zeros(1)
     X = 0.5 * (s + 1.0)
     element = line_element(order)           # a fresh element: ElementLinePp caches by point count
     values = np.array([np.ravel(element.lbasis(X[None, :], i)[0]) for i in range(order + 1)])
-    return np.linalg.solve(legendre.legvander(s, order), values.T).T
+    coefficients = np.linalg.solve(legendre.legvander(s, order), values.T).T
+    coefficients.setflags(write=False)
+    return coefficients
+
+
+@lru_cache(maxsize=None)
+def _derivative_coefficients(order: int) -> np.ndarray:
+    """(p + 1, p + 1): the Legendre coefficients of d/ds of each local basis function (last column 0)."""
+    derivative = np.zeros((order + 1, order + 1))
+    derivative[:, :order] = legendre.legder(legendre_coefficients(order).T).T
+    derivative.setflags(write=False)
+    return derivative
+
+
+def basis_at(order: int, s) -> tuple[np.ndarray, np.ndarray]:
+    """(values, d/ds) of the local basis functions at reference points s in [-1, 1], shape (points, p + 1)."""
+    vander = legendre.legvander(np.asarray(s, dtype=float), order)
+    return vander @ legendre_coefficients(order).T, vander @ _derivative_coefficients(order).T
 
 
 def element_polynomials(space, dofs) -> np.ndarray:
     """(elements, p + 1): the Legendre coefficients of the FE function with these DOFs on each element."""
-    return np.ascontiguousarray(np.asarray(dofs, dtype=float)[space.element_dofs].T @ legendre_coefficients(space.order))
+    return np.asarray(dofs, dtype=float)[space.element_dofs].T @ legendre_coefficients(space.order)
 
 
-@jit
-def _evaluate(coefficients, nodes, points, out_u, out_du):
-    elements, terms = coefficients.shape
-    for k in range(points.size):
-        xi = min(max(points[k], nodes[0]), nodes[elements])
-        low, high = 0, elements                  # the element with nodes[e] <= xi < nodes[e + 1]
-        while high - low > 1:
-            middle = (low + high) // 2
-            if nodes[middle] <= xi:
-                low = middle
-            else:
-                high = middle
-        h = nodes[low + 1] - nodes[low]
-        s = 2.0 * (xi - nodes[low]) / h - 1.0
-        p_previous, p_current = 0.0, 1.0        # P_(k-1), P_k and their derivatives in s
-        d_previous, d_current = 0.0, 0.0
-        u, du = 0.0, 0.0
-        for n in range(terms):
-            u += coefficients[low, n] * p_current
-            du += coefficients[low, n] * d_current
-            p_next = ((2 * n + 1) * s * p_current - n * p_previous) / (n + 1)
-            d_next = d_previous + (2 * n + 1) * p_current        # P'_(n+1) = P'_(n-1) + (2n + 1) P_n
-            p_previous, p_current = p_current, p_next
-            d_previous, d_current = d_current, d_next
-        out_u[k] = u
-        out_du[k] = du * 2.0 / h
+def locate(nodes, points) -> tuple[np.ndarray, np.ndarray]:
+    """The element of each point (clipped to the mesh; an interior vertex belongs to the element on
+    its right) and the point's reference coordinate s in [-1, 1] there."""
+    x = np.minimum(np.maximum(np.atleast_1d(np.asarray(points, dtype=float)), nodes[0]), nodes[-1])
+    element = np.minimum(np.searchsorted(nodes, x, side="right") - 1, nodes.size - 2)
+    return element, 2.0 * (x - nodes[element]) / (nodes[element + 1] - nodes[element]) - 1.0
 
 
-def evaluate(coefficients, nodes, points) -> tuple[np.ndarray, np.ndarray]:
+def evaluate(coefficients, nodes, points, derivative: bool = True) -> tuple[np.ndarray, np.ndarray | None]:
     """(u, du/dxi) at ``points`` (clipped to the mesh) of the element polynomials ``coefficients``
-    on the mesh ``nodes`` (``LayerSpace.nodes``)."""
-    points = np.ascontiguousarray(np.atleast_1d(np.asarray(points, dtype=float)))
-    u, du = np.empty(points.size), np.empty(points.size)
-    _evaluate(np.ascontiguousarray(coefficients, dtype=float), np.ascontiguousarray(nodes, dtype=float), points, u, du)
-    return u, du
+    on the mesh ``nodes`` (``LayerSpace.nodes``); du/dxi None unless ``derivative``."""
+    element, s = locate(nodes, points)
+    local = np.asarray(coefficients, dtype=float)[element]
+    # Bonnet's recurrence for P_n(s) and P'_(n+1) = P'_(n-1) + (2n + 1) P_n
+    p_previous, p_current = np.zeros_like(s), np.ones_like(s)
+    d_previous, d_current = np.zeros_like(s), np.zeros_like(s)
+    u, du = local[:, 0].copy(), np.zeros_like(s)
+    for n in range(local.shape[1] - 1):
+        p_previous, p_current = p_current, ((2 * n + 1) * s * p_current - n * p_previous) / (n + 1)
+        u += local[:, n + 1] * p_current
+        if derivative:
+            d_previous, d_current = d_current, d_previous + (2 * n + 1) * p_previous
+            du += local[:, n + 1] * d_current
+    if not derivative:
+        return u, None
+    return u, du * 2.0 / (nodes[element + 1] - nodes[element])
+
+
+def roots_in(c, low: float = -1.0, high: float = 1.0) -> np.ndarray:
+    """The real roots in [low, high] of the Legendre series c (in s), sorted."""
+    c = np.trim_zeros(np.asarray(c, dtype=float), "b")
+    if c.size < 2:
+        return np.empty(0)
+    r = legendre.legroots(c)
+    r = r.real[np.abs(r.imag) <= 1e-9 * np.maximum(1.0, np.abs(r.real))] if np.iscomplexobj(r) else r
+    return np.sort(r[(r >= low) & (r <= high)])
+
+
+def maximum(c) -> tuple[float, float]:
+    """(max over s in [-1, 1], argmax s) of the Legendre series c: the ends or a root of its derivative."""
+    candidates = np.concatenate([[-1.0, 1.0], roots_in(legendre.legder(c))])
+    values = legendre.legval(candidates, c)
+    k = int(np.argmax(values))
+    return float(values[k]), float(candidates[k])

@@ -24,6 +24,7 @@ from skfem.quadrature import get_quadrature
 from skfem.refdom import RefLine
 
 from ..errors import InvalidInputError
+from . import polynomials
 
 
 def line_element(order: int):
@@ -142,46 +143,49 @@ class LayerSpace:
         return dofs
 
     def transfer(self, other: "LayerSpace", dofs) -> np.ndarray:
-        """Represent an FE function of ``other`` in this space: exact when the spaces are
-        nested (refined mesh, same or higher order), L2 projection otherwise."""
-        X = self.tables.x
-        values = other.evaluation_matrix(X.ravel()) @ dofs
-        return self.basis.project(values.reshape(X.shape))
+        """Represent an FE function of ``other`` in this space by interpolation at p + 1 points of
+        each element (its ends and the Chebyshev-Lobatto points between): exact when the spaces
+        are nested (a refined mesh, the same or a higher degree), an interpolant otherwise."""
+        out = np.empty(self.N)
+        if other.mesh is self.mesh:      # the same elements: one precomputed local matrix per pair of degrees
+            out[self.element_dofs] = degree_change(other.order, self.order) @ np.asarray(dofs)[other.element_dofs]
+            return out
+        X, inverse = interpolation_rule(self.order)
+        points = self.nodes[:-1, None] + self.element_sizes[:, None] * X[None, :]
+        values = other.values_at(dofs, points.ravel())[0].reshape(points.shape)
+        out[self.element_dofs] = inverse @ values.T
+        return out
+
+    def values_at(self, dofs, points, derivative: bool = False) -> tuple[np.ndarray, np.ndarray | None]:
+        """(u, du/dxi or None unless ``derivative``) at ``points`` (clipped to [0, 1]; an interior
+        vertex belongs to the element on its right) of the FE function with these DOFs, from its
+        element polynomials."""
+        return polynomials.evaluate(polynomials.element_polynomials(self, dofs), self.nodes, points, derivative)
 
     def evaluation_matrix(self, points, derivative: bool = False) -> sp.csr_matrix:
-        """Sparse matrix E with (E @ dofs)[i] = u(points[i]) (or du/dxi).
+        """Sparse matrix E with (E @ dofs)[i] = u(points[i]) (or du/dxi), for the same points
+        applied to many DOF vectors (``values_at`` for one).
 
-        Written here because scikit-fem's ``probes`` fails for ElementLinePp
-        (a broadcasting error in ``gbasis``, scikit-fem 12.0.x). A fresh element
-        is used because ElementLinePp.lbasis caches its Legendre table keyed on
-        the number of points only, so a shared instance returns stale values.
-        Points are clipped to [0, 1]; an interior vertex belongs to the element
-        on its right.
+        Written here because scikit-fem's ``probes`` fails for ElementLinePp (a broadcasting
+        error in ``gbasis``, scikit-fem 12.0.x); the local basis comes from its Legendre
+        coefficients (``polynomials.basis_at``). Points are clipped to [0, 1]; an interior
+        vertex belongs to the element on its right.
         """
-        x = np.clip(np.atleast_1d(np.asarray(points, dtype=float)), 0.0, 1.0)
-        nodes = self.nodes
-        element = np.clip(np.searchsorted(nodes, x, side="right") - 1, 0, self.n_elements - 1)
-        h = nodes[element + 1] - nodes[element]
-        X = ((x - nodes[element]) / h)[None, :]
-        dofs = self.element_dofs[:, element]
-        element_type = line_element(self.order)
-        rows, cols, vals = [], [], []
-        for i in range(dofs.shape[0]):
-            value, grad = element_type.lbasis(X, i)
-            local = np.ravel(grad)[: x.size] / h if derivative else np.ravel(value)
-            rows.append(np.arange(x.size))
-            cols.append(dofs[i])
-            vals.append(local)
-        return sp.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
-                             shape=(x.size, self.N))
-
-    def project(self, function) -> np.ndarray:
-        """L2 projection of a vectorised callable f(xi) onto the space."""
-        return self.basis.project(lambda x: function(x[0]))
+        element, s = polynomials.locate(self.nodes, points)
+        values, d_ds = polynomials.basis_at(self.order, s)
+        local = d_ds * (2.0 / self.element_sizes[element])[:, None] if derivative else values
+        rows = np.repeat(np.arange(element.size), self.order + 1)
+        return sp.csr_matrix((local.ravel(), (rows, self.element_dofs[:, element].T.ravel())),
+                             shape=(element.size, self.N))
 
     def sampler(self, per_element: int | None = None) -> "Sampler":
-        """Evaluation of FE functions at ``per_element`` equally spaced points per element."""
-        return Sampler(self, self.order if per_element is None else per_element)
+        """Evaluation of FE functions at ``per_element`` equally spaced points per element (built once
+        per space and count)."""
+        per_element = self.order if per_element is None else per_element
+        samplers = self.__dict__.setdefault("_samplers", {})
+        if per_element not in samplers:
+            samplers[per_element] = Sampler(self, per_element)
+        return samplers[per_element]
 
 
 class Sampler:
@@ -193,22 +197,38 @@ class Sampler:
 
     def __init__(self, space: LayerSpace, per_element: int):
         fractions = np.linspace(0.0, 1.0, per_element + 1)
-        # a fresh element: ElementLinePp caches basis values by point count only
-        self.basis = Basis(space.mesh, line_element(space.order),
-                           quadrature=(fractions[None, :], np.ones_like(fractions)))
-        self.k = per_element
-        x = self.basis.mapping.F(self.basis.X)[0]
-        self.points = np.append(x[:, :-1].ravel(), x[-1, -1])
+        self.space, self.k = space, per_element
+        self._values, self._d_ds = polynomials.basis_at(space.order, 2.0 * fractions - 1.0)
+        x = space.nodes[:-1, None] + space.element_sizes[:, None] * fractions[None, :]
+        self.points = self._flatten(x)
 
     def _flatten(self, array):
         return np.append(array[:, :-1].ravel(), array[-1, -1])
 
     def values(self, dofs) -> np.ndarray:
-        return self._flatten(np.asarray(self.basis.interpolate(dofs)))
+        return self._flatten(np.asarray(dofs)[self.space.element_dofs].T @ self._values.T)
 
     def gradients(self, dofs) -> np.ndarray:
         """d/dxi; at interior vertices the value from the element on the right."""
-        return self._flatten(self.basis.interpolate(dofs).grad[0])
+        local = np.asarray(dofs)[self.space.element_dofs].T @ self._d_ds.T
+        return self._flatten(local * (2.0 / self.space.element_sizes)[:, None])
+
+
+@lru_cache(maxsize=None)
+def degree_change(source: int, target: int) -> np.ndarray:
+    """(target + 1, source + 1): the local DOFs of degree ``target`` of an element's polynomial from its
+    local DOFs of degree ``source`` (exact where target >= source: ``LayerSpace.transfer``)."""
+    X, inverse = interpolation_rule(target)
+    return inverse @ polynomials.basis_at(source, 2.0 * X - 1.0)[0]
+
+
+@lru_cache(maxsize=None)
+def interpolation_rule(order: int) -> tuple[np.ndarray, np.ndarray]:
+    """The p + 1 reference points X in [0, 1] of ``LayerSpace.transfer`` (Chebyshev-Lobatto, ends
+    included) and the matrix taking a polynomial's values there to its local DOFs."""
+    s = -np.cos(np.pi * np.arange(order + 1) / order)
+    values = polynomials.basis_at(order, s)[0]
+    return 0.5 * (s + 1.0), np.linalg.inv(values)
 
 
 @lru_cache(maxsize=None)
@@ -248,13 +268,15 @@ class QuadratureTables:
         local = np.asarray(dofs)[self.dofs]
         return np.einsum("ie,ieq->eq", local, self.phi), np.einsum("ie,ieq->eq", local, self.dphi)
 
-    def vector(self, value=None, gradient=None) -> np.ndarray:
-        """b_i = int (value phi_i + gradient phi_i') dxi for coefficient arrays at the points."""
+    def vector(self, value=None, gradient=None, *, absolute: bool = False) -> np.ndarray:
+        """b_i = int (value phi_i + gradient phi_i') dxi for coefficient arrays at the points
+        (``absolute``: with |phi_i| and |phi_i'|, the size of each term of a residual)."""
+        phi, dphi = (np.abs(self.phi), np.abs(self.dphi)) if absolute else (self.phi, self.dphi)
         local = 0.0
         if value is not None:
-            local = local + np.einsum("eq,ieq->ie", value * self.dx, self.phi)
+            local = local + np.einsum("eq,ieq->ie", value * self.dx, phi)
         if gradient is not None:
-            local = local + np.einsum("eq,ieq->ie", gradient * self.dx, self.dphi)
+            local = local + np.einsum("eq,ieq->ie", gradient * self.dx, dphi)
         return np.bincount(self.dofs.ravel(), np.broadcast_to(local, self.dofs.shape).ravel(), minlength=self.N)
 
     def element_matrices(self, uv=None, du_v=None, u_dv=None, du_dv=None) -> np.ndarray:

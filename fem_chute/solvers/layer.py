@@ -36,19 +36,20 @@ import time
 import numpy as np
 
 from ..errors import ConvergenceError, FemChuteError, InvalidInputError, SolveTimeout, StressRatioUnattainable, check_range
-from ..fem.equations import LayerEquations
-from ..fem.mesh import initial_mesh, subdivide
+from ..fem.mesh import first_resolutions, initial_mesh, subdivide
 from ..fem.outputs import Evaluator, base_upwards
 from ..fem.space import LayerSpace
 from ..physics.bulk import BulkState
 from ..results import SCALARS, ErrorEstimate, LayerSolution
 from ..scene import Scene
-from .layer_setup import LayerSetup, setup
-from .newton import time_limit
+from .layer_setup import LayerSetup, equations_for, setup
+from .newton import newton, time_limit
 from .routes import solve_on
 from .verification import verify, verify_outputs
 
 MAX_CYCLES = 14
+#: the scaled Newton step below which the degree-(p+1) solve of the estimate stops (``_richer_solution``)
+ESTIMATE_STEP = 1e-3
 
 
 def solve(scene: Scene, *, max_seconds: float | None = None, progress=None,
@@ -118,12 +119,15 @@ def _solve(scene: Scene, progress, start=None) -> LayerSolution:
         check_start(start, scene, s.state)
     order, names = scene.order, scene.quantities
     work = _Work()
-    eq, x = work.add(solve_on(LayerSpace(initial_mesh(s.scales, scene.mesh), order), s, start=start))   # 2. start
+    resolution, base_resolution = first_resolutions(scene.rtol, order)
+    mesh = initial_mesh(s.scales, scene.mesh, resolution=resolution, base_resolution=base_resolution)
+    eq, x = work.add(solve_on(LayerSpace(mesh, order), s, start=start))         # 2. start
     cycles = []
     for cycle in range(MAX_CYCLES):
         richer = LayerSpace(eq.space.mesh, order + 1)
-        eq_r, x_r = work.add(_resolve(richer, s, eq.transfer_to(x, richer)))     # 3. Newton
-        q, q_r = scalars(eq, x, names), scalars(eq_r, x_r, names)                # 4. estimate
+        eq_r, x_r = work.add(_richer_solution(richer, s, eq.transfer_to(x, richer)))     # 4. estimate
+        evaluator = Evaluator(eq, x)
+        q, q_r = scalars_of(evaluator, names), scalars(eq_r, x_r, names)
         estimate = {k: abs(q_r[k] - q[k]) for k in names}
         worst = max(estimate[k] / max(abs(q[k]), 1e-300) for k in names)
         cycles.append({"cycle": cycle, "n_elements": eq.space.n_elements, "max_relative_estimate": worst,
@@ -134,7 +138,7 @@ def _solve(scene: Scene, progress, start=None) -> LayerSolution:
             except Exception as exc:  # noqa: BLE001 - the caller's own exception, passed on as it is
                 raise _CallbackError(exc) from exc
         if worst <= scene.rtol:
-            return package(s, eq, x, estimate, work, cycles, verify(eq, x))      # 6. verify, 7. package
+            return package(s, evaluator, estimate, work, cycles, verify(eq, x))   # 6. verify, 7. package
         eta = element_indicator(eq, x, eq_r, x_r)                                # 5. adapt
         refined = LayerSpace(subdivide(eq.space.mesh, refinement_pieces(eta, worst / scene.rtol, order)), order)
         eq, x = work.add(_resolve(refined, s, eq_r.transfer_to(x_r, refined)))   # 3. Newton
@@ -159,18 +163,31 @@ class _Work:
         return equations, x
 
 
-def _resolve(space: LayerSpace, s: LayerSetup, guess):
-    """Newton on ``space`` from a transferred solution; if that fails, the full routes of
-    ``solve_on`` on the same space (a refined or richer space is not always within
-    Newton's reach of the coarse solution where a layer is barely resolved)."""
+def _resolve(space: LayerSpace, s: LayerSetup, guess, xtol: float | None = None):
+    """Newton on ``space`` from a transferred solution (to ``xtol``, Newton's default if None);
+    if that fails, the full routes of ``solve_on`` on the same space (a refined or richer space
+    is not always within Newton's reach of the coarse solution where a layer is barely resolved)."""
     try:
-        return solve_on(space, s, guess=guess)
+        if xtol is None:
+            return solve_on(space, s, guess=guess)
+        equations = equations_for(space, s)
+        result = newton(equations, guess, xtol=xtol, parameters=s.context(space))
+        return equations, result.x, [result.iterations], [result.residual_norms]
     except ConvergenceError:
         eq, x, its, hist = solve_on(space, s)
         if eq.space is not space:     # a route moved to another mesh: come back to this one
             eq2, x2, its2, hist2 = solve_on(space, s, guess=eq.transfer_to(x, space))
             return eq2, x2, its + its2, hist + hist2
         return eq, x, its, hist
+
+
+def _richer_solution(space: LayerSpace, s: LayerSetup, guess):
+    """The degree-(p+1) solution from the degree-p one carried to ``space`` (exactly: the spaces are
+    nested), to the accuracy the estimate needs: Newton stops once its scaled step is below
+    ESTIMATE_STEP, which it applies. The guess differs from the solution by about the
+    estimate e, so a step leaves an error of order e^2 (quadratic convergence): one step
+    usually gives every |q_(p+1) - q_p| to a relative ESTIMATE_STEP or better."""
+    return _resolve(space, s, guess, xtol=ESTIMATE_STEP)
 
 
 def check_start(start, scene: Scene, state: BulkState) -> None:
@@ -192,17 +209,19 @@ def check_start(start, scene: Scene, state: BulkState) -> None:
                                 f"{state.theta_deg:.10g} deg: continuation from it varies only h and the base")
 
 
-def scalars(equations: LayerEquations, x, names) -> dict[str, float]:
-    """The requested scalar outputs of a solution."""
-    chi_b, T_b = equations.base_values(x)
-    space = equations.space
+def scalars(equations, x, names) -> dict[str, float]:
+    """The requested scalar outputs of a solution x of ``equations``."""
+    return scalars_of(Evaluator(equations, x), names)
+
+
+def scalars_of(evaluator: Evaluator, names) -> dict[str, float]:
+    """The requested scalar outputs of a solution through its ``fem.outputs.Evaluator`` (which keeps them)."""
+    chi_b, T_b = evaluator.eq.base_values(evaluator.x)
     out = {"T_base": T_b, "chi_base": chi_b}
-    evaluator = Evaluator(equations, x)
     if "T_max" in names:
-        sampler = space.sampler(max(space.order, 2))
-        out["T_max"] = evaluator.maximum_temperature(sampler.points, sampler.values(equations.temperature_dofs(x)))[0]
+        out["T_max"] = evaluator.maximum_temperature[0]
     if "flow_rate" in names:
-        out["flow_rate"] = evaluator.flow_rate()
+        out["flow_rate"] = evaluator.flow_rate
     return {k: out[k] for k in names}
 
 
@@ -230,39 +249,38 @@ def refinement_pieces(eta, excess: float, order: int, *, safety: float = 0.5, mo
     return np.minimum(2 ** halvings.astype(int), most)
 
 
-def _height_of_maximum(evaluator, space, xi_max: float) -> float:
-    """y of the temperature maximum: inf at the free surface, 0 at the base vertex (whose
-    xi may round to just below 1, where ``height_above_base`` has no element to integrate)."""
-    if xi_max <= 0:
-        return float("inf")
-    if xi_max >= space.nodes[-1]:
-        return 0.0
-    return evaluator.height_above_base(xi_max)
+def _heights(evaluator, space, xi_max: float, surface: float | None) -> tuple[float, float | None]:
+    """y of the temperature maximum (inf at the free surface, 0 at the base vertex, whose xi may round
+    to just below 1) and of the surface level (None if there is none)."""
+    levels = [xi for xi in (xi_max, surface) if xi is not None and 0 < xi < space.nodes[-1]]
+    y = dict(zip(levels, evaluator.heights_above_base(levels))) if levels else {}
+    y_max = float("inf") if xi_max <= 0 else 0.0 if xi_max >= space.nodes[-1] else float(y[xi_max])
+    return y_max, None if surface is None else float(y.get(surface, 0.0))
 
 
-def package(s: LayerSetup, equations, x, estimate, work: _Work, cycles, verification: dict) -> LayerSolution:
+def package(s: LayerSetup, evaluator: Evaluator, estimate, work: _Work, cycles, verification: dict) -> LayerSolution:
     """The final solution's profiles and every scalar of ``results.SCALARS`` with the estimates, the
     outputs themselves checked."""
+    equations, x = evaluator.eq, evaluator.x
     state, scene, p = s.state, s.scene, equations.parameters
-    evaluator = Evaluator(equations, x)
     f = evaluator.fields()
     chi_b, T_b = equations.base_values(x)
     space = equations.space
     T_scale = p.c * s.mass / state.F                        # (7.1): T = T* c M / F_o
     strain_scale = state.G * np.sqrt(T_scale)               # (7.2) corrected: gamma = gamma* G_o (c M/F_o)^(1/2)
     profiles = base_upwards(f, T_scale, strain_scale)
-    sampler = space.sampler(max(space.order, 2))
-    T_max, xi_max = evaluator.maximum_temperature(sampler.points, sampler.values(equations.temperature_dofs(x)))
-    flow = evaluator.flow_rate()
+    T_max, xi_max = evaluator.maximum_temperature
+    flow = evaluator.flow_rate
     surface = evaluator.level_of_density(0.5 * state.phi_o, f["xi"], f["phi"])
     h = s.mass / state.phi_o
     mean_velocity = flow / s.mass
+    y_T_max, surface_height = _heights(evaluator, space, xi_max, surface)
     scalars = dict(
         theta_deg=state.theta_deg, phi_o=state.phi_o, chi_o=state.chi_o, h=h, M=s.mass, T_base=T_b,
-        T_top=equations.top_values(x)[1], T_max=T_max, y_T_max=_height_of_maximum(evaluator, space, xi_max),
+        T_top=equations.top_values(x)[1], T_max=T_max, y_T_max=y_T_max,
         phi_base=float(scene.material.pair.phi(chi_b)), chi_base=chi_b, slip_velocity=evaluator.slip_velocity,
         flow_rate=flow, mean_velocity=mean_velocity, surface_velocity=evaluator.surface_velocity(),
-        surface_height=None if surface is None else evaluator.height_above_base(surface),
+        surface_height=surface_height,
         froude=mean_velocity / np.sqrt(h * np.cos(state.theta)))
     solution = LayerSolution(
         scene=scene, **{q.name: scalars[q.name] for q in SCALARS}, beta=scene.beta, profiles=profiles,

@@ -23,7 +23,6 @@ from ..physics.base import BaseCondition, BaseState, bulk_base_state
 from ..physics.bulk import BulkState
 from ..physics.constitutive import chi_for_normal_stress, rheology
 from ..physics.existence import check_existence, stress_limit, stress_margin
-from ..physics.normal_stress import density_for_normal_stress
 from ..scene import Scene, bulk_for
 
 
@@ -109,18 +108,23 @@ def asymptotic_guess(equations, s: LayerSetup, mass: float) -> np.ndarray:
     except StressRatioUnattainable:     # a margin so small that the discriminant rounds to zero there
         F_lim = None
 
+    last = {}                                    # chi needs T at the same points: computed once
+
     def T(xi):
-        T_c = np.maximum(composite_temperature(s.state, beta, mass, xi * mass), 1e-8 * p.c * mass / s.state.F)
-        if F_lim is not None:
-            T_c = np.maximum(T_c, 1.01 * p.c * mass * np.asarray(xi) / F_lim)
-        return T_c
+        key = np.asarray(xi, dtype=float).tobytes()
+        if last.get("key") != key:
+            T_c = np.maximum(composite_temperature(s.state, beta, mass, xi * mass), 1e-8 * p.c * mass / s.state.F)
+            if F_lim is not None:
+                T_c = np.maximum(T_c, 1.01 * p.c * mass * np.asarray(xi) / F_lim)
+            last.update(key=key, T=T_c)
+        return last["T"]
 
     def chi(xi):
         target = p.c * mass * np.asarray(xi, dtype=float) / T(xi)
         inside = target > 0                      # the free surface xi = 0 has phi = 0: chi = chi_0
         values = np.full(target.shape, material.pair.chi_0 * (1.0 + 1e-12))
         try:
-            values[inside] = density_for_normal_stress(material, tan_theta, target[inside]).chi
+            values[inside] = equations.invert_density(target[inside]).chi
         except StressRatioUnattainable:          # F_lim unknown (see above): bisection, clipped at the limit
             values = chi_for_normal_stress(material, tan_theta, target)
         return values

@@ -44,14 +44,12 @@ from __future__ import annotations
 import math
 
 import numpy as np
-import scipy.sparse.linalg as spla
-from skfem import LinearForm
 
 from ..errors import ConvergenceError, StressRatioUnattainable
 from ..fem.forms import coefficients_of
 from ..physics.base import BaseState
-from ..physics.constitutive import rheology
 from ..results import SCALARS, Quantity
+from . import banded
 
 #: relative residual of each equation, base condition, mass and energy balance
 TOLERANCE = 1e-8
@@ -59,16 +57,6 @@ TOLERANCE = 1e-8
 CORRECTION_TOLERANCE = 1e-10
 #: where the correction is at rounding level, the residuals must still be below this
 ROUNDING_RESIDUAL = 1e-5
-
-
-@LinearForm
-def _momentum_size(q, w):
-    return (np.abs(w.F * w.T) + w.c * w.M * w.x[0]) * np.abs(q)
-
-
-@LinearForm
-def _energy_size(v, w):
-    return np.abs(w.a * w.T.grad[0] * v.grad[0]) / w.M**2 + np.abs(w.b * v)
 
 
 def _fail(message, checks, x):
@@ -82,9 +70,9 @@ def newton_correction(equations, x) -> float:
         r, J = equations.linearize(x)
         scale = np.maximum(equations.scale(x) if hasattr(equations, "scale") else np.abs(x), 1e-300)
         with np.errstate(all="ignore"):
-            dx = spla.splu(J.tocsc()).solve(-np.asarray(r, dtype=float))
+            dx = banded.solve(J, -np.asarray(r, dtype=float))
         value = float(np.max(np.abs(dx) / scale))
-    except (RuntimeError, ValueError, ArithmeticError, StressRatioUnattainable):
+    except (RuntimeError, ValueError, ArithmeticError, StressRatioUnattainable, np.linalg.LinAlgError):
         return float("inf")
     return value if math.isfinite(value) else float("inf")
 
@@ -95,38 +83,39 @@ def verify(equations, x) -> dict:
     if x.shape != (equations.n_unknowns,) or not np.all(np.isfinite(x)):
         _fail("non-finite or misshapen unknowns", {"n_unknowns": equations.n_unknowns}, x)
     p, space = equations.parameters, equations.space
-    basis = space.basis
+    tables = space.tables
     T_dofs = equations.temperature_dofs(x)
-    T_f = space.interpolate(T_dofs)
     try:
         chi_q, T_q = equations.quadrature_fields(x)
         chi_q, T_q = np.asarray(chi_q), np.asarray(T_q)
-        phi_q = p.material.pair.phi(chi_q)
-        r_q = rheology(p.material, p.tan_theta, chi=chi_q)
+        r_q = equations.rheology(chi_q)
+        phi_q = r_q.phi.val
         pc = coefficients_of(r_q, T_q)
         r = equations.residual(x)
     except StressRatioUnattainable as exc:
         _fail(f"the stress ratio has no real root at the solution ({exc})", {}, x)
     N = space.N
-    xi_q = basis.mapping.F(basis.X)[0]
-    load = p.c * p.mass * xi_q
-    if r.size == 2 * N:       # mixed: the momentum balance is a projected equation
-        momentum = float(np.linalg.norm(r[:N]) / np.linalg.norm(_momentum_size.assemble(basis, F=pc.F, T=T_f, c=p.c,
-                                                                                       M=p.mass)))
+    load = p.c * p.mass * tables.x
+    dT_q = tables.values(T_dofs)[1]
+    if r.size == 2 * N:       # mixed: the momentum balance is a projected equation, measured against
+        # int (|F T| + c M xi) |q| dxi, the size of its terms tested with each |basis function|
+        momentum = float(np.linalg.norm(r[:N]) / np.linalg.norm(tables.vector(np.abs(pc.F * T_q) + load,
+                                                                                absolute=True)))
     else:                     # condensed: it holds pointwise at the quadrature points
         momentum = float(np.max(np.abs(pc.F * T_q - load) / np.maximum(load, 1e-300)))
-    energy = float(np.linalg.norm(r[-N:]) / np.linalg.norm(_energy_size.assemble(basis, a=pc.a, b=pc.b, T=T_f,
-                                                                                 M=p.mass)))
-    production = float(p.mass * np.sum(pc.b * basis.dx))
+    # against int |a T' v'|/M^2 + |b v| dxi
+    energy = float(np.linalg.norm(r[-N:]) / np.linalg.norm(tables.vector(np.abs(pc.b), np.abs(pc.a * dT_q) / p.mass**2,
+                                                                          absolute=True)))
+    production = float(p.mass * np.sum(pc.b * tables.dx))
     turnover_q = (2.0 * r_q.mu.val * r_q.G.val**2 - r_q.S.val) / r_q.phi.val * T_q**1.5   # (mu G^2 + eps^2 D) T^3/2/phi
     chi_b, T_b = equations.base_values(x)
-    r_b = rheology(p.material, p.tan_theta, chi=np.array([chi_b]))
+    r_b = equations.rheology(np.array([chi_b]))
     wall = BaseState(T=T_b, chi=chi_b, phi=float(r_b.phi.val[0]), K=float(r_b.K.val[0]),
                      shear_stress=p.base_shear_stress, material=p.material)
     wall_dissipation, slip_work = float(p.base.wall_dissipation(wall)), float(p.base.slip_work(wall))
     base_loss = wall_dissipation - slip_work
-    energy_scale = float(p.mass * np.sum(turnover_q * basis.dx)) + abs(wall_dissipation) + abs(slip_work)
-    recovered_mass = float(2.0 * np.sum(pc.F * T_q * basis.dx) / p.c)     # 2 int F T dxi / c = M
+    energy_scale = float(p.mass * np.sum(turnover_q * tables.dx)) + abs(wall_dissipation) + abs(slip_work)
+    recovered_mass = float(2.0 * np.sum(pc.F * T_q * tables.dx) / p.c)     # 2 int F T dxi / c = M
     F_b = float(r_b.F.val[0])
     vertices = space.vertex_dofs
     chi_v = None
