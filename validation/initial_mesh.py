@@ -1,22 +1,22 @@
-"""Calibration and check of the a-priori error model of the initial mesh (``fem.mesh.FIRST_ERROR``).
+"""Calibration and check of the a-priori error model of a solve's first mesh (``fem.mesh.FIRST_ERROR``).
 
-``solve`` starts on ``fem.mesh.initial_mesh`` graded from the scene's scales at two resolutions, r for
-the free surface, the top layer and the bulk and r_b for the base region (the base length and the
-bottom layer, graded from the wall), chosen by ``initial_resolution(rtol, p)`` from the a-priori
-model: at degree p the relative error of the scalars resolved there is about E_p r^-(p+1), the base
-values (T_base, chi_base) controlled by r_b and T_max and the flow rate by r.
+``solve`` starts on ``fem.mesh.initial_mesh`` graded from the scene's scales at resolution r, and
+BASE_REFINEMENT r in the base region (the base length and the bottom layer, graded from the wall),
+r chosen by ``first_resolutions(rtol, p)`` from the a-priori model: at degree p the largest
+relative error of the reported scalars is about E_p r^-(p+1).
 
-1. ``calibrate``: the first solve's p+1 estimate of every reported scalar at r = r_b = 1 on the
+1. ``calibrate``: the first solve's p+1 estimate of every reported scalar at r = 1 and r = 2 on the
    calibration scenes (the benchmark's complete-model scenes and flowing scenes of the fuzz box,
-   ``validation/results/fuzz_scenes.csv.gz``, every k-th), for p = 1..5, and at r = r_b = 2 to check
-   the exponent p + 1 of the model;
+   ``validation/results/fuzz_scenes.csv.gz``, every k-th), for p = 1..5: the estimates at r = 1 set
+   E_p, their ratio to those at r = 2 checks the exponent p + 1;
 2. ``check``: ``solve`` as a user calls it, with the calibrated model, at rtol 1e-3, 1e-6 and 1e-9
    (p = 3) and 1e-6 (p = 2, 4, 5): how many scenes finish in one adaptive cycle, the elements, the
    wall time.
 
     nice -n 10 python -m validation.initial_mesh --n 80 --workers 2
 
-writes ``validation/results/initial_mesh.{json,md}``.
+writes ``validation/results/initial_mesh.{json,md}`` (``--check-only``: the check with the current
+constants, keeping the stored calibration).
 """
 
 from __future__ import annotations
@@ -40,6 +40,8 @@ import numpy as np  # noqa: E402
 RESULTS = Path(__file__).resolve().parent / "results"
 BASE_QUANTITIES, REST_QUANTITIES = ("T_base", "chi_base"), ("T_max", "flow_rate")
 ORDERS = (1, 2, 3, 4, 5)
+#: (rtol, p) of the check
+CASES = ((1e-3, 3), (1e-6, 3), (1e-9, 3), (1e-6, 2), (1e-6, 4), (1e-6, 5))
 
 
 def calibration_scenes(n: int) -> list[tuple[str, dict]]:
@@ -153,8 +155,13 @@ def main() -> None:
     parser.add_argument("--n", type=int, default=80, help="flowing fuzz scenes (besides the benchmark's)")
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--check-only", action="store_true", help="only the check with the current constants")
+    parser.add_argument("--report-only", action="store_true", help="the Markdown table from the stored JSON")
     parser.add_argument("--out", default=str(RESULTS))
     args = parser.parse_args()
+    if args.report_only:
+        stored = json.loads((Path(args.out) / "initial_mesh.json").read_text())
+        (Path(args.out) / "initial_mesh.md").write_text(report(stored, CASES))
+        return
     scenes = calibration_scenes(args.n)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -164,24 +171,24 @@ def main() -> None:
     if not args.check_only:
         results = _map(first_estimates, [(n, k, ORDERS, (1.0, 2.0)) for n, k in scenes], args.workers)
         stored["calibration"] = {"results": results, "summary": summarise_calibration(results)}
-    cases = [(1e-3, 3), (1e-6, 3), (1e-9, 3), (1e-6, 2), (1e-6, 4), (1e-6, 5)]
-    stored["check"] = _map(check_solve, [(n, k, cases) for n, k in scenes], args.workers)
+    stored["check"] = _map(check_solve, [(n, k, CASES) for n, k in scenes], args.workers)
     load.append(os.getloadavg()[0])
     from fem_chute.fem.mesh import FIRST_ERROR
 
     stored["constants"] = {str(k): v for k, v in FIRST_ERROR.items()}
     stored["load"] = load
     path.write_text(json.dumps(stored, indent=1, default=float))
-    (out / "initial_mesh.md").write_text(report(stored, cases))
-    print(report(stored, cases))
+    (out / "initial_mesh.md").write_text(report(stored, CASES))
+    print(report(stored, CASES))
 
 
 def report(stored: dict, cases) -> str:
     lines = ["# The initial mesh's a-priori error model (`python -m validation.initial_mesh`)", ""]
     summary = stored.get("calibration", {}).get("summary", {})
     if summary:
-        lines += ["First p+1 estimate (relative) on the initial mesh at r = r_b = 1, over the calibration scenes "
-                  "with 20 or more initial elements; exponent: median log2 of the estimate at r = 1 over r = 2 "
+        lines += ["First p+1 estimate (relative) on the first mesh at r = 1 (BASE_REFINEMENT r at the base), over "
+                  "the calibration scenes with 20 or more initial elements, of the base values (T_base, chi_base) and "
+                  "of the rest (T_max, flow rate); exponent: median log2 of the largest estimate at r = 1 over r = 2 "
                   "(the model's p + 1).", "",
                   "| p | scenes | base values: median | 95 % | max (scene) | T_max, flow: median | 95 % | max (scene) "
                   "| exponent |", "|---|---|---|---|---|---|---|---|---|"]

@@ -119,8 +119,10 @@ def initial_nodes(scales: LayerScales, resolution: float = 1.0, base_resolution:
 #: 20 in the default scene) the errors of every reported scalar come from there
 BASE_REFINEMENT = 2.0
 #: the a-priori error model of a solve's first mesh: at resolution r (and BASE_REFINEMENT r at the base)
-#: and degree p the largest relative error of the reported scalars is about FIRST_ERROR[p] r^-(p+1).
-#: Calibrated by ``python -m validation.initial_mesh`` (``validation/results/initial_mesh.md``)
+#: and degree p the largest relative error of the reported scalars is about FIRST_ERROR[p] r^-(p+1),
+#: E_p about 1.3 times the largest first p+1 estimate at r = 1 over 80 flowing fuzz scenes and the
+#: benchmark scenes (``python -m validation.initial_mesh``, ``validation/results/initial_mesh.md``,
+#: where the measured exponents are 1.6, 2.9, 4.1, 4.8, 5.8 for p = 1..5)
 FIRST_ERROR = {1: 1e-2, 2: 1.1e-4, 3: 1.4e-6, 4: 7e-8, 5: 2e-9}
 #: beyond the calibrated degrees each degree gains about this factor
 FIRST_ERROR_RATIO = 0.03
