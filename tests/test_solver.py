@@ -211,3 +211,19 @@ def test_every_result_reports_its_validity_warnings_as_plain_data():
     noted = dataclasses.replace(solution, warnings=(ResultWarning("dilute_bulk", "phi_o below the dense range"),))
     assert noted.summary()["warnings"] == [{"code": "dilute_bulk", "message": "phi_o below the dense range"}]
     assert noted.T_base == solution.T_base
+
+
+def test_near_stop_scenes_try_the_thick_layer_continuation_first():
+    """Within NEAR_STOP of h_stop the composite is no start for Newton: the continuation in h from a
+    thick layer comes right after the nearby-solution route; elsewhere the order of ROUTES holds."""
+    from fem_chute.solvers import routes
+
+    def order(h):
+        s = setup(SCENE.with_changes(h=h))
+        return [r.name for r in routes.routes_for(routes.Attempt(None, s, {}))]
+
+    listed = [r.name for r in routes.ROUTES]
+    h_stop = setup(SCENE).h_stop
+    near = order(1.01 * h_stop)
+    assert near[1] == "continuation in h from a thick layer" and sorted(near) == sorted(listed)
+    assert order(1.3 * h_stop) == listed

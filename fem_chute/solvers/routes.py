@@ -450,6 +450,22 @@ ROUTES = (
 )
 
 
+#: below this multiple of the linear limit's h_stop the thick-layer continuation (route 4) is tried
+#: before Newton from the asymptotics: the whole layer is a boundary layer there, the composite
+#: (5.13) is no start for Newton, and routes 2 and 3 would fail first (``routes_for``)
+NEAR_STOP = 1.2
+
+
+def routes_for(a: Attempt) -> tuple[Route, ...]:
+    """``ROUTES`` in the order tried for this attempt: as listed, except that a scene within NEAR_STOP
+    of its h_stop, where route 4 applies, tries it straight after route 1."""
+    s = a.setup
+    if s.h_stop is None or not s.scene.h < NEAR_STOP * s.h_stop or not _not_energising(a):
+        return ROUTES
+    rank = {_from_solution: 0, _from_thick_layer: 1}
+    return tuple(sorted(ROUTES, key=lambda route: rank.get(route.run, 2)))       # stable: the rest as listed
+
+
 def solve_on(space: LayerSpace, s: LayerSetup, guess=None, start=None):
     """Solve on one space: Newton from ``guess``, or else the first of ``ROUTES`` that converges.
 
@@ -467,7 +483,7 @@ def solve_on(space: LayerSpace, s: LayerSetup, guess=None, start=None):
         return equations, result.x, [result.iterations], [result.residual_norms]
     attempt = Attempt(equations, s, options, start)
     failures, path_ends = [], []
-    for route in ROUTES:
+    for route in routes_for(attempt):
         if not route.applies(attempt):
             continue
         try:
