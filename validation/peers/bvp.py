@@ -32,18 +32,16 @@ import numpy as np
 from scipy.integrate import solve_bvp
 
 from fem_chute.errors import StressRatioUnattainable
-from fem_chute.fem.forms import condensed_point_coefficients
 from fem_chute.fem.mesh import graded_nodes
 from fem_chute.fem.simplified import SimplifiedParameters
 from fem_chute.physics.asymptotics import composite_scaled_temperature, composite_temperature, robin_constant
 from fem_chute.physics.hstop import J01, dense_limit_hstop
-from fem_chute.physics.normal_stress import density_for_normal_stress
 from fem_chute.scene import Scene, bulk_for
 from fem_chute.solvers import layer
 from fem_chute.solvers.simplified import mesh_for
 from fem_chute.solvers.top_layer import top_layer_w
 
-from . import PeerResult, polished_maximum
+from . import PeerResult, Pointwise, polished_maximum
 
 MAX_NODES = 1_000_000
 #: where the free-surface limits a/xi, b/xi are evaluated
@@ -60,11 +58,16 @@ def _failure(sol, n_components, message=None) -> PeerResult:
                       message=message or sol.message)
 
 
-def solve_complete(scene: Scene, tol: float, *, max_nodes: int = MAX_NODES) -> PeerResult:
-    """The complete model by solve_bvp to residual tolerance ``tol``: T_base, T_max, chi_base, flow_rate."""
+def solve_complete(scene: Scene, tol: float, *, max_nodes: int = MAX_NODES, inversion: str = "reference") -> PeerResult:
+    """The complete model by solve_bvp to residual tolerance ``tol``: T_base, T_max, chi_base, flow_rate.
+
+    One density inversion per evaluation of the right-hand side (``Pointwise``: solve_bvp's
+    ``fun_jac`` at the state ``fun`` was just called at reuses it), by the reference path or the
+    compiled one (``inversion``)."""
     s = layer.setup(scene)
     p, M = s.parameters, s.mass
     material, tan = p.material, p.tan_theta
+    inner, at_base = Pointwise(material, tan, inversion), Pointwise(material, tan, inversion)
 
     T_floor = 1e-10 * p.c * M / s.state.F
 
@@ -73,31 +76,26 @@ def solve_complete(scene: Scene, tol: float, *, max_nodes: int = MAX_NODES) -> P
         # coefficients are evaluated at T >= T_floor (inactive at any converged solution)
         T = np.maximum(T, T_floor)
         xi = np.where(x > 0, x, SURFACE_XI)
-        cc = condensed_point_coefficients(material, tan, p.c * M * xi, T)
-        d = density_for_normal_stress(material, tan, p.c * M * xi / T, cc.chi)
-        return xi, cc, d
+        return (xi, T, *inner(p.c * M * xi, T))
 
     def fun(x, y):
-        T, g = y[0], y[1]
-        xi, cc, d = pointwise(x, T)
-        G, phi = d.rheology.G.val, d.phi
-        return np.vstack([M**2 * g * xi / cc.a, -cc.b / xi, M**2 * x * G * np.sqrt(np.maximum(T, T_floor)) / phi])
+        g = y[1]
+        xi, T, cc, G, _ = pointwise(x, y[0])
+        return np.vstack([M**2 * g * xi / cc.a, -cc.b / xi, M**2 * x * G * np.sqrt(T) / cc.phi])
 
     def fun_jac(x, y):
-        T, g = np.maximum(y[0], T_floor), y[1]
-        xi, cc, d = pointwise(x, T)
-        r = d.rheology
-        dv_dT = -(p.c * M * xi / T) / T * d.dv_dF
-        rate = r.G / r.phi                                   # Dual in the inversion variable
+        g = y[1]
+        xi, T, cc, G, G_T = pointwise(x, y[0])
+        rate_T = (G_T - G / cc.phi * cc.phi_T) / cc.phi      # d(G/phi)/dT along the momentum balance
         J = np.zeros((3, 3, x.size))
         J[0, 0] = -M**2 * g * xi * cc.a_T / cc.a**2
         J[0, 1] = M**2 * xi / cc.a
         J[1, 0] = -cc.b_T / xi
-        J[2, 0] = M**2 * x * (rate.der * dv_dT * np.sqrt(T) + rate.val * 0.5 / np.sqrt(T))
+        J[2, 0] = M**2 * x * (rate_T * np.sqrt(T) + G / cc.phi * 0.5 / np.sqrt(T))
         return J
 
     def base(T_b):
-        return condensed_point_coefficients(material, tan, np.array([p.c * M]), np.array([T_b]))
+        return at_base(np.array([p.c * M]), np.array([T_b]))[0]
 
     def bc(ya, yb):
         T_b = max(yb[0], T_floor)
@@ -115,9 +113,9 @@ def solve_complete(scene: Scene, tol: float, *, max_nodes: int = MAX_NODES) -> P
     x = graded_nodes(s.scales) / M
     T0 = np.maximum(composite_temperature(s.state, scene.beta, M, x * M), 1e-8 * p.c * M / s.state.F)
     # flux of the guess from the energy balance f = -int_0^xi b (trapezoid), and its flow rate
-    _, cc0, d0 = pointwise(x, T0)
+    _, _, cc0, G0, _ = pointwise(x, T0)
     f0 = -np.concatenate([[0.0], np.cumsum(0.5 * (cc0.b[1:] + cc0.b[:-1]) * np.diff(x))])
-    q_rate = M**2 * x * d0.rheology.G.val * np.sqrt(T0) / d0.phi
+    q_rate = M**2 * x * G0 * np.sqrt(T0) / cc0.phi
     q0 = np.concatenate([[0.0], np.cumsum(0.5 * (q_rate[1:] + q_rate[:-1]) * np.diff(x))])
     y0 = np.vstack([T0, f0 / np.where(x > 0, x, 1.0), q0])
     S = np.diag([0.0, -1.0, 0.0])

@@ -34,16 +34,14 @@ from scipy.fft import dct
 from scipy.optimize import brentq
 
 from fem_chute.errors import StressRatioUnattainable
-from fem_chute.fem.forms import condensed_point_coefficients
 from fem_chute.fem.simplified import SimplifiedParameters
 from fem_chute.physics.asymptotics import composite_scaled_temperature, composite_temperature, robin_constant
 from fem_chute.physics.hstop import J01, dense_limit_hstop
-from fem_chute.physics.normal_stress import density_for_normal_stress
 from fem_chute.scene import Scene, bulk_for
 from fem_chute.solvers import layer
 from fem_chute.solvers.top_layer import chebyshev, top_layer_w
 
-from . import PeerResult, polished_maximum
+from . import PeerResult, Pointwise, polished_maximum
 
 
 def grid(N: int):
@@ -116,18 +114,20 @@ def _newton(evaluate, x0, admissible, *, xtol: float, max_iterations: int):
     return x, max_iterations, f"no convergence in {max_iterations} Newton steps"
 
 
-def solve_complete(scene: Scene, N: int, *, xtol: float = 1e-13, max_iterations: int = 60) -> PeerResult:
-    """The complete model on N + 1 Chebyshev points: T_base, T_max, chi_base, flow_rate."""
+def solve_complete(scene: Scene, N: int, *, xtol: float = 1e-13, max_iterations: int = 60,
+                   inversion: str = "reference") -> PeerResult:
+    """The complete model on N + 1 Chebyshev points: T_base, T_max, chi_base, flow_rate.
+
+    ``inversion``: the density inversion of ``physics`` ('reference') or the compiled one."""
     s = layer.setup(scene)
     p, M = s.parameters, s.mass
     xi, D = grid(N)
     P = p.c * M * xi[1:]                  # normal stress below the free surface
     T0 = np.maximum(composite_temperature(s.state, scene.beta, M, xi * M), 1e-8 * p.c * M / s.state.F)
-    last = {}
+    pointwise = Pointwise(p.material, p.tan_theta, inversion)
 
     def evaluate(T):
-        cc = condensed_point_coefficients(p.material, p.tan_theta, P, T[1:], last.get("chi"))
-        last["chi"] = cc.chi
+        cc = pointwise(P, T[1:])[0]
         a, a_T = np.append(0.0, cc.a), np.append(0.0, cc.a_T)
         b, b_T = np.append(0.0, cc.b), np.append(0.0, cc.b_T)
         dT = D @ T
@@ -144,12 +144,12 @@ def solve_complete(scene: Scene, N: int, *, xtol: float = 1e-13, max_iterations:
                                      max_iterations=max_iterations)
     if message:
         return PeerResult(converged=False, iterations=iterations, size=N + 1, message=message)
-    d = density_for_normal_stress(p.material, p.tan_theta, P / T[1:], last["chi"])
+    cc, G, _ = pointwise(P, T[1:])        # the last evaluation: no inversion
     T_of = interpolant(T)
     T_max = polished_maximum(T_of, xi, T)[0]
     w = clenshaw_curtis(N)[1:]
-    flow = M**2 * float(np.sum(w * xi[1:] * d.rheology.G.val * np.sqrt(T[1:]) / d.phi))
-    return PeerResult({"T_base": float(T[-1]), "T_max": T_max, "chi_base": float(d.chi[-1]), "flow_rate": flow},
+    flow = M**2 * float(np.sum(w * xi[1:] * G * np.sqrt(T[1:]) / cc.phi))
+    return PeerResult({"T_base": float(T[-1]), "T_max": T_max, "chi_base": float(cc.chi[-1]), "flow_rate": flow},
                       iterations=iterations, size=N + 1)
 
 
