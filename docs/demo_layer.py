@@ -33,11 +33,11 @@ from pathlib import Path
 import numpy as np
 
 from fem_chute.fem.forms import assemble_with_scikit_fem, energy_residual, momentum_residual, point_coefficients
-from fem_chute.fem.mesh import initial_mesh, subdivide
+from fem_chute.fem.mesh import first_resolutions, initial_mesh, subdivide
 from fem_chute.fem.space import LayerSpace
 from fem_chute.io.export import ProfileData, export
 from fem_chute.scene import Scene
-from fem_chute.solvers.layer import element_indicator, refinement_pieces, scalars, solve
+from fem_chute.solvers.layer import ESTIMATE_STEP, element_indicator, refinement_pieces, scalars, solve
 from fem_chute.solvers.layer_setup import asymptotic_guess, equations_for, setup
 from fem_chute.solvers.newton import newton
 
@@ -56,10 +56,11 @@ print(f"bulk state: theta = {s.state.theta_deg:.4f} deg, chi_o = {s.state.chi_o:
 # ## The mesh and the space
 #
 # Elements graded geometrically from the free-surface density drop, the top and bottom
-# conduction layers and the base length phi_o/|beta|; hierarchical elements of degree 3 for
-# chi and T.
+# conduction layers and the base length phi_o/|beta|, at the resolution the a-priori error
+# model predicts for rtol (finer at the base); hierarchical elements of degree 3 for chi and T.
 
-mesh = initial_mesh(s.scales)
+resolution, base_resolution = first_resolutions(scene.rtol, scene.order)
+mesh = initial_mesh(s.scales, resolution=resolution, base_resolution=base_resolution)
 space = LayerSpace(mesh, scene.order)
 equations = equations_for(space, s)
 print(f"initial mesh: {space.n_elements} elements of degree {space.order}, {equations.n_unknowns} unknowns")
@@ -94,13 +95,15 @@ x = result.x
 
 # ## Adaptivity
 #
-# Each cycle solves again with degree p + 1 on the same mesh; the difference of the reported
-# scalars estimates the degree-p error, and each element is cut into as many pieces as its
+# Each cycle solves again with degree p + 1 on the same mesh, from the degree-p solution (carried
+# there exactly): the first Newton step leaves an error of the square of the estimate, so Newton
+# stops once its step is below ESTIMATE_STEP. The difference of the reported scalars estimates the
+# degree-p error, and where it is above rtol each element is cut into as many pieces as its
 # indicator max |dT|/T + |dchi|/chi predicts it needs (order p + 1).
 
 for cycle in range(10):
     richer = equations.with_space(LayerSpace(space.mesh, space.order + 1))
-    x_r = newton(richer, equations.transfer_to(x, richer.space)).x
+    x_r = newton(richer, equations.transfer_to(x, richer.space), xtol=ESTIMATE_STEP).x
     q, q_r = scalars(equations, x, scene.quantities), scalars(richer, x_r, scene.quantities)
     worst = max(abs(q_r[k] - q[k]) / abs(q[k]) for k in q)
     print(f"cycle {cycle}: {space.n_elements} elements, T_base = {q['T_base']:.10f}, largest relative "

@@ -6,10 +6,12 @@ per degree), the sparsity pattern of its Jacobians with the map from element ent
 compressed storage (``SparsePattern``), and a small memo of pointwise coefficients keyed by
 the state, which all equations objects on the space share (continuation creates a new one
 per parameter value). A residual or Jacobian is then a few numpy operations on (element,
-point) arrays. The scikit-fem basis (``basis``), whose construction costs about a
-millisecond, is built only when something asks for it (projections, scikit-fem forms); its
-DOF numbering - vertices first in point order, then each element's interior functions - is
-the one the space uses throughout.
+point) arrays. FE functions are evaluated at any points from their element polynomials
+(``fem.polynomials``) and carried between spaces by interpolation (``transfer``: exact where the
+spaces are nested). The scikit-fem basis (``basis``), whose construction costs about a
+millisecond, is built only when something asks for it (scikit-fem forms); its DOF numbering -
+vertices first in point order, then each element's interior functions - is the one the space
+uses throughout.
 """
 
 from __future__ import annotations

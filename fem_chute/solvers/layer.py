@@ -5,17 +5,20 @@
    energy bound: ``physics.existence``); the m-lengths the mesh must resolve.
 2. Start: a mesh graded from those scales (``fem.mesh.initial_mesh``: free-surface density
    drop, top and bottom conduction layers, base length; elements growing geometrically
-   through the bulk of a thick layer), or the scene's mesh file, and the first of the routes
-   of ``routes`` that converges: Newton from the corrected composite asymptotics (4.24)-(5.13),
-   or a continuation from a state Newton reaches. A continuation whose branch ends before the
-   scene's h or beta raises the NoSteadyFlow that end shows.
+   through the bulk of a thick layer) at the resolution the a-priori error model predicts for
+   rtol (``fem.mesh.first_resolutions``; usually one cycle then meets it), or the scene's mesh
+   file, and the first of the routes of ``routes`` that converges: Newton from the corrected
+   composite asymptotics (4.24)-(5.13), or a continuation from a state Newton reaches (near
+   h_stop that first). A continuation whose branch ends before the scene's h or beta raises
+   the NoSteadyFlow that end shows.
 3. Newton (``newton``) on every further space, from the last solution carried to it; where
    that fails, the routes again on the new space (``_resolve``).
-4. Estimate: each cycle solves with degree p and, on the same mesh, degree p + 1. Their
-   difference is, per reported scalar q, the estimate |q_(p+1) - q_p| of the degree-p error
-   (the p+1 error is smaller by a factor of order h); unlike a two-level Richardson estimate in
-   h it also follows the pointwise error of T_max, whose sign and size oscillate with the
-   position of the maximum inside its element.
+4. Estimate: each cycle solves with degree p and, on the same mesh, degree p + 1 (Newton from
+   the degree-p solution carried there exactly, stopped once its step is below ESTIMATE_STEP:
+   ``_richer_solution``). Their difference is, per reported scalar q, the estimate
+   |q_(p+1) - q_p| of the degree-p error (the p+1 error is smaller by a factor of order h);
+   unlike a two-level Richardson estimate in h it also follows the pointwise error of T_max,
+   whose sign and size oscillate with the position of the maximum inside its element.
 5. Adapt: per element, the indicator max |dT|/T + |dchi|/chi; each element is cut in as many
    pieces as its indicator predicts are needed (observed order p + 1, ``refinement_pieces``),
    until every requested scalar meets the tolerance.
