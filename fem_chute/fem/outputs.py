@@ -107,9 +107,13 @@ class Evaluator:
         s_low, s_high = 2.0 * (low - left) / size - 1.0, 2.0 * (high - left) / size - 1.0
         chi_target = float(self.p.material.pair.chi(phi_target))
         series = self.eq.density_level_series(self.x, chi_target, e)
-        width = 1e-9 * (s_high - s_low)
+        width = 1e-9 * (s_high - s_low)         # the samples bracket a root: allow for its rounding
         roots = polynomials.roots_in(series, s_low - width, s_high + width)
-        s = float(np.clip(roots[0], s_low, s_high)) if roots.size else 0.5 * (s_low + s_high)
+        if roots.size:
+            s = float(np.clip(roots[0], s_low, s_high))
+        else:                                    # a root at a sample, lost to rounding: the nearer end
+            ends = np.array([s_low, s_high])
+            s = float(ends[np.argmin(np.abs(np.polynomial.legendre.legval(ends, series)))])
         return left + 0.5 * (s + 1.0) * size
 
     @cached_property
