@@ -85,13 +85,29 @@ def evaluate(coefficients, nodes, points, derivative: bool = True) -> tuple[np.n
 
 
 def roots_in(c, low: float = -1.0, high: float = 1.0) -> np.ndarray:
-    """The real roots in [low, high] of the Legendre series c (in s), sorted."""
+    """The real roots in [low, high] of the Legendre series c (in s), sorted: in closed form up to
+    degree 2 (the derivative of a cubic element's polynomial), else by ``legroots``."""
     c = np.trim_zeros(np.asarray(c, dtype=float), "b")
     if c.size < 2:
         return np.empty(0)
-    r = legendre.legroots(c)
-    r = r.real[np.abs(r.imag) <= 1e-9 * np.maximum(1.0, np.abs(r.real))] if np.iscomplexobj(r) else r
+    if c.size <= 3:
+        c0, c1, c2 = np.append(c, [0.0] * (3 - c.size))    # P_0 = 1, P_1 = s, P_2 = (3 s^2 - 1)/2
+        r = _quadratic_roots(c0 - 0.5 * c2, c1, 1.5 * c2)
+    else:
+        r = legendre.legroots(c)
+        r = r.real[np.abs(r.imag) <= 1e-9 * np.maximum(1.0, np.abs(r.real))] if np.iscomplexobj(r) else r
     return np.sort(r[(r >= low) & (r <= high)])
+
+
+def _quadratic_roots(a0: float, a1: float, a2: float) -> np.ndarray:
+    """Real roots of a0 + a1 s + a2 s^2 (a1 or a2 nonzero), without cancellation."""
+    if a2 == 0.0:
+        return np.array([-a0 / a1])
+    disc = a1 * a1 - 4.0 * a2 * a0
+    if disc < 0.0:
+        return np.empty(0)
+    q = -0.5 * (a1 + np.copysign(np.sqrt(disc), a1))
+    return np.array([q / a2, a0 / q]) if q != 0.0 else np.array([0.0])
 
 
 def maximum(c) -> tuple[float, float]:

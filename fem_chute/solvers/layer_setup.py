@@ -64,6 +64,12 @@ class LayerSetup:
         the principal root (``physics.existence.stress_margin``)."""
         return stress_margin(self.scene.material, self.state)
 
+    @cached_property
+    def stress_limit(self) -> float | None:
+        """The densest chi above chi_o before the relative discriminant of the stress ratio (3.6) falls
+        below the stress margin (``physics.existence.stress_limit``; None where it never does)."""
+        return stress_limit(self.scene.material, self.state.tan_theta, self.state.chi_o, self.stress_margin)
+
     def context(self, space: LayerSpace) -> dict:
         """The parameters a failure on ``space`` reports."""
         return {"h": self.scene.h, **self.base.parameters(), "phi_o": self.state.phi_o,
@@ -101,8 +107,8 @@ def asymptotic_guess(equations, s: LayerSetup, mass: float) -> np.ndarray:
     """
     p = s.parameters
     material, tan_theta = s.scene.material, s.state.tan_theta
-    beta = s.base.robin_coefficient(bulk_base_state(material, s.state, mass))
-    chi_lim = stress_limit(material, tan_theta, s.state.chi_o, s.stress_margin)
+    beta = s.base.robin_coefficient(s.bulk_base if mass == s.mass else bulk_base_state(material, s.state, mass))
+    chi_lim = s.stress_limit
     try:
         F_lim = None if chi_lim is None else float(rheology(material, tan_theta, chi=np.array([chi_lim])).F.val[0])
     except StressRatioUnattainable:     # a margin so small that the discriminant rounds to zero there
