@@ -89,8 +89,12 @@ class CondensedLayerEquations(LayerForm):
 
     def fields_at(self, points, x):
         """(chi, T) at arbitrary levels xi."""
+        return self.fields_from(lambda dofs: self.space.values_at(dofs, points)[0], x, points)
+
+    def fields_from(self, values, x, points):
+        """(chi, T) at levels xi = ``points`` where values(dofs) evaluates an FE function (a table)."""
         points = np.asarray(points, dtype=float)
-        T = self.space.values_at(x, points)[0]
+        T = values(x)
         chi = np.full(points.shape, self.parameters.material.pair.chi_0)
         inside = points > 0
         if np.any(inside):

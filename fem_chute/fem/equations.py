@@ -173,8 +173,12 @@ class LayerEquations(LayerForm):
 
     def fields_at(self, points, x):
         """(chi, T) at arbitrary levels xi."""
+        return self.fields_from(lambda dofs: self.space.values_at(dofs, points)[0], x, points)
+
+    def fields_from(self, values, x, points):
+        """(chi, T) at levels xi = ``points`` where values(dofs) evaluates an FE function (a table)."""
         chi, T = self.split(x)
-        return self.space.values_at(chi, points)[0], self.space.values_at(T, points)[0]
+        return values(chi), values(T)
 
     def density_level_series(self, x, chi_target: float, element: int) -> np.ndarray:
         """Legendre series in the reference coordinate of ``element`` (``fem.polynomials``) whose

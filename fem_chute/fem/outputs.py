@@ -127,14 +127,22 @@ class Evaluator:
         r = self.eq.rheology(chi)
         phi, G, K = r.phi.val, r.G.val, r.K.val
         M = self.p.mass
-        # the pieces between samples, and from the free surface to the first (the surface velocity)
-        heights, rates = self._integrals(np.append(xi[:-1], 0.0), np.append(xi[1:], xi[0]))
-        y = M * np.append(np.cumsum(heights[-2::-1])[::-1], 0.0)
-        u = self.slip_velocity + M * np.append(np.cumsum(rates[-2::-1])[::-1], 0.0)
+        # the pieces between samples, the first from the free surface to the first sample (the surface velocity)
+        heights, rates = self._pieces(sampler.gauss(_GAUSS_X.size))
+        y = M * np.append(np.cumsum(heights[:0:-1])[::-1], 0.0)
+        u = self.slip_velocity + M * np.append(np.cumsum(rates[:0:-1])[::-1], 0.0)
         pressure = self.p.c * M * xi
         return dict(xi=xi, m=M * xi, y=y, phi=phi, chi=chi, T=T, strain_rate=G * np.sqrt(T), velocity=u,
                     pressure=pressure, shear_stress=self.p.tan_theta * pressure, heat_flux=K * np.sqrt(T) * phi * dT,
-                    surface_velocity=float(u[0] + M * rates[-1]))
+                    surface_velocity=float(u[0] + M * rates[0]))
+
+    def _pieces(self, table):
+        """int dxi/phi and int G T^(1/2)/phi dxi over each interval of a Gauss table (``Sampler.gauss``)."""
+        chi, T = self.eq.fields_from(table.values, self.x, table.points)
+        r = self.eq.rheology(chi)
+        inverse = table.weights / r.phi.val
+        shape = (-1, _GAUSS_X.size)
+        return inverse.reshape(shape).sum(axis=1), (inverse * r.G.val * np.sqrt(T)).reshape(shape).sum(axis=1)
 
     def fields(self) -> dict[str, np.ndarray]:
         """The profile fields of ``results.PROFILE_FIELDS`` but the scaled ones, and ``xi``, at the

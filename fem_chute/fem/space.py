@@ -215,6 +215,30 @@ class Sampler:
         local = np.asarray(dofs)[self.space.element_dofs].T @ self._d_ds.T
         return self._flatten(local * (2.0 / self.space.element_sizes)[:, None])
 
+    def gauss(self, n: int) -> "PointTable":
+        """The points and weights of an n-point Gauss rule on each interval between consecutive sample
+        points (element by element, from the free surface down), as a table (built once)."""
+        tables = self.__dict__.setdefault("_gauss", {})
+        if n not in tables:
+            g, w = np.polynomial.legendre.leggauss(n)
+            X = ((np.arange(self.k)[:, None] + 0.5 * (g[None, :] + 1.0)) / self.k).ravel()
+            sizes = self.space.element_sizes[:, None]
+            tables[n] = PointTable(self.space, X, (sizes * (0.5 * np.tile(w, self.k) / self.k)[None, :]).ravel())
+        return tables[n]
+
+
+class PointTable:
+    """Fixed reference points X of every element and the local basis there: ``points`` (element by
+    element), ``weights`` (given), and ``values(dofs)`` of an FE function at them in one product."""
+
+    def __init__(self, space: LayerSpace, X, weights):
+        self.space, self.weights = space, weights
+        self.points = (space.nodes[:-1, None] + space.element_sizes[:, None] * X[None, :]).ravel()
+        self._values = polynomials.basis_at(space.order, 2.0 * X - 1.0)[0]
+
+    def values(self, dofs) -> np.ndarray:
+        return (np.asarray(dofs)[self.space.element_dofs].T @ self._values.T).ravel()
+
 
 @lru_cache(maxsize=None)
 def degree_change(source: int, target: int) -> np.ndarray:
