@@ -2,6 +2,8 @@
 and --help load neither the solver (scikit-fem, numba), the figures (matplotlib) nor scipy.optimize
 where they need no root, and a one-scene solve runs on the reference path (no numba)."""
 
+import ast
+import os
 import subprocess
 import sys
 
@@ -20,19 +22,22 @@ print(code, sorted(m for m in {modules!r} if m in sys.modules))
 
 
 def imported(argv, modules):
-    env = {k: v for k, v in __import__("os").environ.items() if k != "FEM_CHUTE_BACKEND"}
+    env = {k: v for k, v in os.environ.items() if k != "FEM_CHUTE_BACKEND"}
     out = subprocess.run([sys.executable, "-c", SCRIPT.format(argv=argv, modules=modules)], check=True,
                          capture_output=True, text=True, env=env).stdout.split(maxsplit=1)
-    return int(out[0]), eval(out[1])
+    return int(out[0]), ast.literal_eval(out[1])
 
 
 HEAVY = ("numba", "matplotlib", "skfem", "fem_chute.solvers.layer", "meshio")
 
 
-@pytest.mark.parametrize("argv", [["bulk", "--json"], ["hstop", "--json", "--method", "closed-form"], ["--help"],
-                                  ["solve", "--help"]])
-def test_commands_that_solve_nothing_import_no_solver_and_no_figures(argv):
-    code, heavy = imported(argv, HEAVY + ("scipy.optimize",) * (argv[0] != "hstop"))
+@pytest.mark.parametrize("argv, unused", [
+    (["bulk", "--json"], HEAVY + ("scipy.optimize",)),
+    (["hstop", "--json", "--method", "closed-form"], HEAVY),     # its Bessel root needs scipy.optimize
+    (["--help"], HEAVY + ("scipy.optimize",)),
+    (["solve", "--help"], HEAVY + ("scipy.optimize",))])
+def test_commands_that_solve_nothing_import_no_solver_and_no_figures(argv, unused):
+    code, heavy = imported(argv, unused)
     assert code == 0 and heavy == []
 
 

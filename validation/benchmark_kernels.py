@@ -170,7 +170,8 @@ def first_call_cost(repeats: int) -> dict:
             imports, first = np.median(np.array(runs), axis=0)
             out[label] = {"import_s": float(imports), "first_solve_s": float(first)}
         fem_chute = str(Path(sys.executable).with_name("fem-chute"))
-        for label, env in (("fem-chute solve --json (compiled, warm cache)", {**base, "FEM_CHUTE_BACKEND": "compiled"}),
+        compiled = {**base, "FEM_CHUTE_BACKEND": "compiled"}     # one-shot commands default to the reference
+        for label, env in (("fem-chute solve --json (compiled, warm cache)", compiled),
                            ("fem-chute solve --json (FEM_CHUTE_BACKEND=reference)",
                             {**base, "FEM_CHUTE_BACKEND": "reference"})):
             out[label] = {"wall_s": float(np.median([_run([fem_chute, "solve", "--json"], env)

@@ -146,7 +146,8 @@ class Evaluator:
 
     def fields(self) -> dict[str, np.ndarray]:
         """The profile fields of ``results.PROFILE_FIELDS`` but the scaled ones, and ``xi``, at the
-        vertices and ``p`` interior sample points per element, from the free surface (excluded) down."""
+        vertices and p - 1 equally spaced interior points of each element, from the free surface
+        (excluded) down."""
         return {k: v for k, v in self._profile.items() if k != "surface_velocity"}
 
     def heights_above_base(self, levels) -> np.ndarray:

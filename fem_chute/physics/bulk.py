@@ -84,8 +84,8 @@ def _bulk_root(material: Material, tan_theta: float, grid) -> float | None:
     crossings = [i for i in np.nonzero(np.sign(f[:-1]) * np.sign(f[1:]) <= 0)[0] if finite[i] and finite[i + 1]]
     if not crossings:
         return None
-    from scipy.optimize import brentq       # here: scipy.optimize costs 0.2 s to import, and fem-chute bulk
-    # at a given phi_o needs no root
+    from scipy.optimize import brentq       # imported where a root is searched: 0.2 s that a bulk state at
+                                            # a given phi_o (fem-chute bulk) does not need
 
     g = lambda phi: float(value(tan_inclination(material, phi))) - tan_theta
     roots = [brentq(g, grid[i], grid[i + 1], xtol=1e-300, rtol=8.9e-16, maxiter=200) for i in crossings]
