@@ -32,7 +32,7 @@ from ..physics.base import BaseState
 from ..physics.dual import Dual
 from .backend import default_backend, is_compiled
 from .equations import LayerForm, LayerParameters
-from .forms import (CondensedCoefficients, base_term, condensed_point_coefficients, energy_coefficient_change,
+from .forms import (CondensedCoefficients, condensed_point_coefficients, energy_coefficient_change,
                     energy_jacobian_T, energy_mass_derivative, energy_residual)
 from . import polynomials
 from .space import LayerSpace
@@ -50,6 +50,8 @@ class CondensedLayerEquations(LayerForm):
     parameters: LayerParameters
     backend: str = field(default_factory=default_backend)
     _residual_memo: tuple = field(default=(None, None), init=False, repr=False, compare=False)
+    #: the derivative direction of M in the base state (``LayerForm._base_term``)
+    _MASS = _M
 
     def __post_init__(self):
         self.n_unknowns = self.space.N
@@ -132,9 +134,6 @@ class CondensedLayerEquations(LayerForm):
         return BaseState(T=Dual(s.T_base, _T), chi=Dual(b.chi, b.chi_T * _T + b.chi_P * P_M),
                          phi=Dual(b.phi, b.phi_T * _T + b.phi_P * P_M), K=Dual(b.K, b.K_T * _T + b.K_P * P_M),
                          shear_stress=Dual(p.base_shear_stress, p.tan_theta * P_M), material=p.material)
-
-    def _base_term(self, s: "CondensedState") -> Dual:
-        return base_term(self.parameters.base, self._base_state(s), Dual(self.parameters.mass, _M))
 
     # -- Newton interface ------------------------------------------------------------------------
     def admissible(self, x) -> bool:

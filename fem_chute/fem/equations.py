@@ -74,7 +74,19 @@ class LayerForm:
     """What the mixed and condensed equations share: the amplitudes that parameterise a branch in
     continuation and the distance of a state from the end of the principal root of (3.6).
     Subclasses have ``space``, ``parameters``, ``n_unknowns``, ``T_slice`` (where the T DOFs are
-    in x), ``quadrature_fields(x)``, ``_state(x)`` and ``_compiled`` (``fem.backend``)."""
+    in x), ``quadrature_fields(x)``, ``_state(x)``, ``_base_state(state)``, ``_MASS`` and ``_compiled``
+    (``fem.backend``)."""
+
+    def _base_term(self, s) -> Dual:
+        """q/M of the base condition at the state s (``forms.base_term``), with the derivatives of
+        ``_base_state`` and d/dM (``_MASS``: the direction of M), kept for the last state asked: a
+        Newton step needs it for the residual at a trial point and again for the Jacobian there."""
+        kept = self.__dict__.get("_kept_base_term")
+        if kept is not None and kept[0] is s:
+            return kept[1]
+        term = base_term(self.parameters.base, self._base_state(s), Dual(self.parameters.mass, self._MASS))
+        self.__dict__["_kept_base_term"] = (s, term)
+        return term
 
     def rheology(self, chi):
         """The rheology (``constitutive.Rheology``) at densities chi of any shape, evaluated by these
@@ -139,6 +151,8 @@ class LayerEquations(LayerForm):
     sources: dict = field(default_factory=dict)
     backend: str = field(default_factory=default_backend)
     _residual_memo: tuple = field(default=(None, None), init=False, repr=False, compare=False)
+    #: the derivative direction of M in the base state (``LayerForm._base_term``)
+    _MASS = _M
 
     def __post_init__(self):
         N = self.space.N
@@ -288,9 +302,6 @@ class LayerEquations(LayerForm):
         return BaseState(T=Dual(s.T_base, _T), chi=Dual(s.chi_base, _CHI), phi=Dual(b.phi, b.phi_chi * _CHI),
                          K=Dual(b.K, b.K_chi * _CHI), shear_stress=Dual(p.base_shear_stress, p.tan_theta * p.c * _M),
                          material=p.material)
-
-    def _base_term(self, s: "QuadratureState") -> Dual:
-        return base_term(self.parameters.base, self._base_state(s), Dual(self.parameters.mass, _M))
 
     def residual(self, x) -> np.ndarray:
         key = x.tobytes()
