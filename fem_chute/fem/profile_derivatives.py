@@ -24,7 +24,7 @@ import numpy as np
 from ..errors import InvalidInputError
 from .condensed import CondensedLayerEquations
 from .output_derivatives import PointLinearisation, slip_derivative, velocity_integrand
-from .outputs import Evaluator
+from .outputs import Evaluator, interval_gauss
 
 #: the profile fields that can be measured, by their ``results.PROFILE_FIELDS`` names
 MEASURABLE = ("T", "phi", "velocity")
@@ -47,7 +47,7 @@ class HeightProfile:
                                     f"of this layer), got [{np.min(y):.6g}, {np.max(y):.6g}]")
         xi = np.interp(y, sampled["y"][::-1], sampled["xi"][::-1])
         for _ in range(4):                                 # Newton on y(xi) = y_i
-            heights = self._heights(evaluator, xi)
+            heights = evaluator.heights_above_base(xi)
             phi = PointLinearisation(equations, x, xi, ()).rheology.phi.val
             xi = np.clip(xi + (heights - y) * phi / M, 1e-300, 1.0)
         self.xi = xi
@@ -58,7 +58,7 @@ class HeightProfile:
 
         # Gauss points of the intervals between the sorted levels and nodes, and which lie above each level
         breaks = np.unique(np.concatenate([xi, space.nodes]))
-        points, weights = evaluator._integrand_points(breaks[:-1], breaks[1:])
+        points, weights = interval_gauss(breaks[:-1], breaks[1:])
         gauss = PointLinearisation(equations, x, points.ravel(), names)
         w = weights.ravel()
         above = (points.ravel()[None, :] >= xi[:, None]) * w[None, :]          # int_xi^1 as a weight matrix
@@ -96,10 +96,3 @@ class HeightProfile:
             n: slip.partial[n] + M * above @ f_partial[n] - M * f_here * move * dy_partial[n]
             + (integral if n == "mass" else 0.0) for n in names}
 
-    @staticmethod
-    def _heights(evaluator, xi):
-        """y at the levels xi (exact quadrature between the levels and the mesh nodes)."""
-        nodes = evaluator.space.nodes
-        levels = np.unique(np.concatenate([xi, nodes]))
-        cumulative = evaluator.p.mass * evaluator.cumulative_from_base(levels, lambda c, t, ph, g: 1.0 / ph)
-        return cumulative[np.searchsorted(levels, xi)]

@@ -27,13 +27,16 @@ import os
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-import meshio
 import numpy as np
 
 from ..errors import InvalidInputError
 from ..results import PROFILE_FIELDS, SCALARS, LayerSolution, Profiles, units
 from .jsonio import dumps, write_json
+
+if TYPE_CHECKING:
+    import meshio
 
 #: {field: 'unit (meaning)'} of every profile field
 PROFILE_UNITS = units(PROFILE_FIELDS)
@@ -83,6 +86,8 @@ def field_data(data: ProfileData) -> dict[str, np.ndarray]:
 def to_meshio(data: ProfileData) -> meshio.Mesh:
     """The profile as a meshio mesh: points (0, y, 0), line cells, every field as point data and
     :func:`field_data`."""
+    import meshio      # here: 40 ms that the commands writing no mesh file do not pay
+
     y = np.asarray(data.profiles.y, dtype=float)
     points = np.column_stack([np.zeros_like(y), y, np.zeros_like(y)])
     segments = np.column_stack([np.arange(y.size - 1), np.arange(1, y.size)])
@@ -93,6 +98,8 @@ def to_meshio(data: ProfileData) -> meshio.Mesh:
 def write_vtu(data: ProfileData, path: str | os.PathLike) -> Path:
     """VTK unstructured grid (binary, compressed) with the field data of :func:`field_data`;
     readable by ParaView and meshio."""
+    import meshio
+
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     mesh = to_meshio(data)
@@ -116,7 +123,7 @@ def write_xdmf(data: ProfileData, path: str | os.PathLike) -> Path:
     digits (exact for float64). meshio's XDMF writer needs h5py installed even so."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    meshio.write(path, to_meshio(data), file_format="xdmf", data_format="XML")
+    to_meshio(data).write(path, file_format="xdmf", data_format="XML")
     return path
 
 
