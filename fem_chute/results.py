@@ -170,6 +170,10 @@ derivative with error estimates; None unless ``solve(..., sensitivities=True)``)
 """
 
 
+#: how h_stop may be found (``solvers.hstop``; ``HStopResult.method`` says which way it was)
+HSTOP_METHODS = ("auto", "closed-form", "continuation")
+
+
 @dataclass(frozen=True)
 class HStopResult:
     """The minimum flowing thickness h_stop and how it was found (lengths in d; ``solvers.hstop``).

@@ -49,10 +49,11 @@ from tqdm import tqdm
 
 from .errors import ConvergenceError, InvalidInputError, NoSteadyFlow
 from .physics.pair import pair_label
-from .solvers.hstop import METHODS, complete_hstop, simplified_model_hstop
-from .results import LayerSolution
+from .results import HSTOP_METHODS, LayerSolution  # noqa: F401 - HSTOP_METHODS: the CLI takes it from here
 from .scene import Scene, bulk_for
-from .solvers.layer import solve
+
+# the solvers (scikit-fem, numba) and the closed forms (scipy.optimize, scipy.special) are imported
+# where a point is computed: the CLI imports this module for its constants and grids
 
 SCENE_PARAMETERS = ("phi_o", "theta_deg", "e_n", "e_t", "h", "beta")
 KINDS = {
@@ -133,9 +134,6 @@ def flatten_solution(solution: LayerSolution) -> dict:
     return out
 
 
-HSTOP_METHODS = METHODS
-
-
 def hstop_record(scene: Scene, method: str = "auto") -> dict:
     """h_stop of the complete model for the scene's material, bulk state and base, as a flat record
     (what ``fem-chute hstop`` prints; the scene's h is not used).
@@ -153,6 +151,8 @@ def hstop_record(scene: Scene, method: str = "auto") -> dict:
     common = {"theta_deg": state.theta_deg, "phi_o": state.phi_o, "beta": scene.beta, "e_n": scene.e_n,
               "e_t": scene.e_t, "particle_model": scene.material.model.name, "pair": pair_label(scene.material.pair),
               "boundary_layer_exists": bool(state.boundary_layer_exists), "R_c": state.R_c}
+    from .solvers.hstop import complete_hstop
+
     summary = complete_hstop(scene.material, phi_o=state.phi_o, beta=scene.base_condition, method=method).summary()
     summary.pop("material", None)
     return {**summary, **common}
@@ -187,6 +187,8 @@ def hstop_curve(base: Scene, name: str, values: Iterable[float], n: int = 60) ->
 def simplified_hstop_record(A_d2: float, beta: float, method: str = "auto") -> dict:
     """h_stop (in d) of the simplified equation (6.4) for A d^2 and beta d, as a flat record
     (:func:`fem_chute.solvers.hstop.simplified_model_hstop`)."""
+    from .solvers.hstop import simplified_model_hstop
+
     return {**simplified_model_hstop(A_d2, beta, method=method).summary(), "A_d2": float(A_d2), "beta": float(beta)}
 
 
@@ -214,6 +216,8 @@ def evaluate_point(kind: str, base: dict, point: dict, max_seconds: float | None
         else:
             scene = Scene.from_dict(base).with_changes(**point)
             if kind == "solve":
+                from .solvers.layer import solve
+
                 solution = solve(scene, max_seconds=max_seconds)
                 values = {"status": "flowing", **flatten_solution(solution)}
             else:

@@ -14,7 +14,8 @@ from fem_chute.physics.hstop import J01, dense_limit_hstop, simplified_hstop, st
 from fem_chute.physics.material import Material
 from fem_chute.scene import Scene
 from fem_chute.solvers import hstop as hstop_module
-from fem_chute.solvers.hstop import complete_hstop, extrapolate_to_zero, simplified_model_hstop
+from fem_chute.solvers.hstop import complete_hstop, simplified_model_hstop
+from fem_chute.solvers.stop_branch import extrapolate_to_zero
 from fem_chute.solvers.layer import solve
 
 A_GRID = [1e-3, 1e-2, 0.1, 1.0, 10.0]

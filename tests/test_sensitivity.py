@@ -26,6 +26,7 @@ import pytest
 
 from fem_chute.errors import InvalidInputError
 from fem_chute.fem.mesh import initial_mesh
+from fem_chute.fem.outputs import Evaluator
 from fem_chute.fem.space import LayerSpace
 from fem_chute.physics.material import Material
 from fem_chute.scene import Scene
@@ -89,7 +90,7 @@ def check_against_differences(scene: Scene):
 def _values_on(space, scene, guess=None):
     s = setup(scene)
     eq, x, *_ = solve_on(space, s, guess=guess)
-    return s, eq, x, package(s, eq, x, {}, _Work(), [], {})
+    return s, eq, x, package(s, Evaluator(eq, x), {}, _Work(), [], {})
 
 
 def check_on_fixed_space(scene: Scene):

@@ -59,7 +59,8 @@ from fem_chute.io.plots import new_figure  # noqa: E402
 from fem_chute.physics.hstop import dense_limit_hstop  # noqa: E402
 from fem_chute.scene import bulk_for  # noqa: E402
 from fem_chute.solvers import layer, simplified, tiers  # noqa: E402
-from fem_chute.solvers.hstop import complete_hstop, linear_limit_length  # noqa: E402
+from fem_chute.solvers.hstop import complete_hstop  # noqa: E402
+from fem_chute.solvers.stop_branch import linear_limit_length  # noqa: E402
 
 from .benchmark_scenes import SCENES, BenchmarkScene  # noqa: E402
 from .peers import PeerResult, bvp, chebyshev, polished_maximum  # noqa: E402

@@ -12,15 +12,17 @@ import numpy as np
 
 from ..errors import StressRatioUnattainable
 from ..physics.base import BaseCondition, BaseState, as_base
-from ..physics.constitutive import stress_ratio_discriminant
+from ..physics.constitutive import rheology, stress_ratio_discriminant
 from ..physics.dual import Dual
 from ..physics.material import Material
 from ..physics.parameters import LOCAL_PARAMETERS
+from ..physics.normal_stress import PointDensity, density_for_normal_stress
 from .backend import default_backend, is_compiled
 from .forms import (PointCoefficients, base_term, energy_coefficient_change, energy_jacobian_T,
                     energy_mass_derivative, energy_residual, momentum_jacobian_T, momentum_jacobian_chi,
                     momentum_residual, point_coefficients)
 from .parameter_forms import local_parameter_derivative
+from . import polynomials
 from .space import LayerSpace
 
 #: derivative directions of the mixed form's base state: d/dchi_b, d/dT_b, d/dM
@@ -74,7 +76,39 @@ class LayerForm:
     """What the mixed and condensed equations share: the amplitudes that parameterise a branch in
     continuation and the distance of a state from the end of the principal root of (3.6).
     Subclasses have ``space``, ``parameters``, ``n_unknowns``, ``T_slice`` (where the T DOFs are
-    in x), ``quadrature_fields(x)`` and ``_state(x)``."""
+    in x), ``quadrature_fields(x)``, ``_state(x)``, ``_base_state(state)``, ``_MASS`` and ``_compiled``
+    (``fem.backend``)."""
+
+    def _base_term(self, s) -> Dual:
+        """q/M of the base condition at the state s (``forms.base_term``), with the derivatives of
+        ``_base_state`` and d/dM (``_MASS``: the direction of M), kept for the last state asked: a
+        Newton step needs it for the residual at a trial point and again for the Jacobian there."""
+        kept = self.__dict__.get("_kept_base_term")
+        if kept is not None and kept[0] is s:
+            return kept[1]
+        term = base_term(self.parameters.base, self._base_state(s), Dual(self.parameters.mass, self._MASS))
+        self.__dict__["_kept_base_term"] = (s, term)
+        return term
+
+    def rheology(self, chi):
+        """The rheology (``constitutive.Rheology``) at densities chi of any shape, evaluated by these
+        equations' backend (the compiled one imports numba)."""
+        p = self.parameters
+        if self._compiled:
+            from ..physics import compiled
+
+            return compiled.rheology(p.material, p.tan_theta, chi=chi)
+        return rheology(p.material, p.tan_theta, chi=chi)
+
+    def invert_density(self, F_target, guess=None) -> PointDensity:
+        """The density at which F(chi) = F_target at each point (``physics.normal_stress``; ``guess``:
+        chi near the answer), by these equations' backend."""
+        p = self.parameters
+        if self._compiled:
+            from ..physics import compiled
+
+            return compiled.density_for_normal_stress(p.material, p.tan_theta, F_target, guess)
+        return density_for_normal_stress(p.material, p.tan_theta, F_target, guess)
 
     def amplitude_functional(self, kind: str) -> np.ndarray:
         """A linear functional ell with ell . x = the base temperature ('base_temperature')
@@ -119,6 +153,8 @@ class LayerEquations(LayerForm):
     sources: dict = field(default_factory=dict)
     backend: str = field(default_factory=default_backend)
     _residual_memo: tuple = field(default=(None, None), init=False, repr=False, compare=False)
+    #: the derivative direction of M in the base state (``LayerForm._base_term``)
+    _MASS = _M
 
     def __post_init__(self):
         N = self.space.N
@@ -153,9 +189,19 @@ class LayerEquations(LayerForm):
 
     def fields_at(self, points, x):
         """(chi, T) at arbitrary levels xi."""
-        E = self.space.evaluation_matrix(points)
+        return self.fields_from(lambda dofs: self.space.values_at(dofs, points)[0], x, points)
+
+    def fields_from(self, values, x, points):
+        """(chi, T) at levels xi = ``points`` where values(dofs) evaluates an FE function (a table)."""
         chi, T = self.split(x)
-        return E @ chi, E @ T
+        return values(chi), values(T)
+
+    def density_level_series(self, x, chi_target: float, element: int) -> np.ndarray:
+        """Legendre series in the reference coordinate of ``element`` (``fem.polynomials``) whose
+        roots are where chi = chi_target there: chi - chi_target."""
+        series = polynomials.element_polynomials(self.space, self.split(x)[0])[element]
+        series[0] -= chi_target
+        return series
 
     def quadrature_fields(self, x):
         """(chi, T) at the quadrature points, arrays of shape (elements, points)."""
@@ -258,9 +304,6 @@ class LayerEquations(LayerForm):
         return BaseState(T=Dual(s.T_base, _T), chi=Dual(s.chi_base, _CHI), phi=Dual(b.phi, b.phi_chi * _CHI),
                          K=Dual(b.K, b.K_chi * _CHI), shear_stress=Dual(p.base_shear_stress, p.tan_theta * p.c * _M),
                          material=p.material)
-
-    def _base_term(self, s: "QuadratureState") -> Dual:
-        return base_term(self.parameters.base, self._base_state(s), Dual(self.parameters.mass, _M))
 
     def residual(self, x) -> np.ndarray:
         key = x.tobytes()

@@ -32,7 +32,7 @@ from ..physics.constitutive import rheology
 from ..physics.dual import Dual, derivative, value
 from ..physics.parameters import LOCAL_PARAMETERS, rheology_along
 from .condensed import CondensedLayerEquations
-from .outputs import Evaluator
+from .outputs import GAUSS_POINTS
 
 #: the scalars linearised here (mean velocity and Froude number follow from them and M, h, theta)
 LAYER_OUTPUTS = ("T_base", "T_top", "T_max", "chi_base", "phi_base", "slip_velocity", "flow_rate",
@@ -160,11 +160,11 @@ def output_derivatives(equations, x, parameters, xi_max: float) -> dict[str, Out
         {name: M * slip.partial[name] + M**2 * float(w @ partial[name])
          + ((u_slip + 2.0 * M * integral) if name == "mass" else 0.0) for name in parameters})
 
-    # u_surface = u_slip + M sum f w on the Gauss points of ``Evaluator.cumulative_from_base``
-    points, weights = Evaluator(equations, x)._integrand_points(space.nodes[:-1], space.nodes[1:])
-    at = PointLinearisation(equations, x, points.ravel(), parameters)
+    # u_surface = u_slip + M sum f w on the Gauss table of the profile's sample intervals (``Evaluator.surface_velocity``)
+    table = space.sampler().gauss(GAUSS_POINTS)
+    at = PointLinearisation(equations, x, table.points, parameters)
     f, rows, partial = velocity_integrand(equations, at, parameters)
-    w = weights.ravel()
+    w = table.weights
     out["surface_velocity"] = OutputDerivative(
         slip.gradient + M * (rows.T @ w),
         {name: slip.partial[name] + M * float(w @ partial[name]) + (float(w @ f) if name == "mass" else 0.0)

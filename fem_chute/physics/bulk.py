@@ -31,7 +31,6 @@ from dataclasses import asdict, dataclass
 from functools import lru_cache
 
 import numpy as np
-from scipy.optimize import brentq
 
 from ..errors import InvalidInputError, NoBulkState, StressRatioUnattainable, check_range
 from .constitutive import rheology, stress_ratio_root
@@ -100,6 +99,9 @@ def _bulk_root(material: Material, tan_theta: float, grid) -> float | None:
         f = np.asarray(value(tan_inclination(material, points)), dtype=float) - tan_theta
     finite = np.isfinite(f)
     crossings = [i for i in np.nonzero(np.sign(f[:-1]) * np.sign(f[1:]) <= 0)[0] if finite[i] and finite[i + 1]]
+    from scipy.optimize import brentq       # imported where a root is searched: 0.2 s that a bulk state at
+                                            # a given phi_o (fem-chute bulk) does not need
+
     g = lambda phi: float(value(tan_inclination(material, phi))) - tan_theta
     roots = [points[i] if f[i] == 0 else points[i + 1] if f[i + 1] == 0 else
              brentq(g, points[i], points[i + 1], xtol=1e-300, rtol=8.9e-16, maxiter=200) for i in crossings]
@@ -120,6 +122,8 @@ def _extremum_cells(material: Material, grid) -> list[tuple[float, float]]:
 
 def _extremum(material: Material, a: float, b: float) -> float:
     """The density of the extremum of theta(phi) in [a, b], where d tan/d phi changes sign."""
+    from scipy.optimize import brentq
+
     return brentq(lambda phi: float(tan_inclination(material, phi).der), a, b, xtol=1e-300, rtol=8.9e-16,
                   maxiter=200)
 
@@ -412,4 +416,6 @@ def critical_restitution(model, a_t: float, phi_o: float, pair="torquato") -> fl
     if change.size == 0:
         return None
     i = change[-1]
+    from scipy.optimize import brentq
+
     return brentq(R_c, grid[i], grid[i + 1], xtol=1e-12)

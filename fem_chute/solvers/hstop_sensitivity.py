@@ -48,7 +48,7 @@ from . import banded
 from .layer_setup import asymptotic_guess, setup
 from .newton import newton
 from .bordered import bordered, branch_point
-from .hstop import march_to_stop
+from .stop_branch import march_to_stop
 from .sensitivity import Sensitivities, scene_directions, scene_parameters
 
 #: how many units of rounding of the value the closed-form derivative is taken to carry
@@ -115,7 +115,7 @@ def continuation_stop_rates(material: Material, state: BulkState, base, *, order
     names = ("e_n", "e_t", "tan_theta", *base.parameter_names)
     try:
         h_start = 2.0 * dense_limit_hstop(material, state, base).h_stop
-    except InvalidInputError:         # no closed form: from a thick layer, as solvers.hstop._end_of_branch
+    except InvalidInputError:         # no closed form: from a thick layer, as solvers.stop_branch.end_of_branch
         h_start = max(100.0, 40.0 * state.delta / state.alpha)
     equations, ell, family, start = stop_branch(material, state, base, h_start, order)
     M0, _, points = march_to_stop(family, "mass", ell, start, power=1.0, parameter_floor=1e-3 * start.p,

@@ -170,9 +170,7 @@ def _factorised(J):
 
 def temperature_maximum_level(equations, x) -> float:
     """xi of T_max, found as ``solvers.layer`` finds the value."""
-    sampler = equations.space.sampler(max(equations.space.order, 2))
-    evaluator = Evaluator(equations, x)
-    return evaluator.maximum_temperature(sampler.points, sampler.values(equations.temperature_dofs(x)))[1]
+    return Evaluator(equations, x).maximum_temperature[1]
 
 
 def layer_sensitivities(equations, x, method: str = "auto") -> tuple[dict, str]:
@@ -260,7 +258,7 @@ def with_sensitivities(solution, s, equations, x, richer, x_richer, method: str 
     :class:`Sensitivities`, estimated against the degree-(p+1) re-solve ``richer`` at x_richer."""
     values = {"M": solution.M, "h": solution.h, "theta": s.state.theta, "flow_rate": solution.flow_rate}
     d_p, used = scene_sensitivities(s.scene, s.state, equations, x, values, method)
-    values["flow_rate"] = Evaluator(richer, x_richer).flow_rate()
+    values["flow_rate"] = Evaluator(richer, x_richer).flow_rate
     d_r, _ = scene_sensitivities(s.scene, s.state, richer, x_richer, values, used)
     how = (f"{used} method on the converged degree-{equations.space.order} system (one banded LU); error estimate "
            f"|d_p - d_(p+1)| from the degree-{richer.space.order} re-solve on the same mesh")
