@@ -112,3 +112,18 @@ def test_a_subcritical_stop_below_its_bifurcation_goes_to_the_complete_model():
     scene = Scene(model="rough", e_n=0.6935365, e_t=0.8936840, phi_o=0.5467576, beta=1.288901, h=500.0)
     result = tiers.solve(scene, 0.3, ["flow_rate"])
     assert result.tier == "complete" and "subcritical" in result.decisions[0].reason
+
+
+FUZZ_59 = Scene(model="rough", e_n=0.8717519706467403, e_t=0.6147067850141527, pair="torquato",
+                phi_o=0.6225951969898309, h=1336.7464309676823, beta=0.16736492924591473)
+
+
+def test_the_complete_tier_floors_an_estimate_that_cancels():
+    """fuzz_tiers (seed 8, dense scene 59): the complete tier's T_max was 1.6e-7 off with an estimate of
+    1.2e-8 (three times solve()'s p-hierarchical 4.1e-9, whose p+1 change nearly cancels there); each
+    quantity's estimate is now floored at the largest relative estimate of the four scalars."""
+    reference = layer.solve(FUZZ_59.with_changes(rtol=1e-9))
+    result = tiers.solve(FUZZ_59, 1e-2, ["T_max", "flow_rate"])
+    assert result.tier == "complete"
+    for q in ("T_max", "flow_rate"):
+        assert abs(result.values[q] - getattr(reference, q)) <= result.error_estimate[q]

@@ -10,7 +10,10 @@ M = phi_o h, c = 6 cos(theta)/pi, F_o the bulk normal-stress function):
 * ``simplified``: the simplified equation (6.4) (``solvers.simplified``), its discretisation
   error held below a tenth of its model error;
 * ``complete``: the complete model (``solvers.layer.solve``) at rtol = tolerance/3 (at most
-  0.1; its p-hierarchical estimate tracks the true error within a factor 3).
+  0.1) for all four scalars; its estimate is 3 times the p-hierarchical one, each floored at the
+  largest relative one of the four: the p+1 change of one scalar can nearly vanish by
+  cancellation while the field's error does not (fuzz_tiers dense scene 59: T_max 1.6e-7 off
+  with a p-hierarchical estimate of 4.1e-9, T_base's 3.2e-6).
 
 Error estimates (relative, per quantity; a result reports them absolute, ``error_estimate``,
 and relative, ``relative_error_estimate``). The asymptotic theory orders the model errors:
@@ -324,9 +327,10 @@ def solve(scene: Scene, tolerance: float | None = None, quantities=None) -> Tier
             return finish(tier, values, estimate, reason, solution)
         decisions.append(TierDecision(tier, estimate, False, f"estimated error {worst:.2g} > tolerance"))
     rtol = min(tolerance / COMPLETE_SAFETY, 0.1)
-    sol = layer.solve(scene.with_changes(rtol=rtol, quantities=quantities))
+    sol = layer.solve(scene.with_changes(rtol=rtol, quantities=QUANTITIES))
     values = {q: getattr(sol, q) for q in quantities}
-    estimate = {q: COMPLETE_SAFETY * sol.error_estimate.values[q] / abs(values[q]) for q in quantities}
+    relative = {q: sol.error_estimate.values[q] / abs(getattr(sol, q)) for q in QUANTITIES}
+    estimate = {q: COMPLETE_SAFETY * max(relative[q], max(relative.values())) for q in quantities}
     reason = (f"complete model at rtol = {rtol:.2g} ({sol.n_elements} elements of degree "
               f"{sol.order}); bound {max(estimate.values()):.2g} = {COMPLETE_SAFETY:g} x the p-hierarchical estimate")
     decisions.append(TierDecision("complete", estimate, True, reason))
