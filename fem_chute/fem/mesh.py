@@ -77,6 +77,8 @@ def _march(size, M: float) -> np.ndarray:
     return nodes * (M / nodes[-1])
 
 
+#: how far outside [0, 1] a node in xi = m/M may lie by rounding (``union_mesh``)
+ROUNDING = 1e-12
 #: above this many elements the default grading's bulk size cap gives way to geometric growth
 MAX_INITIAL_ELEMENTS = 1000
 #: boundary-layer e-folding lengths resolved at the layer's element size before the bulk grows
@@ -120,9 +122,16 @@ def initial_mesh(scales: LayerScales, mesh_file: str | Path | None = None) -> Me
 
 def union_mesh(*node_sets, merge: float = 0.2) -> MeshLine:
     """A mesh of [0, 1] on the union of node sets (in xi), merging nodes closer than
-    ``merge`` times the smaller of their neighbouring gaps (no slivers)."""
-    nodes = np.unique(np.concatenate([np.asarray(n, dtype=float) for n in node_sets]))
-    nodes = nodes[(nodes >= 0.0) & (nodes <= 1.0)]
+    ``merge`` times the smaller of their neighbouring gaps (no slivers).
+
+    The mesh spans exactly [0, 1] whatever the sets' end points: nodes in xi are computed as
+    m/M, so a set's last node can lie an ulp either side of 1 (a set that ended at
+    1 + 2e-16 used to be cut off at its previous node, dropping the base element, so that the
+    equations solved were those of a shorter layer)."""
+    nodes = np.concatenate([np.asarray(n, dtype=float) for n in node_sets])
+    if not np.all(np.isfinite(nodes)) or nodes.min() < -ROUNDING or nodes.max() > 1.0 + ROUNDING:
+        raise ValueError(f"union_mesh: nodes must lie in [0, 1] (xi), got [{nodes.min()!r}, {nodes.max()!r}]")
+    nodes = np.unique(np.concatenate([[0.0, 1.0], np.clip(nodes, 0.0, 1.0)]))
     keep = [nodes[0]]
     for k in range(1, nodes.size - 1):
         gap_left = nodes[k] - keep[-1]
