@@ -56,6 +56,27 @@ def test_thin_adiabatic_layer_ends_at_the_stress_ratio_limit():
     assert solve(Scene(**{**THIN_ADIABATIC_AT_STRESS_LIMIT, "h": 1.25 * d["h_end"]}), max_seconds=60).verification["passed"]
 
 
+THIN_ADIABATIC_AT_THE_DOUBLE_ROOT = dict(model="rough", pair="torquato", e_n=0.703125, e_t=0.0, phi_o=0.3046875,
+                                         h=1.0, beta=0.0)          # the fast fuzz test under load (issue 17)
+
+
+def test_a_layer_whose_branch_ends_far_above_it_is_classified_from_a_thicker_start():
+    """The bulk sits next to the double root of (3.6) (relative discriminant 8.8e-6 at chi_o): only
+    densities just above chi_o produce heat, and the adiabatic branch ends at the stress-ratio limit
+    at h ~ 216 d. The thick-layer starts were tried at 5.1 d and 82 d only, both on no branch, and
+    the scene ended in ConvergenceError; the third rung (256 times the first, 1317 d) flows and the
+    continuation down in h finds the end, which the fuzz's independent check confirms."""
+    from validation import fuzz
+
+    scene = Scene(**THIN_ADIABATIC_AT_THE_DOUBLE_ROOT)
+    with pytest.raises(StressRatioUnattainable) as info:
+        solve(scene, max_seconds=60)
+    d = info.value.details
+    assert d["kind"] == "h" and 200.0 < d["h_end"] < 230.0
+    ok, why = fuzz.justify(scene, info.value)
+    assert ok, why
+
+
 def test_fold_in_h_found_from_a_thick_start_on_a_union_mesh():
     """The thick-layer start used to fail on the target's mesh (its layers 700 times thinner in xi)."""
     with pytest.raises(BelowHStop) as info:

@@ -44,6 +44,8 @@ from .newton import newton
 
 #: mesh refinements tried where Newton stalls (``_refined_where_stalled``)
 STALL_REFINEMENTS = 2
+#: thick-layer starts (``_thick_start``): multiples of the first thickness tried, and the thickest h (d)
+THICK_RUNGS, THICKEST = (1, 16, 256), 1e6
 FOLD, ZERO_AMPLITUDE, STRESS_LIMIT = "fold", "zero amplitude", "end of the principal root of (3.6)"
 
 
@@ -225,13 +227,16 @@ def _thick_start(equations, s: LayerSetup, options, beta: float | None = None):
     """A solved thick layer on the scene's base, or with its homotopy parameter at ``beta`` (the
     adiabatic value for an adiabatic start): (thick mass, the scene's equations on the union of
     the thick and target meshes, solution). Tried at M + 40 layer thicknesses (at least 4 M), then
-    16 times thicker: a thin adiabatic layer's branch can end (at the stress-ratio limit) above
-    the first."""
+    16 and 256 times thicker (``THICK_RUNGS``, up to h = ``THICKEST`` d): a thin adiabatic
+    layer's branch can end (at the stress-ratio limit) far above the first - where the bulk sits
+    next to the double root of (3.6), only a density window just above chi_o produces heat, and
+    the layer must be thick enough for it to make up what the free surface dissipates."""
     M = s.mass
     first = max(4.0 * M, M + 40.0 * (s.scales.top_layer + s.scales.bottom_layer))
     at_beta = s if beta is None or beta == s.homotopy_value else s.at(beta)
     failures = []
-    for thick in (first, 16.0 * first):
+    rungs = [first * k for k in THICK_RUNGS if k == 1 or first * k <= THICKEST * s.state.phi_o]
+    for thick in rungs:
         thick_nodes = initial_nodes(replace(s.scales, mass=thick)) / thick
         target = equations_for(LayerSpace(union_mesh(thick_nodes, equations.space.nodes), equations.space.order), s)
         at_thick = target.with_parameters(mass=thick, base=at_beta.base)
