@@ -146,8 +146,14 @@ def _summary(self) -> dict:
     out["newton_iterations"] = int(sum(self.newton_iterations))
     out["verification"] = self.verification
     out["warnings"] = warnings_summary(self.warnings)
+    out["route"] = self.route
+    out["branch"] = self.branch
     return out
 
+
+#: ``LayerSolution.branch`` of the state on the branch connected to the adiabatic base, and of
+#: another steady state of the same scene past a fold of that curve
+ADIABATIC_BRANCH, PAST_FOLD = "adiabatic", "past_fold"
 
 LayerSolution = make_dataclass(
     "LayerSolution",
@@ -155,7 +161,9 @@ LayerSolution = make_dataclass(
      ("error_estimate", ErrorEstimate), ("n_elements", int), ("order", int), ("formulation", str),
      ("newton_iterations", list), ("residual_history", list), ("refinement_history", list),
      ("verification", dict), ("mesh_nodes", np.ndarray, field(repr=False)), ("tier", str, field(default="complete")),
-     ("warnings", tuple, field(default=()))],
+     ("warnings", tuple, field(default=())), ("route", str, field(default="")),
+     ("branch", str, field(default=ADIABATIC_BRANCH)),
+     ("dofs", np.ndarray, field(default=None, repr=False, compare=False))],
     frozen=True, namespace={"status": property(_status), "summary": _summary, "__module__": __name__})
 LayerSolution.__doc__ = f"""A converged, verified flowing state of the complete model (``solvers.layer.solve``).
 
@@ -166,9 +174,37 @@ Scalars (``SCALARS``):
 and ``beta`` (the scene's), ``profiles`` (:class:`Profiles`), ``error_estimate`` (of the
 requested scalars), ``n_elements``, ``order``, ``formulation``, the Newton iterations and
 residual histories of every solve, the adaptive cycles (``refinement_history``), the checks
-passed (``verification``), the final mesh's nodes in m (``mesh_nodes``) and ``warnings``
-(:class:`ResultWarning`: where the result leaves the range in which the theory holds).
+passed (``verification``), the final mesh's nodes in m (``mesh_nodes``), ``warnings``
+(:class:`ResultWarning`: where the result leaves the range in which the theory holds, or that
+the scene has another steady state), ``route`` (how the first solution was found: the name of a
+route of ``solvers.routes``, and why a given start was not followed if it was not), ``branch``
+('adiabatic': the state on the branch connected to the adiabatic base, which ``solve`` returns;
+'past_fold': another steady state of the scene, from ``solve_all_branches``) and ``dofs`` (the
+unknowns on ``mesh_nodes``, with which ``solve(..., start=solution)`` restarts exactly).
 """
+
+
+@dataclass(frozen=True)
+class SteadyStates:
+    """Every steady state of a scene found by continuation through the folds of its curve in the
+    base condition's homotopy parameter (``solvers.layer.solve_all_branches``).
+
+    ``states``: verified :class:`LayerSolution` s, the one on the branch from the adiabatic base
+    first (``branch`` 'adiabatic', what ``solve`` returns), then the others in the order met along
+    the curve ('past_fold'); ``stability``: per state, its linear stability (the leading
+    eigenvalues, ``solvers.stability``) or None where that is not available; ``folds``: (beta d,
+    T_base) of the folds passed, from the branch points either side of each.
+    """
+
+    scene: Scene
+    states: tuple
+    stability: tuple
+    folds: tuple = ()
+
+    def summary(self) -> dict:
+        return {"states": [{**state.summary(), "stability": None if stab is None else stab.summary()}
+                           for state, stab in zip(self.states, self.stability)],
+                "folds": [{"beta": beta, "T_base": T_b} for beta, T_b in self.folds]}
 
 
 @dataclass(frozen=True)

@@ -162,16 +162,6 @@ def test_continuation_from_a_nearby_solved_scene():
         assert getattr(from_near, q) == pytest.approx(getattr(direct, q), rel=3e-6)
 
 
-def test_a_nearby_solution_must_share_material_and_inclination():
-    near = solve(DEFAULT)
-    with pytest.raises(InvalidInputError, match="another material"):
-        solve(DEFAULT.with_changes(e_n=0.8), start=near)
-    with pytest.raises(InvalidInputError, match="theta"):
-        solve(DEFAULT.with_changes(phi_o=0.59), start=near)
-    with pytest.raises(InvalidInputError, match="start must be a LayerSolution"):
-        solve(DEFAULT, start={"h": 100})
-
-
 def test_verification_refuses_a_perturbed_iterate():
     s = setup(DEFAULT)
     eq, x, *_ = solve_on(LayerSpace(initial_mesh(s.scales, s.scene.mesh), 3), s)

@@ -7,11 +7,13 @@ never turn a flowing scene into a failure.
 import numpy as np
 import pytest
 
+from fem_chute.errors import InvalidInputError
 from fem_chute.fem.mesh import union_mesh
 from fem_chute.scene import Scene
 from fem_chute.solvers.layer import solve
 
 QUANTITIES = ("T_base", "T_max", "chi_base", "flow_rate")
+DEFAULT = Scene(e_n=0.7, phi_o=0.6, h=100.0, beta=1.0)
 
 # issue 13 item 6: stepping beta d from 0 with start= failed verification (mass balance 0.244,
 # 1.0e-4, 1.9e-3) where the cold solves flow (T_base 0.0713853, 123.68, 23.233; the issue quotes the
@@ -57,3 +59,19 @@ def test_start_from_the_adiabatic_neighbour_gives_the_cold_solve(kwargs, T_base)
     warm = solve(scene, start=solve(scene.with_changes(beta=0.0), max_seconds=60), max_seconds=60)
     assert warm.verification["passed"]
     agree_within_estimates(warm, cold)
+
+
+def test_a_start_of_another_material_or_inclination_is_newtons_guess():
+    """Newton from a neighbour takes any parameter step (a sweep over phi_o or e_n reuses it too);
+    continuation from it needs the same material and inclination, so it is not tried there."""
+    near = solve(DEFAULT)
+    for changes in (dict(e_n=0.705), dict(phi_o=0.598), dict(e_t=0.99)):
+        target = DEFAULT.with_changes(**changes)
+        warm, cold = solve(target, start=near), solve(target)
+        assert warm.route == "Newton from the given nearby solution"
+        agree_within_estimates(warm, cold)
+
+
+def test_a_start_must_be_a_solution():
+    with pytest.raises(InvalidInputError, match="start must be a LayerSolution"):
+        solve(DEFAULT, start={"h": 100})

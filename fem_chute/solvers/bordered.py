@@ -175,6 +175,23 @@ def locate_fold(family, name: str, ell, a: BranchPoint, b: BranchPoint, *, rtol:
     return found[tau] if tau in found else found[min(found, key=lambda t: abs(t - tau))]
 
 
+def _at_parameter(family, name: str, ell, a: BranchPoint, b: BranchPoint, p_target: float, options) -> np.ndarray:
+    """The solution at p_target between branch points a and b on one side of a fold (p monotone in
+    tau between them): the amplitude at which p = p_target, by a bracketed root in tau."""
+    found = {a.tau: a, b.tau: b}
+
+    def offset(tau):
+        near = found[min(found, key=lambda t: abs(t - tau))]
+        point = branch_point(family, name, ell, tau, near.x + near.dx_dtau * (tau - near.tau),
+                             near.p + near.dp_dtau * (tau - near.tau), **options)
+        found[tau] = point
+        return point.p - p_target
+
+    tau = brentq(offset, a.tau, b.tau, rtol=1e-12, xtol=1e-300)
+    point = found[tau] if tau in found else found[min(found, key=lambda t: abs(t - tau))]
+    return newton(family(p_target), point.x, **options).x
+
+
 class FoldReached(Exception):
     """Internal signal: the branch folds before the target parameter (point = the fold)."""
 
@@ -211,15 +228,15 @@ def reach(family, name: str, ell, x_start, p_start: float, p_target: float, *, s
     from .continuation import natural_continuation
 
     options = dict(newton_options or {})
+    ell = np.asarray(ell, dtype=float)
     try:
         return natural_continuation(family, x_start, p_start, p_target, terminal=terminal,
-                                    newton_options=options).x
+                                    newton_options=options, amplitude=ell).x
     except ConvergenceError as stall:
         x_end = stall.last_iterate
         p_end = stall.parameters["parameter"]
         if terminal is not None and terminal(x_end):
             raise
-    ell = np.asarray(ell, dtype=float)
     start = branch_point(family, name, ell, float(ell @ x_end), x_end, p_end, **options)
     towards = np.sign(p_target - start.p)
     grow = np.sign(start.dp_dtau) * towards > 0
@@ -229,15 +246,18 @@ def reach(family, name: str, ell, x_start, p_start: float, p_target: float, *, s
         return (point.p - p_target) * towards >= 0 or np.sign(point.dp_dtau) != np.sign(start.dp_dtau)
 
     points = follow_amplitude(family, name, ell, start, tau_end, stop=passed_or_folded, **options)
-    last = points[-1]
+    last, previous = points[-1], points[-2]
+    if np.sign(last.dp_dtau) != np.sign(start.dp_dtau):
+        fold = locate_fold(family, name, ell, previous, last, **options)
+        if (fold.p - p_target) * towards < 0:
+            raise FoldReached(fold, last)
+        # the last step went round a fold beyond the target: the target lies between the previous
+        # point and the fold on this side of it (and again past the fold, on the other branch)
+        return _at_parameter(family, name, ell, previous, fold, p_target, options)
     if (last.p - p_target) * towards >= 0:
-        previous = points[-2]
         weight = (p_target - previous.p) / (last.p - previous.p)
         guess = previous.x + weight * (last.x - previous.x)
         return newton(family(p_target), guess if family(p_target).admissible(guess) else last.x, **options).x
-    if np.sign(last.dp_dtau) != np.sign(start.dp_dtau):
-        fold = locate_fold(family, name, ell, points[-2], last, **options)
-        raise FoldReached(fold, last)
     if not grow and last.tau <= tau_end * (1.0 + 1e-9) and last.tau > 0:
         p_zero = last.p - last.dp_dtau * last.tau
         if (p_target - p_zero) * towards > 0:

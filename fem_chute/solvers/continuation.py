@@ -6,6 +6,15 @@ a solution x0 at p0, the driver steps towards p_target: predict by the secant
 through the last two solutions, correct by Newton, grow the step after an easy
 correction and halve it after a failure. The caller's arrays are never
 modified; ``callback(p, x, newton_result)`` is called after every accepted step.
+
+With an ``amplitude`` functional ell (the branch's amplitude, e.g. the base temperature), a
+correction that moves ell . x more than ``JUMP`` times as far as the secant predictor moved it
+has converged to another branch rather than corrected the prediction: the step is refused and
+halved. Near a fold, where a second branch comes close, Newton from an overshooting or
+inadmissible prediction otherwise lands on it (observed: an energising layer's continuation in
+beta d stepped from T_base 5.86 (predicted 8.9) to the hot state at 44.9 in one 10-iteration
+correction, past the cold state at 31.9; the unknowns' scaled norms did not tell, the hot and
+cold states differing mostly near the base).
 """
 
 from __future__ import annotations
@@ -16,6 +25,9 @@ import numpy as np
 
 from ..errors import ConvergenceError
 from .newton import NewtonResult, newton
+
+#: a correction that moves the amplitude more than this many times the predictor's step is a jump
+JUMP = 2.0
 
 
 @dataclass
@@ -35,8 +47,12 @@ class ContinuationPath:
 
 def natural_continuation(family, x0, p0: float, p_target: float, *, initial_step: float | None = None,
                          min_step: float | None = None, max_steps: int = 200, growth: float = 1.6,
-                         callback=None, terminal=None, newton_options: dict | None = None) -> ContinuationPath:
+                         callback=None, terminal=None, newton_options: dict | None = None,
+                         amplitude=None) -> ContinuationPath:
     """Follow the solution branch from (p0, x0) to p_target; raise ConvergenceError if it cannot.
+
+    ``amplitude``: a vector ell whose product with the unknowns measures the branch; corrections
+    that move it more than JUMP predictor steps are refused (module docstring).
 
     ``terminal(x)`` returning True for the last accepted solution, once failed
     steps have shrunk below 1e-3 of the span, stops there (the branch is known
@@ -59,7 +75,7 @@ def natural_continuation(family, x0, p0: float, p_target: float, *, initial_step
         # and a march past the target would go on away from it
         p_next = p_target if abs(p_target - p_prev) <= step else p_prev + direction * step
         equations = family(p_next)
-        guess = path.x
+        guess, predicted = path.x, None
         if len(path.solutions) > 1:
             secant = (path.solutions[-1] - path.solutions[-2]) / (path.parameters[-1] - path.parameters[-2])
             predicted = path.x + secant * (p_next - p_prev)
@@ -67,6 +83,9 @@ def natural_continuation(family, x0, p0: float, p_target: float, *, initial_step
                 guess = predicted
         try:
             result: NewtonResult = newton(equations, guess, **options)
+            if (amplitude is not None and predicted is not None and abs(amplitude @ (result.x - predicted))
+                    > JUMP * abs(amplitude @ (predicted - path.x))):
+                raise ConvergenceError("the correction left the branch")
         except ConvergenceError:
             step *= 0.5
             near_end = terminal is not None and step < 1e-3 * abs(span) and terminal(path.x)
@@ -88,3 +107,4 @@ def natural_continuation(family, x0, p0: float, p_target: float, *, initial_step
     raise ConvergenceError(f"continuation did not reach {p_target:.10g} in {max_steps} steps",
                            parameters={"parameter": path.parameter, "target": p_target},
                            last_iterate=path.x.copy())
+

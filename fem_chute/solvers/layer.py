@@ -32,6 +32,7 @@ every route, continuation and adaptive cycle, through ``newton.time_limit``) and
 from __future__ import annotations
 
 import time
+from dataclasses import replace
 
 import numpy as np
 
@@ -40,12 +41,12 @@ from ..fem.equations import LayerEquations
 from ..fem.mesh import initial_mesh, subdivide
 from ..fem.outputs import Evaluator, base_upwards
 from ..fem.space import LayerSpace
-from ..physics.bulk import BulkState
-from ..results import SCALARS, ErrorEstimate, LayerSolution
+from ..results import PAST_FOLD, SCALARS, ErrorEstimate, LayerSolution, ResultWarning, SteadyStates
 from ..scene import Scene
 from .layer_setup import LayerSetup, setup
 from .newton import time_limit
-from .routes import solve_on
+from .branches import OtherState, has_branches, other_states
+from .routes import Found, solve_on
 from .verification import verify, verify_outputs
 
 MAX_CYCLES = 14
@@ -62,19 +63,43 @@ def solve(scene: Scene, *, max_seconds: float | None = None, progress=None,
     (every route, continuation and adaptive cycle included), SolveTimeout.
     ``progress(cycle, n_elements, worst)`` is called after each adaptive cycle.
     ``start``: a solution of a nearby scene (same material and inclination, other h
-    and/or beta) to continue from first; without it the result does not depend on
-    any earlier call.
+    and/or beta) to continue from first (Newton from its own unknowns on its own mesh, else
+    continuation from it); where that fails the cold routes follow, and ``route`` says so.
+    Without it the result does not depend on any earlier call.
+
+    On an energising base the result is the state on the branch connected to the adiabatic
+    base, whichever route finds it; where the scene has another steady state (past the fold of
+    that branch) a ``multiple_steady_states`` warning gives its T_base (``solve_all_branches``
+    solves every state).
     """
     if not isinstance(scene, Scene):
         raise InvalidInputError(f"solve() needs a Scene, got {type(scene).__name__} {scene!r}")
     if max_seconds is not None:
         max_seconds = check_range("max_seconds", max_seconds, 0.0, np.inf, unit="s")
+    return _guarded(scene, max_seconds, lambda: _solve(scene, progress, start))
+
+
+def solve_all_branches(scene: Scene, *, max_seconds: float | None = None, progress=None) -> SteadyStates:
+    """Every steady state of ``scene`` found by continuation through the folds of its curve in the
+    base condition's homotopy parameter (Robin: beta d), each solved like ``solve`` (adaptive,
+    estimated, verified) and with its linear stability where available: a :class:`SteadyStates`,
+    the state ``solve`` returns first. A scene with one steady state (a dissipative or adiabatic
+    base, or no fold) gives one. Raises as ``solve`` does."""
+    if not isinstance(scene, Scene):
+        raise InvalidInputError(f"solve_all_branches() needs a Scene, got {type(scene).__name__} {scene!r}")
+    if max_seconds is not None:
+        max_seconds = check_range("max_seconds", max_seconds, 0.0, np.inf, unit="s")
+    return _guarded(scene, max_seconds, lambda: _solve(scene, progress, all_branches=True))
+
+
+def _guarded(scene: Scene, max_seconds: float | None, compute):
+    """compute() within the wall-time bound, its failures turned into the documented exceptions."""
     started = time.perf_counter()
     try:
         # every returned number is checked finite by the verification: rounding-level overflows
         # in trial states (chi -> infinity at phi_c, say) are not worth a warning
         with time_limit(max_seconds), np.errstate(divide="ignore", over="ignore", invalid="ignore"):
-            return _solve(scene, progress, start)
+            return compute()
     except _CallbackError as wrapped:
         raise wrapped.original from None
     except SolveTimeout as exc:
@@ -112,17 +137,46 @@ class _CallbackError(Exception):
         self.original = original
 
 
-def _solve(scene: Scene, progress, start=None) -> LayerSolution:
+def _solve(scene: Scene, progress, start=None, *, all_branches: bool = False):
     s = setup(scene)                                                             # 1. set up
     if start is not None:
-        check_start(start, scene, s.state)
-    order, names = scene.order, scene.quantities
-    work = _Work()
-    eq, x = work.add(solve_on(LayerSpace(initial_mesh(s.scales, scene.mesh), order), s, start=start))   # 2. start
+        check_start(start, scene)
+    work, found = _Work(), Found()
+    eq, x = work.add(solve_on(LayerSpace(initial_mesh(s.scales, scene.mesh), scene.order), s, start=start,
+                              found=found))                                     # 2. start
+    eq, x, solution = _adapt(s, eq, x, work, progress)
+    solution = replace(solution, route=found.route)
+    if not has_branches(s):
+        return SteadyStates(scene, (solution,), (_stability(solution),)) if all_branches else solution
+    # the other steady states on the curve through this one (energising base)
+    others = other_states(eq, x, s, {"parameters": s.context(eq.space)}, first_only=not all_branches)
+    if not all_branches:
+        return replace(solution, warnings=solution.warnings + tuple(_second_state_warning(s, eq, solution, others,
+                                                                                          found)))
+    states = [solution]
+    for other in others:
+        _, _, state = _adapt(s, eq, other.x, _Work(), progress, reroute=False)
+        states.append(replace(state, route="through the fold from the state on the branch from the adiabatic base",
+                              branch=PAST_FOLD))
+    if len(states) > 1:
+        listed = ", ".join(f"{state.T_base:.6g}" for state in states)
+        states = [replace(state, warnings=state.warnings + (ResultWarning(
+            "multiple_steady_states", f"the scene has {len(states)} steady states, T_base = {listed} g d; this one "
+                                      f"is on the branch {state.branch!r}"),)) for state in states]
+    return SteadyStates(scene, tuple(states), tuple(_stability(state) for state in states),
+                        others[-1].folds if others else ())
+
+
+def _adapt(s: LayerSetup, eq, x, work: "_Work", progress, *, reroute: bool = True):
+    """Stages 3-7 from a first solution (eq, x): (final equations, x, verified LayerSolution).
+    ``reroute``: where Newton fails on a new space, try the routes there (a state past a fold is
+    followed by Newton only: the routes would find the adiabatic branch's)."""
+    scene, order, names = s.scene, s.scene.order, s.scene.quantities
+    resolve = _resolve if reroute else (lambda space, s_, guess: solve_on(space, s_, guess=guess))
     cycles = []
     for cycle in range(MAX_CYCLES):
         richer = LayerSpace(eq.space.mesh, order + 1)
-        eq_r, x_r = work.add(_resolve(richer, s, eq.transfer_to(x, richer)))     # 3. Newton
+        eq_r, x_r = work.add(resolve(richer, s, eq.transfer_to(x, richer)))      # 3. Newton
         q, q_r = scalars(eq, x, names), scalars(eq_r, x_r, names)                # 4. estimate
         estimate = {k: abs(q_r[k] - q[k]) for k in names}
         worst = max(estimate[k] / max(abs(q[k]), 1e-300) for k in names)
@@ -134,15 +188,46 @@ def _solve(scene: Scene, progress, start=None) -> LayerSolution:
             except Exception as exc:  # noqa: BLE001 - the caller's own exception, passed on as it is
                 raise _CallbackError(exc) from exc
         if worst <= scene.rtol:
-            return package(s, eq, x, estimate, work, cycles, verify(eq, x))      # 6. verify, 7. package
+            return eq, x, package(s, eq, x, estimate, work, cycles, verify(eq, x))   # 6. verify, 7. package
         eta = element_indicator(eq, x, eq_r, x_r)                                # 5. adapt
         refined = LayerSpace(subdivide(eq.space.mesh, refinement_pieces(eta, worst / scene.rtol, order)), order)
-        eq, x = work.add(_resolve(refined, s, eq_r.transfer_to(x_r, refined)))   # 3. Newton
+        eq, x = work.add(resolve(refined, s, eq_r.transfer_to(x_r, refined)))   # 3. Newton
     raise ConvergenceError(
         f"adaptive refinement did not reach rtol = {scene.rtol:g} in {MAX_CYCLES} cycles "
         f"(last estimate {cycles[-1]['max_relative_estimate']:.3g} with {cycles[-1]['n_elements']} elements)",
         residual_history=work.histories[-1], parameters={"h": scene.h, "beta": scene.beta, "phi_o": s.state.phi_o},
         last_iterate=x)
+
+
+def _second_state_warning(s: LayerSetup, eq, solution: LayerSolution, others, found: Found):
+    """The ``multiple_steady_states`` warning: the first other state on the curve through the
+    solution's (its T_base with the estimate of degree p + 1 on the same mesh), else one that a
+    route converged to (on its own mesh), else none."""
+    if others:
+        other = others[0]
+        richer = LayerSpace(eq.space.mesh, eq.space.order + 1)
+        try:
+            eq_r, x_r, *_ = solve_on(richer, s, guess=eq.transfer_to(other.x, richer))
+            error = abs(eq_r.base_values(x_r)[1] - other.T_base)
+        except ConvergenceError:
+            error = None
+        yield other.warning(s, solution.T_base, error)
+    elif found.others:
+        eq_o, x_o = found.others[0]
+        yield OtherState(x_o, eq_o.base_values(x_o)[1], ()).warning(s, solution.T_base)
+
+
+def _stability(solution: LayerSolution):
+    """The linear stability of a steady state, or None where it is not available.
+
+    STABILITY CALL SITE (issue 16 items 0-1): ``solvers.stability.linear_stability`` comes with the
+    'dynamics' branch; until it is merged this returns None.
+    """
+    try:
+        from .stability import linear_stability
+    except ImportError:
+        return None
+    return linear_stability(solution)
 
 
 class _Work:
@@ -173,23 +258,15 @@ def _resolve(space: LayerSpace, s: LayerSetup, guess):
         return eq, x, its, hist
 
 
-def check_start(start, scene: Scene, state: BulkState) -> None:
-    """A nearby solution must be a LayerSolution of the same material, inclination and base condition
-    (continuation from it varies h and the base's homotopy parameter only)."""
+def check_start(start, scene: Scene) -> None:
+    """A nearby solution must be a LayerSolution on the same kind of base condition. Newton from it
+    takes any other parameters; continuation from it varies h and the base's homotopy parameter
+    only (``routes.continues_from``)."""
     if not isinstance(start, LayerSolution):
         raise InvalidInputError(f"start must be a LayerSolution (a solved nearby scene), got {type(start).__name__}")
-    base, start_base = scene.base_condition, start.scene.base_condition
-    homotopy = base.homotopy.name if base.homotopy else None
-    if type(start_base) is not type(base) or any(
-            v != getattr(start_base, k) for k, v in base.parameters().items() if k != homotopy):
-        raise InvalidInputError(f"start is a solution on another base ({start_base.describe()}); continuation from "
-                                f"it varies only h{f' and {homotopy}' if homotopy else ''} of {base.describe()}")
-    if start.scene.material != scene.material:
-        raise InvalidInputError(f"start is a solution for another material ({start.scene.material.describe()}); "
-                                f"continuation from it varies only h and the base of {scene.material.describe()}")
-    if not abs(start.theta_deg - state.theta_deg) <= 1e-9 * state.theta_deg:
-        raise InvalidInputError(f"start is at theta = {start.theta_deg:.10g} deg, this scene at "
-                                f"{state.theta_deg:.10g} deg: continuation from it varies only h and the base")
+    if type(start.scene.base_condition) is not type(scene.base_condition):
+        raise InvalidInputError(f"start is a solution on another kind of base ({start.scene.base_condition.describe()});"
+                                f" this scene has {scene.base_condition.describe()}")
 
 
 def scalars(equations: LayerEquations, x, names) -> dict[str, float]:
@@ -270,7 +347,7 @@ def package(s: LayerSetup, equations, x, estimate, work: _Work, cycles, verifica
                                                f"{space.order + 1} on the same mesh (p = {space.order})"),
         n_elements=space.n_elements, order=space.order, formulation=scene.formulation,
         newton_iterations=list(work.iterations), residual_history=[list(h_) for h_ in work.histories],
-        refinement_history=cycles, verification=verification, mesh_nodes=space.nodes * s.mass)
+        refinement_history=cycles, verification=verification, mesh_nodes=space.nodes * s.mass, dofs=np.array(x))
     estimates = {f"error_estimate[{k}]": v for k, v in estimate.items()}
     verification.update(verify_outputs({**scalars, **estimates}, profiles.as_dict(), phi_c=scene.material.pair.phi_c,
                                        mass=s.mass, x=x))

@@ -2,7 +2,10 @@
 
 Each route starts from a state Newton is known to reach and carries it to the scene:
 
-1. continuation in h, then beta, from a given solved nearby scene (``start=``);
+1. from a given solved nearby scene (``start=``): (a) Newton from its own unknowns on its own
+   final mesh - one small step away, this converges in a few iterations on a mesh already adapted
+   to the scene, so the adaptive loop usually ends after one cycle; (b) where that fails,
+   continuation in h, then beta, from it on the union of its mesh and the scene's first one;
 2. Newton from the corrected composite asymptotics (``layer_setup.asymptotic_guess``);
 3. the same on a mesh refined where that Newton stalled;
 4. continuation in h from a thick layer, on the union of its mesh and the target's (not on an
@@ -24,21 +27,30 @@ end of the principal root of the stress ratio (3.6)). An end at the scene's own 
 decides the scene (``no_flow_in_h``, ``no_flow_in_beta``: BelowHStop, BeyondFold,
 StressRatioUnattainable); an end on another path only ends the route (:class:`RouteEnded`),
 and the next one is tried. ``solve_on`` runs the routes and reports every failure.
+
+On an energising base (``branches.has_branches``) a layer can have a second steady state past
+the fold of the branch from the adiabatic base. Routes 5-7 continue from adiabatic states and
+reach the scene on that branch; the solution of a route from a guess (1, 2, 3), and route 5's as
+a guard, is returned only where its slope dT_base/dbeta says it lies before the first fold
+(``branches.on_adiabatic_side``), otherwise it is recorded (``Found.others``) and the remaining
+guesses are skipped.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from typing import Callable
 
 import numpy as np
 
 from ..errors import (BelowHStop, BeyondFold, BranchEndsBeforeTarget, ConvergenceError, FemChuteError, NoSteadyFlow,
                       StressRatioUnattainable)
-from ..fem.mesh import initial_nodes, subdivide, union_mesh
+from ..fem.mesh import initial_nodes, layer_mesh, subdivide, union_mesh
 from ..fem.space import LayerSpace
 from ..physics.base import ADIABATIC, DISSIPATIVE, ENERGISING
+from ..results import ADIABATIC_BRANCH
 from .bordered import FoldReached, ZeroAmplitudeReached, reach
+from .branches import has_branches, on_adiabatic_side
 from .layer_setup import LayerSetup, asymptotic_guess, equations_for
 from .newton import newton
 
@@ -152,30 +164,71 @@ def no_flow_in_beta(end: BranchEnd, target, s: LayerSetup, beta_from: float, ori
 @dataclass
 class Attempt:
     """What the routes of one ``solve_on`` share: the scene's equations on the space asked for,
-    its setup, Newton's options, the nearby solution given (or None) and the iterate where
-    Newton from the asymptotics stalled (once it has)."""
+    its setup, Newton's options, the nearby solution given (or None), the iterate where Newton
+    from the asymptotics stalled (once it has), and whether a route from a guess has landed past
+    the fold of the branch from the adiabatic base (``branches``): the other guesses are then skipped."""
 
     equations: object
     setup: LayerSetup
     options: dict
     start: object = None
     stalled: np.ndarray | None = None
+    past_fold: bool = False
 
 
-def _from_solution(a: Attempt):
-    xi_start = np.sort(a.start.mesh_nodes) / a.start.M
-    space = LayerSpace(union_mesh(xi_start, a.equations.space.nodes), a.equations.space.order)
-    s, start = a.setup, a.start
-    target = equations_for(space, s)
+@dataclass
+class Found:
+    """What ``solve_on`` reports besides the solution: the name of the route that found it (with
+    why a given start was not followed, where it was not) and the states past the fold that routes
+    from a guess converged to on the way (equations, x)."""
+
+    route: str = ""
+    others: list = field(default_factory=list)
+
+
+def _start_guess(a: Attempt):
+    """The given nearby solution as unknowns of this scene's formulation and degree on its own final
+    mesh: (equations of the scene there, x). Exact from its ``dofs`` (carried to this degree if it
+    differs); a solution without them, or of the other formulation, is interpolated from its profiles."""
+    start, s = a.start, a.setup
+    nodes = np.sort(start.mesh_nodes) / start.M
+    nodes[0], nodes[-1] = 0.0, 1.0
+    mesh, order = layer_mesh(nodes), a.equations.space.order
+    eq = equations_for(LayerSpace(mesh, order), s)
+    if start.dofs is not None and start.formulation == s.scene.formulation:
+        if start.order == order:
+            return eq, np.array(start.dofs, dtype=float)
+        return eq, equations_for(LayerSpace(mesh, start.order), s).transfer_to(start.dofs, eq.space)
     P = start.profiles
-    xi_p, order = P.m / start.M, np.argsort(P.m)
-    xi_p, chi_p, T_p = xi_p[order], P.chi[order], P.T[order]
+    by_m = np.argsort(P.m)
+    xi_p, chi_p, T_p = P.m[by_m] / start.M, P.chi[by_m], P.T[by_m]
     chi_0 = s.scene.material.pair.chi_0
+    return eq, eq.from_fields(lambda xi: np.interp(xi, np.append(0.0, xi_p), np.append(chi_0 * (1 + 1e-9), chi_p)),
+                              lambda xi: np.interp(xi, xi_p, T_p))
+
+
+def _check_start_branch(a: Attempt) -> None:
+    if a.start.branch != ADIABATIC_BRANCH:
+        raise ConvergenceError(f"the given start is a steady state past the fold (branch {a.start.branch!r}); "
+                               f"solve() returns the state on the branch from the adiabatic base",
+                               parameters=a.options.get("parameters"))
+
+
+def _newton_from_solution(a: Attempt):
+    """The start's own unknowns on its own mesh, as Newton's guess for the scene (a small step)."""
+    _check_start_branch(a)
+    return _start_guess(a)
+
+
+def _continuation_from_solution(a: Attempt):
+    """From the start on the union of its mesh and the scene's first one: in h, then in beta."""
+    _check_start_branch(a)
+    s, start = a.setup, a.start
+    own, x_own = _start_guess(a)
+    space = LayerSpace(union_mesh(own.space.nodes, a.equations.space.nodes), a.equations.space.order)
+    target = equations_for(space, s)
     start_base = start.scene.base_condition
-    at_start = target.with_parameters(mass=start.M, base=start_base)
-    guess = at_start.from_fields(lambda xi: np.interp(xi, np.append(0.0, xi_p), np.append(chi_0 * (1 + 1e-9), chi_p)),
-                                 lambda xi: np.interp(xi, xi_p, T_p))
-    x = newton(at_start, guess, **a.options).x
+    x = newton(target.with_parameters(mass=start.M, base=start_base), own.transfer_to(x_own, space), **a.options).x
     x = follow(lambda mass: target.with_parameters(mass=mass, base=start_base), "mass", "mean_temperature", target, s,
                x, start.M, s.mass, a.options, terminal=False)
     if start_base != s.base:
@@ -423,16 +476,45 @@ def _from_thick_layer_diagonally(a: Attempt):
 class Route:
     """One way to a first solution: ``run(attempt)`` gives (equations, x) from which Newton converges
     to the scene, where ``applies(attempt)``; ``keeps_stall``: where its Newton stalled is kept
-    for the next routes (``Attempt.stalled``)."""
+    for the next routes (``Attempt.stalled``); ``checked``: on an energising base its solution is
+    returned only where ``branches.on_adiabatic_side`` says it lies before the first fold of the
+    branch from the adiabatic base at this h (routes from a guess; route 5, which follows that
+    branch, as a guard against a continuation step that jumped) - routes 6 and 7 reach the scene
+    from adiabatic thick layers along other paths, where that test does not apply; ``newton``:
+    options of the final Newton solve."""
 
     name: str
     applies: Callable[[Attempt], bool]
     run: Callable[[Attempt], tuple]
     keeps_stall: bool = False
+    checked: bool = True
+    newton: dict = field(default_factory=dict)
 
 
 def _always(a: Attempt) -> bool:
     return True
+
+
+def _from_a_guess(a: Attempt) -> bool:
+    return not a.past_fold
+
+
+def _given_start(a: Attempt) -> bool:
+    return a.start is not None
+
+
+def continues_from(start, s: LayerSetup) -> bool:
+    """Can a continuation in h and the base's homotopy parameter reach the scene from ``start``:
+    the same material, inclination and other base parameters?"""
+    base, start_base = s.base, start.scene.base_condition
+    homotopy = base.homotopy.name if base.homotopy else None
+    return (start.scene.material == s.scene.material and abs(start.theta_deg - s.state.theta_deg) <= 1e-9 *
+            s.state.theta_deg and all(v == getattr(start_base, k) for k, v in base.parameters().items()
+                                      if k != homotopy))
+
+
+def _continuing_start(a: Attempt) -> bool:
+    return a.start is not None and continues_from(a.start, a.setup)
 
 
 def _not_energising(a: Attempt) -> bool:
@@ -443,41 +525,66 @@ def _not_adiabatic(a: Attempt) -> bool:
     return a.setup.base.homotopy is not None and a.setup.base.character(a.setup.bulk_base) != ADIABATIC
 
 
+#: Newton from a nearby solution is tried this far only: a neighbour one small step away converges
+#: in 3-5 iterations, and a longer Newton costs more than the continuation that follows
+NEIGHBOUR_NEWTON = {"max_iterations": 8, "lambda_min": 1e-3}
+
 ROUTES = (
-    Route("continuation from the given nearby solution", lambda a: a.start is not None, _from_solution),
-    Route("Newton from the composite asymptotics", _always, _from_asymptotics, keeps_stall=True),
-    Route("Newton from the asymptotics on a mesh refined where Newton stalled", _always, _refined_where_stalled),
+    Route("Newton from the given nearby solution", _given_start, _newton_from_solution, newton=NEIGHBOUR_NEWTON),
+    Route("continuation in h, then beta, from the given nearby solution", _continuing_start,
+          _continuation_from_solution),
+    Route("Newton from the composite asymptotics", _from_a_guess, _from_asymptotics, keeps_stall=True),
+    Route("Newton from the asymptotics on a mesh refined where Newton stalled", _from_a_guess, _refined_where_stalled),
     Route("continuation in h from a thick layer", _not_energising, _from_thick_layer),
     Route("continuation in beta from an adiabatic base", _not_adiabatic, _from_adiabatic_base),
-    Route("continuation in beta on a thick layer, then in h", _not_adiabatic, _from_thick_layer_via_beta),
+    Route("continuation in beta on a thick layer, then in h", _not_adiabatic, _from_thick_layer_via_beta,
+          checked=False),
     Route("continuation along a straight path in (ln h, beta) from an adiabatic thick layer", _not_adiabatic,
-          _from_thick_layer_diagonally),
+          _from_thick_layer_diagonally, checked=False),
 )
 
 
-def solve_on(space: LayerSpace, s: LayerSetup, guess=None, start=None):
+_FROM_START = (_newton_from_solution, _continuation_from_solution)
+
+
+def solve_on(space: LayerSpace, s: LayerSetup, guess=None, start=None, found: Found | None = None):
     """Solve on one space: Newton from ``guess``, or else the first of ``ROUTES`` that converges.
 
     A route that finds where the scene's own branch ends raises that NoSteadyFlow. Where every
     route fails, the ConvergenceError lists each with its reason, and is a
     BranchEndsBeforeTarget if some of them ended at a no-flow boundary on their way.
-    ``start``: a :class:`LayerSolution` of the same material and inclination (route 1).
-    Returns (equations, x, Newton iteration counts, residual histories); the equations may live
-    on another (refined or union) space than ``space``.
+    ``start``: a :class:`LayerSolution` of the same material and inclination (routes 1-2).
+    On an energising base a solution reached from a guess (start=, the asymptotics) that lies past
+    the fold of the branch from the adiabatic base is not returned: it is recorded in ``found``
+    and the routes from adiabatic states are tried. Returns (equations, x, Newton iteration counts,
+    residual histories); the equations may live on another (refined or union) space than
+    ``space``; ``found``, if given, receives the route's name and the states past the fold.
     """
     equations = equations_for(space, s)
     options = {"parameters": s.context(space)}
+    found = Found() if found is None else found
     if guess is not None:
         result = newton(equations, guess, **options)
+        found.route = found.route or "Newton from the solution on the previous space"
         return equations, result.x, [result.iterations], [result.residual_norms]
     attempt = Attempt(equations, s, options, start)
+    check_branch = has_branches(s)
     failures, path_ends = [], []
     for route in ROUTES:
         if not route.applies(attempt):
             continue
         try:
             eq, x = route.run(attempt)
-            result = newton(eq, x, **{**options, "parameters": s.context(eq.space)})
+            result = newton(eq, x, **{**options, "parameters": s.context(eq.space), **route.newton})
+            if check_branch and route.checked and not on_adiabatic_side(eq, result.x, s):
+                found.others.append((eq, result.x))
+                attempt.past_fold = True
+                failures.append(f"{route.name}: converged to the steady state past the fold of the branch from the "
+                                f"adiabatic base (T_base = {eq.base_values(result.x)[1]:.6g}); not returned")
+                continue
+            found.route = route.name
+            if start is not None and route.run not in _FROM_START:
+                found.route += f" (the given start was not followed: {'; '.join(failures[:2])})"
             return eq, result.x, [result.iterations], [result.residual_norms]
         except (ConvergenceError, BranchEnd) as exc:
             line = f"{route.name}: {str(exc).splitlines()[0]}"

@@ -1,0 +1,184 @@
+"""Which steady state: the branches of a layer in its base condition's homotopy parameter.
+
+On an energising base (Robin beta d < 0) the steady states of a layer of given h lie on a curve
+in (beta, T_base). From the adiabatic state (beta = 0) the dense branch heats up as beta
+decreases (dT_base/dbeta < 0) until it folds at beta_fold; past the fold a second branch, with
+a hotter and more dilute base, returns towards beta = 0 (at the default scene T_base ~ 275/|beta d|
+as beta d -> 0-). For beta_fold < beta < 0 a layer then has two steady states, and Newton from a
+guess can land on either.
+
+``solve`` returns the state on the branch connected to the adiabatic base (the one its no-flow
+results name), whatever route finds it:
+
+* ``on_adiabatic_side``: a state found from a guess (``routes``: start=, the asymptotics) is on
+  that branch where its slope dT_base/dbeta has the sign the branch has at the adiabatic base
+  (negative: a more dissipative wall cools the layer), i.e. before the first fold. The slope is
+  one solve with the factorised Jacobian, dx/dbeta = -J^-1 R_beta. Routes that continue from an
+  adiabatic state reach the scene on that branch by construction.
+* ``other_states``: the branch followed from a state with the base temperature as its parameter
+  (``bordered``: regular through folds), in the direction that moves beta away from the adiabatic
+  value, through its folds, back to the scene's beta: every crossing is another steady state of
+  the same scene. ``solve`` takes the first (a ``multiple_steady_states`` warning names it);
+  ``solve_all_branches`` takes every crossing until the branch ends.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import lru_cache
+
+import numpy as np
+
+from ..errors import ConvergenceError, InvalidInputError
+from ..physics.base import ENERGISING
+from ..results import ResultWarning
+from .banded import solve as linear_solve
+from .bordered import AmplitudeProblem, BranchPoint, branch_point, power_law_predictor
+from .layer_setup import LayerSetup
+from .newton import newton
+
+#: how far the base temperature is followed from the state it starts at (a factor either way)
+SPAN = 1e6
+#: the first ratio of the base temperature between branch points; grown (x1.5, to RATIO_MAX) after
+#: an easy correction, halved (in its logarithm) after a failed one, down to RATIO_MIN
+RATIO, RATIO_MAX, RATIO_MIN = 1.25, 4.0, 1.0 + 1e-4
+#: a branch point that needs more Newton iterations than this counts as a failed step
+EASY_ITERATIONS = 6
+
+
+def has_branches(s: LayerSetup) -> bool:
+    """Whether the scene can have more than one steady state here: an energising base with a
+    homotopy parameter (the Robin base at beta d < 0)."""
+    return s.base.homotopy is not None and s.base.character(s.bulk_base) == ENERGISING
+
+
+def slope(equations, x, s: LayerSetup) -> float:
+    """dT_base/d(beta) at a solution x (beta the base condition's homotopy parameter)."""
+    _, J = equations.linearize(x)
+    dx = -linear_solve(J, equations.parameter_derivative(x, s.base.homotopy.name))
+    return float(dx[equations.T_slice][equations.space.base_dof])
+
+
+def on_adiabatic_side(equations, x, s: LayerSetup) -> bool:
+    """Is the solution x on the branch from the adiabatic base, before its first fold (slope < 0)?"""
+    return slope(equations, x, s) < 0.0
+
+
+@dataclass(frozen=True)
+class OtherState:
+    """Another steady state of the same scene, found on the branch through the solution's state:
+    its unknowns ``x`` (of the solution's equations), base temperature, the folds passed on the way
+    (beta, T_base of each) and whether it lies past an odd number of them (``past_fold``)."""
+
+    x: np.ndarray
+    T_base: float
+    folds: tuple
+
+    def warning(self, s: LayerSetup, T_base: float, error: float | None = None) -> ResultWarning:
+        """The ``multiple_steady_states`` warning of a solution with base temperature ``T_base``."""
+        h = s.base.homotopy
+        size = "" if error is None else f" (+- {error:.2g})"
+        where = ("" if not self.folds else " on the same curve of steady states, past its fold at " +
+                 ", ".join(f"{h.label} = {p:.6g} (T_base {t:.4g})" for p, t in self.folds))
+        return ResultWarning(
+            "multiple_steady_states",
+            f"another steady state exists at this scene: T_base = {self.T_base:.6g}{size} g d (this one: "
+            f"{T_base:.6g}){where}; this result is the state on the branch from the adiabatic base "
+            f"({h.label} = {h.adiabatic:g}); fem_chute.solve_all_branches(scene) solves every state found")
+
+
+def other_states(equations, x, s: LayerSetup, options: dict, *, first_only: bool = True) -> list[OtherState]:
+    """The other steady states at the scene's beta on the branch through the solution x.
+
+    The base temperature tau parameterises the branch (``bordered.branch_point``), stepped
+    geometrically in the direction in which beta moves away from the adiabatic value, with the
+    power-law predictor; a sign change of dbeta/dtau is a fold, and a crossing of the scene's beta
+    after a fold is another state (Newton at that beta from the branch points' interpolation).
+    The march ends at the first such state (``first_only``), where tau has changed by SPAN, where
+    beta leaves [energising, adiabatic] (``Homotopy``), or where the steps fail below RATIO_MIN.
+    """
+    h = s.base.homotopy
+    name, target = h.name, s.homotopy_value
+    # one equations object per parameter value: the bordered problem asks for it at every evaluation
+    family = lru_cache(maxsize=8)(lambda value: equations.with_parameters(**{name: value}))
+    ell = equations.amplitude_functional("base_temperature")
+    newton_options = {"max_iterations": 12, "lambda_min": 1e-3, **options}
+    try:
+        point = branch_point(family, name, ell, float(ell @ x), x, target, **newton_options)
+    except ConvergenceError:
+        return []
+    away = np.sign(h.energising - h.adiabatic)
+    direction = 1.0 if point.dp_dtau * away > 0 else -1.0
+    tau_0, ratio, found, folds = point.tau, RATIO, [], []
+    while True:
+        tau = point.tau * ratio**direction
+        if not (tau_0 / SPAN <= tau <= tau_0 * SPAN):
+            return found
+        step = _next_point(family, name, ell, point, tau, newton_options)
+        folded = step is not None and np.sign(step[0].dp_dtau) != np.sign(point.dp_dtau)
+        back = step is not None and (step[0].p - target) * away < 0 <= (point.p - target) * away
+        if step is None or (folded and back):       # a fold and a crossing in one step: shorter steps
+            ratio = np.sqrt(ratio)
+            if ratio < RATIO_MIN:
+                return found
+            continue
+        nxt, iterations = step
+        if folded:
+            folds.append(_fold_estimate(point, nxt))
+        if folds and back:
+            other = _state_at(family, target, point, nxt, newton_options)
+            if other is not None:
+                found.append(OtherState(other, equations.base_values(other)[1], tuple(folds)))
+                if first_only:
+                    return found
+            away = -away                            # the next crossing comes from the other side
+        if not (min(h.energising, h.adiabatic) <= nxt.p <= max(h.energising, h.adiabatic)):
+            return found
+        point = nxt
+        if iterations <= EASY_ITERATIONS // 2:
+            ratio = min(ratio**1.5, RATIO_MAX)
+
+
+def _next_point(family, name, ell, point: BranchPoint, tau: float, options):
+    """The branch point at amplitude tau from ``point`` (power-law predictor) and its Newton
+    iterations, or None where the correction fails within EASY_ITERATIONS."""
+    guess_x = power_law_predictor(family, point, tau)
+    guess_p = point.p + point.dp_dtau * (tau - point.tau)
+    problem = AmplitudeProblem(family, name, ell, tau)
+    try:
+        if not family(guess_p).admissible(guess_x):
+            guess_x, guess_p = point.x, point.p
+        result = newton(problem, np.append(guess_x, guess_p), **{**options, "max_iterations": EASY_ITERATIONS})
+        x, p = problem.split(result.x)
+        dx, dp = problem.tangent(result.x)
+    except (ConvergenceError, InvalidInputError, ArithmeticError, np.linalg.LinAlgError):
+        return None
+    return BranchPoint(tau, x, p, dx, dp), result.iterations
+
+
+def _fold_estimate(a: BranchPoint, b: BranchPoint) -> tuple[float, float]:
+    """(beta, T_base) of the fold between branch points whose dbeta/dtau differ in sign: the
+    extremum of the cubic Hermite interpolant of beta in ln(tau) through both (values and slopes)."""
+    d = np.log(b.tau / a.tau)
+    m0, m1 = a.tau * a.dp_dtau * d, b.tau * b.dp_dtau * d          # slopes in the unit interval
+    # p(w) = h00 p_a + h10 m0 + h01 p_b + h11 m1; p'(w) = A w^2 + B w + C
+    A = 6 * a.p + 3 * m0 - 6 * b.p + 3 * m1
+    B = -6 * a.p - 4 * m0 + 6 * b.p - 2 * m1
+    C = m0
+    roots = np.roots([A, B, C]) if A != 0 else np.array([-C / B])
+    roots = [float(r.real) for r in np.atleast_1d(roots) if abs(r.imag) < 1e-12 and 0.0 <= r.real <= 1.0]
+    w = roots[0] if roots else m0 / (m0 - m1)
+    p = ((2 * w**3 - 3 * w**2 + 1) * a.p + (w**3 - 2 * w**2 + w) * m0 + (-2 * w**3 + 3 * w**2) * b.p
+         + (w**3 - w**2) * m1)
+    return float(p), float(a.tau * np.exp(w * d))
+
+
+def _state_at(family, target: float, a: BranchPoint, b: BranchPoint, options):
+    """Newton at the parameter ``target`` from the branch points a and b on either side of it."""
+    w = (target - a.p) / (b.p - a.p)
+    guess = a.x + w * (b.x - a.x)
+    equations = family(target)
+    try:
+        return newton(equations, guess if equations.admissible(guess) else b.x, **options).x
+    except ConvergenceError:
+        return None
