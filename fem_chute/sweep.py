@@ -198,12 +198,18 @@ def simplified_hstop_record(A_d2: float, beta: float, method: str = "continuatio
 
 
 def evaluate_point(kind: str, base: dict, point: dict, max_seconds: float | None,
-                   keep_solution: bool) -> tuple[dict, LayerSolution | None]:
+                   keep_solution: bool, start: LayerSolution | None = None) -> tuple[dict, LayerSolution | None]:
     """Run one point; never raises for a failure of the point itself (it is recorded).
+    ``start``: a solution of a nearby point to continue from (kind 'solve').
 
     Module-level (picklable) so that process pools and dask workers can run it.
     """
-    start = time.perf_counter()
+    record, solution = _evaluate(kind, base, point, max_seconds, start)
+    return record, (solution if keep_solution else None)
+
+
+def _evaluate(kind: str, base: dict, point: dict, max_seconds: float | None, start=None):
+    began = time.perf_counter()
     solution = None
     try:
         if kind == "hstop-simplified":
@@ -211,15 +217,54 @@ def evaluate_point(kind: str, base: dict, point: dict, max_seconds: float | None
         else:
             scene = Scene.from_dict(base).with_changes(**point)
             if kind == "solve":
-                solution = solve(scene, max_seconds=max_seconds)
+                solution = solve(scene, max_seconds=max_seconds, start=start)
                 values = {"status": "flowing", **flatten_solution(solution)}
             else:
                 values = hstop_record(scene)
     except Exception as exc:  # a sweep records every failure of a point, whatever it is
         values = outcome_of(exc)
-    record = {"kind": kind, **point, **NO_FAILURE, **values, "seconds": time.perf_counter() - start}
+    record = {"kind": kind, **point, **NO_FAILURE, **values, "seconds": time.perf_counter() - began,
+              "start": None if start is None else "previous point"}
     record.update(point)  # the swept values exactly as given (a computed theta_deg may differ in the last bit)
-    return record, (solution if keep_solution else None)
+    return record, solution
+
+
+def evaluate_chain(kind: str, base: dict, points: list[dict], max_seconds: float | None,
+                   keep_solution: bool) -> list[tuple[dict, LayerSolution | None]]:
+    """Run neighbouring points in order, each (kind 'solve') from the previous one's solution where
+    that flowed (``solve(start=...)``: Newton from its unknowns on its mesh, else continuation in
+    h and beta, else the cold routes); picklable like ``evaluate_point``."""
+    out, previous = [], None
+    for point in points:
+        record, solution = _evaluate(kind, base, point, max_seconds, previous if kind == "solve" else None)
+        out.append((record, solution if keep_solution else None))
+        previous = solution
+    return out
+
+
+#: a sweep's points are split into chains of neighbours (``chains``) of at most
+#: max(MIN_CHAIN, n / (CHAINS_PER_WORKER * workers)) points: each chain's first point is solved
+#: cold, the others from their predecessor, and several chains per worker balance the load
+MIN_CHAIN, CHAINS_PER_WORKER = 8, 4
+
+
+def chains(points: Sequence[Mapping], workers: int) -> list[list[int]]:
+    """Indices of the points in chains of neighbours, in order: runs of consecutive points that
+    differ only in the parameter that changes most often between consecutive points (the last
+    axis of a grid), split into pieces of at most max(MIN_CHAIN, n / (CHAINS_PER_WORKER workers))."""
+    n = len(points)
+    names = list(dict.fromkeys(name for point in points for name in point))
+    changes = {name: sum(points[i].get(name) != points[i - 1].get(name) for i in range(1, n)) for name in names}
+    axis = max(reversed(names), key=lambda name: changes[name]) if names else None
+    others = lambda point: tuple((k, point.get(k)) for k in names if k != axis)
+    longest = max(MIN_CHAIN, -(-n // (CHAINS_PER_WORKER * max(workers, 1))))
+    out: list[list[int]] = []
+    for i in range(n):
+        if out and len(out[-1]) < longest and others(points[i]) == others(points[out[-1][-1]]):
+            out[-1].append(i)
+        else:
+            out.append([i])
+    return out
 
 
 @dataclass
@@ -274,7 +319,7 @@ class SweepResult:
 
 def sweep(base: Scene, points: Sequence[Mapping], *, kind: str = "solve", executor: Executor | None = None,
           max_workers: int | None = None, progress: bool = False, keep_solutions: bool = False,
-          max_seconds: float | None = None) -> SweepResult:
+          max_seconds: float | None = None, reuse: bool = True) -> SweepResult:
     """Evaluate ``kind`` at every point around ``base``.
 
     Parameters
@@ -295,6 +340,11 @@ def sweep(base: Scene, points: Sequence[Mapping], *, kind: str = "solve", execut
         Return each point's LayerSolution (kind 'solve'), e.g. to plot profiles.
     max_seconds : float, optional
         Wall-time bound of each solve.
+    reuse : bool
+        Kind 'solve': solve neighbouring points in chains (:func:`chains`), each from the previous
+        point's solution (``solve(start=...)``, record field ``start``); every result is the
+        individual solve's to their error estimates (``validation/fuzz_sweep.py``). False solves
+        every point cold and on its own.
 
     Returns
     -------
@@ -303,24 +353,27 @@ def sweep(base: Scene, points: Sequence[Mapping], *, kind: str = "solve", execut
     points = check_points(kind, points)
     base_data = base.to_dict()
     own_executor = executor is None
+    workers = max_workers or getattr(executor, "_max_workers", None) or os.cpu_count() or 1
     if own_executor:
-        executor = ProcessPoolExecutor(max_workers=min(len(points), max_workers or os.cpu_count() or 1))
+        executor = ProcessPoolExecutor(max_workers=min(len(points), workers))
+    tasks = chains(points, workers) if kind == "solve" and reuse else [[i] for i in range(len(points))]
     records: list[dict | None] = [None] * len(points)
     solutions: list = [None] * len(points)
     try:
-        futures = {executor.submit(evaluate_point, kind, base_data, point, max_seconds, keep_solutions): i
-                   for i, point in enumerate(points)}
+        futures = {executor.submit(evaluate_chain, kind, base_data, [points[i] for i in task], max_seconds,
+                                   keep_solutions): task for task in tasks}
         with tqdm(total=len(points), desc=f"sweep ({kind})", unit="point", disable=not progress,
                   file=sys.stderr) as bar:
             for future in as_completed(futures):
-                i = futures[future]
+                task = futures[future]
                 try:
-                    record, solution = future.result()
-                except Exception as exc:  # the worker itself died or could not run the point
-                    record, solution = {"kind": kind, **points[i], **outcome_of(exc)}, None
-                records[i] = {"index": i, **record}
-                solutions[i] = solution
-                bar.update(1)
+                    results = future.result()
+                except Exception as exc:  # the worker itself died or could not run the points
+                    results = [({"kind": kind, **points[i], **outcome_of(exc)}, None) for i in task]
+                for i, (record, solution) in zip(task, results):
+                    records[i] = {"index": i, **record}
+                    solutions[i] = solution
+                bar.update(len(task))
     finally:
         if own_executor:
             executor.shutdown()

@@ -128,3 +128,30 @@ def test_hstop_curve_is_the_closed_form_along_a_parameter_with_gaps():
     assert hstop_curve(base, "beta", [-1.0, 1.0], n=3)[0] == (-1.0, None)     # no stop on an energising base
     with pytest.raises(InvalidInputError):
         hstop_curve(base, "h", [10.0, 20.0])
+
+
+def test_chains_follow_the_fastest_axis_and_balance_the_workers():
+    from fem_chute.sweep import MIN_CHAIN, chains
+
+    points = grid(phi_o=[0.6, 0.61], h=[20.0 * 1.05**k for k in range(40)])
+    pieces = chains(points, workers=2)
+    assert [i for piece in pieces for i in piece] == list(range(80))              # every point once, in order
+    assert all(len({points[i]["phi_o"] for i in piece}) == 1 for piece in pieces)  # along h at one phi_o
+    assert max(len(p) for p in pieces) == max(MIN_CHAIN, 10) and len(pieces) == 8   # 80 / (4 x 2 workers)
+    assert chains([{"h": 1.0}, {"h": 2.0, "e_n": 0.5}], workers=1) == [[0], [1]]
+
+
+def test_a_sweep_reusing_neighbours_gives_the_individual_solves():
+    from validation.fuzz_entry import ESTIMATE_FACTOR
+
+    points = grid(h=[60.0 * 1.02**k for k in range(5)])
+    with ThreadPoolExecutor(1) as pool:
+        reused = sweep(BASE, points, executor=pool)
+        alone = sweep(BASE, points, executor=pool, reuse=False)
+    assert [r["start"] for r in reused.records] == [None] + ["previous point"] * (len(points) - 1)
+    assert all(r["start"] is None for r in alone.records)
+    assert all(r["route"] == "Newton from the given nearby solution" for r in reused.records[1:])
+    for a, b in zip(reused.records, alone.records):
+        for q in ("T_base", "T_max", "chi_base", "flow_rate"):
+            assert abs(a[q] - b[q]) <= ESTIMATE_FACTOR * (a[f"error_{q}"] + b[f"error_{q}"]), (a["h"], q)
+

@@ -12,7 +12,9 @@ most twice the sum of their error estimates. An estimate is |q_p - q_(p+1)| = |e
 r = e_(p+1)/e_p, so it stands for an error of at most two estimates where the degree p + 1 at
 least halves the error (r <= 1/2), the estimator's premise; the ratio of the difference to the
 plain sum of the estimates is recorded too (``ratio_to_estimates``), and the summary reports
-how many cases exceed the plain sum.
+how many cases exceed the plain sum. Where two solutions are farther apart, a reference solve at
+a thousandth of the tolerance says whose error exceeds twice its own estimate (``attribute``):
+the entry point disagrees only where its own result does.
 """
 
 from __future__ import annotations
@@ -126,9 +128,10 @@ def compare(entry, oracle, scene, *, justify_no_flow: bool = True) -> dict:
         if o_kind != "flowing":
             return {**out, "outcome": "gain", "detail": f"oracle {o_kind}: {first_line(o_value)}"}
         ratio = ratio_to_estimates(value, o_value)
-        agree = ratio <= ESTIMATE_FACTOR
-        return {**out, "ratio_to_estimates": ratio, "outcome": "agree" if agree else "disagree",
-                "detail": "" if agree else f"T_base {value.T_base!r} vs {o_value.T_base!r}, ratio {ratio:.3g}"}
+        out["ratio_to_estimates"] = ratio
+        if ratio <= ESTIMATE_FACTOR:
+            return {**out, "outcome": "agree", "detail": ""}
+        return {**out, **attribute(value, o_value, scene)}
     if kind == "no_steady_flow":
         out["reason"] = value.reason
         if o_kind == "flowing":
@@ -143,6 +146,40 @@ def compare(entry, oracle, scene, *, justify_no_flow: bool = True) -> dict:
         return {**out, "outcome": "not_converged", "fails_where_oracle_flows": o_kind == "flowing",
                 "detail": f"{kind}: {first_line(value)}"}
     return {**out, "outcome": "bad_solution", "detail": first_line(value)}
+
+
+#: the reference that attributes a disagreement: the scene at this fraction of its tolerance
+REFERENCE_TOLERANCE = 1e-3
+
+
+def error_over_estimate(solution, reference, names=QUANTITIES) -> tuple[float, str]:
+    """max over the scalars of |q - q_ref| / estimate, and which scalar."""
+    ratios = {q: abs(getattr(solution, q) - getattr(reference, q)) /
+              max(solution.error_estimate.values[q], 1e-12 * abs(getattr(reference, q)), 1e-300) for q in names}
+    worst = max(ratios, key=ratios.get)
+    return ratios[worst], worst
+
+
+def attribute(entry, oracle, scene) -> dict:
+    """Two solutions farther apart than their estimates allow: which one's error, against a reference
+    at REFERENCE_TOLERANCE of the tolerance, exceeds ESTIMATE_FACTOR times its own estimate. The
+    entry point disagrees ('disagree') only where its own result does; where only the oracle's
+    does, the entry point's answer is right ('agree', ``oracle_outside_its_estimate``)."""
+    from fem_chute.solvers.layer import solve
+
+    try:
+        reference = solve(scene.with_changes(rtol=max(scene.rtol * REFERENCE_TOLERANCE, 1e-12)), max_seconds=600)
+    except Exception as exc:  # noqa: BLE001 - without a reference the disagreement stands
+        return {"outcome": "disagree", "detail": f"no reference ({type(exc).__name__}: {first_line(exc)})"}
+    e_ratio, e_q = error_over_estimate(entry, reference)
+    o_ratio, o_q = error_over_estimate(oracle, reference)
+    tolerance = max(abs(getattr(entry, q) - getattr(reference, q)) / abs(getattr(reference, q)) for q in QUANTITIES)
+    fields = {"entry_error_over_estimate": e_ratio, "oracle_error_over_estimate": o_ratio,
+              "entry_error_over_tolerance": tolerance / scene.rtol,
+              "oracle_outside_its_estimate": o_ratio > ESTIMATE_FACTOR}
+    detail = (f"against a reference at rtol {scene.rtol * REFERENCE_TOLERANCE:g}: the entry point's error is "
+              f"{e_ratio:.3g} estimates ({e_q}), the oracle's {o_ratio:.3g} ({o_q})")
+    return {**fields, "outcome": "disagree" if e_ratio > ESTIMATE_FACTOR else "agree", "detail": detail}
 
 
 def summarise(records: list[dict], *, mode: str, entry_point: str, oracle: str, n_scenes: int, **meta) -> dict:
@@ -163,13 +200,20 @@ def summarise(records: list[dict], *, mode: str, entry_point: str, oracle: str, 
                      "criterion": f"|q - q_oracle| <= {ESTIMATE_FACTOR:g} (est + est_oracle) for "
                                   f"{', '.join(QUANTITIES)}",
                      "beyond_the_plain_sum_of_estimates": sum(1 for x in ratios if x > 1.0),
-                     "largest_ratio_to_the_sum_of_estimates": max(ratios, default=None)},
+                     "largest_ratio_to_the_sum_of_estimates": max(ratios, default=None),
+                     "attributed_against_a_reference": sum(1 for r in records
+                                                          if r.get("entry_error_over_estimate") not in (None, "")),
+                     "oracle_outside_its_own_estimate": sum(1 for r in records
+                                                            if r.get("oracle_outside_its_estimate") is True),
+                     "entry_beyond_the_tolerance": sum(1 for r in records
+                                                       if float(r.get("entry_error_over_tolerance") or 0) > 1)},
         "commit": source_commit(), **meta}
 
 
 COLUMNS = ("index", "case", "model", "pair", "e_n", "e_t", "phi_o", "theta_deg", "h", "beta", "outcome", "entry",
            "oracle", "reason", "route", "branch", "warnings", "T_base", "T_base_oracle", "ratio_to_estimates",
-           "flow_rate", "seconds", "seconds_oracle", "detail")
+           "entry_error_over_estimate", "oracle_error_over_estimate", "entry_error_over_tolerance", "flow_rate",
+           "seconds", "seconds_oracle", "detail")
 
 
 def _task(args):

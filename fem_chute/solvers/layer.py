@@ -46,7 +46,7 @@ from ..scene import Scene
 from .layer_setup import LayerSetup, setup
 from .newton import time_limit
 from .branches import OtherState, has_branches, other_states
-from .routes import Found, solve_on
+from .routes import Found, element_change, solve_on
 from .verification import verify, verify_outputs
 
 MAX_CYCLES = 14
@@ -286,13 +286,7 @@ def scalars(equations: LayerEquations, x, names) -> dict[str, float]:
 def element_indicator(coarse, x_coarse, fine, x_fine) -> np.ndarray:
     """max over each element of the ``coarse`` equations' mesh of |T_f - T_c|/T_f +
     |chi_f - chi_c|/chi_f at Gauss points, where f is the better solution (higher degree)."""
-    gauss = (np.polynomial.legendre.leggauss(coarse.space.order + 2)[0] + 1.0) / 2.0
-    nodes = coarse.space.nodes
-    pts = (nodes[:-1, None] + np.diff(nodes)[:, None] * gauss[None, :]).ravel()
-    chi_c, T_c = coarse.fields_at(pts, x_coarse)
-    chi_f, T_f = fine.fields_at(pts, x_fine)
-    local = np.abs(T_f - T_c) / np.abs(T_f) + np.abs(chi_f - chi_c) / np.abs(chi_f)
-    return local.reshape(-1, gauss.size).max(axis=1)
+    return element_change(fine, x_fine, coarse, x_coarse, coarse.space)
 
 
 def refinement_pieces(eta, excess: float, order: int, *, safety: float = 0.5, most: int = 16) -> np.ndarray:

@@ -215,16 +215,69 @@ def _check_start_branch(a: Attempt) -> None:
 
 
 def _newton_from_solution(a: Attempt):
-    """The start's own unknowns on its own mesh, as Newton's guess for the scene (a small step)."""
+    """The start's own unknowns on its own mesh, coarsened where they do not need it (``coarsened``),
+    as Newton's guess for the scene (a small step)."""
     _check_start_branch(a)
-    return _start_guess(a)
+    eq, x = _start_guess(a)
+    return coarsened(eq, x, a.setup.scene.rtol)
+
+
+#: pairs of neighbouring elements are merged where the merged element represents the solution to
+#: within this fraction of the tolerance (relative change of T and chi at Gauss points)
+COARSENING = 0.1
+#: passes of pairwise merging (each at most halves the elements)
+COARSENING_PASSES = 3
+
+
+def coarsened(equations, x, rtol: float):
+    """(equations, x) on a mesh with neighbouring elements merged where one element of the same
+    degree represents x there to within COARSENING rtol (the L2 projection onto the merged
+    element, compared at its Gauss points), repeated COARSENING_PASSES times.
+
+    A chain of solves from neighbours (a sweep) inherits each mesh from the previous solution,
+    and the adaptive loop only refines: without this a mesh refined where one scene needed it
+    (near h_stop, or on a route's union mesh: 245 elements against 62-114 further on) would be
+    carried along the whole chain."""
+    for _ in range(COARSENING_PASSES):
+        nodes = equations.space.nodes
+        if nodes.size < 4:
+            break
+        pairs = np.append(nodes[::2], nodes[-1]) if (nodes.size - 1) % 2 else nodes[::2]
+        trial = equations.with_space(LayerSpace(layer_mesh(np.unique(pairs)), equations.space.order))
+        x_trial = equations.transfer_to(x, trial.space)
+        change = element_change(equations, x, trial, x_trial, trial.space)
+        merge = change <= COARSENING * rtol
+        if not merge.any():
+            break
+        keep = [trial.space.nodes[:1]]
+        for k, merged in enumerate(merge):
+            left, right = trial.space.nodes[k], trial.space.nodes[k + 1]
+            inside = nodes[(nodes > left) & (nodes < right)]
+            keep.append(np.array([right]) if merged else np.append(inside, right))
+        space = LayerSpace(layer_mesh(np.concatenate(keep)), equations.space.order)
+        if space.n_elements == equations.space.n_elements:
+            break
+        x, equations = equations.transfer_to(x, space), equations.with_space(space)
+    return equations, x
+
+
+def element_change(fine, x_fine, coarse, x_coarse, space) -> np.ndarray:
+    """Per element of ``space``: max |T_f - T_c|/|T_f| + |chi_f - chi_c|/|chi_f| at its Gauss points
+    (the adaptive loop's indicator, ``layer.element_indicator``, of two representations)."""
+    gauss = (np.polynomial.legendre.leggauss(space.order + 2)[0] + 1.0) / 2.0
+    nodes = space.nodes
+    points = (nodes[:-1, None] + np.diff(nodes)[:, None] * gauss[None, :]).ravel()
+    chi_f, T_f = fine.fields_at(points, x_fine)
+    chi_c, T_c = coarse.fields_at(points, x_coarse)
+    local = np.abs(T_f - T_c) / np.abs(T_f) + np.abs(chi_f - chi_c) / np.abs(chi_f)
+    return local.reshape(-1, gauss.size).max(axis=1)
 
 
 def _continuation_from_solution(a: Attempt):
     """From the start on the union of its mesh and the scene's first one: in h, then in beta."""
     _check_start_branch(a)
     s, start = a.setup, a.start
-    own, x_own = _start_guess(a)
+    own, x_own = coarsened(*_start_guess(a), s.scene.rtol)
     space = LayerSpace(union_mesh(own.space.nodes, a.equations.space.nodes), a.equations.space.order)
     target = equations_for(space, s)
     start_base = start.scene.base_condition
