@@ -35,7 +35,7 @@ from .physics.base import BASE_CONDITIONS
 from .physics.models import PARTICLE_MODELS
 from .physics.pair import PAIR_FUNCTIONS
 from .scene import Scene, bulk_for
-from .solvers.layer import solve
+from .solvers.layer import solve, solve_all_branches
 from .suite import NO_RUN_ALL
 from .sweep import (HSTOP_METHODS, KINDS, grid, hstop_curve, hstop_record, outcome_of, parse_axis, points_from_table,
                     simplified_hstop_record, sweep)
@@ -181,6 +181,8 @@ def warning_lines(warnings) -> list[str]:
 def command_solve(args) -> int:
     scene = scene_from_args(args)
     outdir = Path(args.output) if args.output else None
+    if args.all_branches:
+        return command_solve_all_branches(args, scene, outdir)
     try:
         solution = solve_scene(args, scene)
     except NoSteadyFlow as exc:
@@ -197,6 +199,40 @@ def command_solve(args) -> int:
         figures = save_figure(plot_profiles([data], title=scene_title(report)), outdir / "profiles")
         files.update(png=figures[0], pdf=figures[1], vtu=write_vtu(data, outdir / "profile.vtu"))
         write_scene_file(files["scene"], scene, header="the scene solved by fem-chute solve")
+        report["output_files"] = {k: str(v) for k, v in files.items()}
+        write_json(report, files["summary"])
+        lines.append(f"outputs in {outdir.resolve()}/: " + ", ".join(Path(p).name for p in files.values()))
+    emit(args, report, lines)
+    return EXIT_OK
+
+
+def command_solve_all_branches(args, scene: Scene, outdir: Path | None) -> int:
+    """``solve --all-branches``: every steady state found through the folds, each with its summary
+    (and stability where available); -o writes summary.json, profile_<k>.vtu and the profiles of all."""
+    try:
+        with refinement_progress(show_progress(args), scene.rtol) as progress:
+            result = solve_all_branches(scene, max_seconds=args.max_seconds, progress=progress)
+    except NoSteadyFlow as exc:
+        return report_no_flow(args, exc, **scene_context(scene))
+    report = {"status": "flowing", **result.summary(), "scene": scene.to_dict()}
+    lines = [f"{len(result.states)} steady state{'s' * (len(result.states) > 1)} found"
+             + "".join(f"; fold at beta d = {beta:.8g} (T_base {T_b:.6g})" for beta, T_b in result.folds)]
+    for k, state in enumerate(report["states"], 1):
+        stability = state["stability"]
+        lines += [f"state {k} (branch {state['branch']}):", *solution_lines({**state, "scene": report["scene"]})]
+        if stability is not None:
+            lines.append(f"  linearly {'stable' if stability['stable'] else 'unstable'}: leading eigenvalue "
+                         f"{stability['leading']['re']:.6g} + {stability['leading']['im']:.6g} i (g/d)^(1/2)")
+    if outdir is not None:
+        data = [ProfileData.from_solution(state) for state in result.states]
+        files = {"summary": outdir / "summary.json"}
+        figures = save_figure(plot_profiles(data, labels=[f"{st.branch}: T_base = {st.T_base:.4g}"
+                                                          for st in result.states],
+                                            title=scene_title({**report["states"][0], "scene": report["scene"]})),
+                              outdir / "profiles")
+        files.update(png=figures[0], pdf=figures[1])
+        for k, d in enumerate(data, 1):
+            files[f"vtu_{k}"] = write_vtu(d, outdir / f"profile_{k}.vtu")
         report["output_files"] = {k: str(v) for k, v in files.items()}
         write_json(report, files["summary"])
         lines.append(f"outputs in {outdir.resolve()}/: " + ", ".join(Path(p).name for p in files.values()))
@@ -438,6 +474,9 @@ def build_parser() -> argparse.ArgumentParser:
                                    "its JSON (status, reason, details).")
     add_scene_arguments(p)
     add_output_arguments(p, "write profiles.png/.pdf, summary.json, profile.vtu and scene.toml to DIR")
+    p.add_argument("--all-branches", action="store_true",
+                   help="every steady state found by continuation through the folds of the branch in beta d "
+                        "(an energising base can have two), each with its linear stability where available")
     p.set_defaults(run=command_solve)
 
     p = sub.add_parser("hstop", help="minimum flowing height h_stop",

@@ -234,3 +234,16 @@ def test_validate_runs_the_suite_as_a_module_and_reports_its_failures(capsys, tm
     (suite / "run.py").write_text("def run_all(quick, outdir):\n    raise RuntimeError('broken suite')\n")
     code, out, err = run(capsys, "validate", "--validation-dir", suite, "--json")
     assert code == 1 and out == "" and "RuntimeError: broken suite" in err and "exit code 1" in err
+
+
+def test_solve_all_branches_json_and_output(capsys, tmp_path):
+    code, out, _ = run(capsys, "solve", "--beta", "-0.445", "--all-branches", "--json", "--no-progress",
+                       "-o", tmp_path)
+    report = json.loads(out)
+    assert code == EXIT_OK and report["status"] == "flowing"
+    assert [(s["branch"], round(s["T_base"], 2)) for s in report["states"]] == [("adiabatic", 50.58),
+                                                                               ("past_fold", 84.55)]
+    assert -0.4476 < report["folds"][0]["beta"] < -0.4475
+    assert {"summary.json", "profiles.png", "profile_1.vtu", "profile_2.vtu"} <= {p.name for p in tmp_path.iterdir()}
+    code, out, _ = run(capsys, "solve", "--beta", "-0.445", "--no-progress")
+    assert code == EXIT_OK and "warning (multiple_steady_states): another steady state exists" in out
