@@ -249,22 +249,39 @@ MIN_CHAIN, CHAINS_PER_WORKER = 8, 4
 
 
 def chains(points: Sequence[Mapping], workers: int) -> list[list[int]]:
-    """Indices of the points in chains of neighbours, in order: runs of consecutive points that
-    differ only in the parameter that changes most often between consecutive points (the last
-    axis of a grid), split into pieces of at most max(MIN_CHAIN, n / (CHAINS_PER_WORKER workers))."""
+    """Indices of the points in chains of neighbours: runs of consecutive points that differ only
+    in the parameter that changes most often between consecutive points (the last axis of a grid),
+    each run ordered from where a cold solve is easiest (``_from_the_easy_end``) and split into
+    pieces of at most max(MIN_CHAIN, n / (CHAINS_PER_WORKER workers))."""
     n = len(points)
     names = list(dict.fromkeys(name for point in points for name in point))
     changes = {name: sum(points[i].get(name) != points[i - 1].get(name) for i in range(1, n)) for name in names}
     axis = max(reversed(names), key=lambda name: changes[name]) if names else None
     others = lambda point: tuple((k, point.get(k)) for k in names if k != axis)
-    longest = max(MIN_CHAIN, -(-n // (CHAINS_PER_WORKER * max(workers, 1))))
-    out: list[list[int]] = []
+    runs: list[list[int]] = []
     for i in range(n):
-        if out and len(out[-1]) < longest and others(points[i]) == others(points[out[-1][-1]]):
-            out[-1].append(i)
+        if runs and others(points[i]) == others(points[runs[-1][-1]]):
+            runs[-1].append(i)
         else:
-            out.append([i])
-    return out
+            runs.append([i])
+    longest = max(MIN_CHAIN, -(-n // (CHAINS_PER_WORKER * max(workers, 1))))
+    return [piece[k:k + longest] for run in runs for piece in _from_the_easy_end(run, points, axis)
+            for k in range(0, len(piece), longest)]
+
+
+def _from_the_easy_end(run: list[int], points, axis) -> list[list[int]]:
+    """A run along ``axis`` in the order its solves are cheapest: h decreasing (a thick layer is an
+    easy cold solve and its neighbours lead down towards h_stop, where a cold solve has to search
+    its routes: measured 2.7 s against 3.8 s increasing and 5.6 s cold for 40 points from 1.01 to
+    1.6 h_stop); beta d outwards from the adiabatic 0 on each side (the way the branch from the
+    adiabatic base goes); any other parameter as given."""
+    value = lambda i: points[i].get(axis)
+    if axis == "h" and all(value(i) is not None for i in run):
+        return [sorted(run, key=value, reverse=True)]
+    if axis == "beta" and all(value(i) is not None for i in run):
+        sides = ([i for i in run if value(i) >= 0], [i for i in run if value(i) < 0])
+        return [sorted(side, key=lambda i: abs(value(i))) for side in sides if side]
+    return [run]
 
 
 @dataclass

@@ -135,10 +135,15 @@ def test_chains_follow_the_fastest_axis_and_balance_the_workers():
 
     points = grid(phi_o=[0.6, 0.61], h=[20.0 * 1.05**k for k in range(40)])
     pieces = chains(points, workers=2)
-    assert [i for piece in pieces for i in piece] == list(range(80))              # every point once, in order
+    assert sorted(i for piece in pieces for i in piece) == list(range(80))          # every point once
     assert all(len({points[i]["phi_o"] for i in piece}) == 1 for piece in pieces)  # along h at one phi_o
+    # from the thick end down (a thick layer is the easy cold solve)
+    assert all(points[a]["h"] > points[b]["h"] for piece in pieces for a, b in zip(piece, piece[1:]))
     assert max(len(p) for p in pieces) == max(MIN_CHAIN, 10) and len(pieces) == 8   # 80 / (4 x 2 workers)
     assert chains([{"h": 1.0}, {"h": 2.0, "e_n": 0.5}], workers=1) == [[0], [1]]
+    # beta d outwards from the adiabatic base on each side
+    betas = [{"beta": b} for b in (-0.3, -0.2, -0.1, 0.0, 0.1, 0.2)]
+    assert chains(betas, workers=1) == [[3, 4, 5], [2, 1, 0]]
 
 
 def test_a_sweep_reusing_neighbours_gives_the_individual_solves():
@@ -148,9 +153,9 @@ def test_a_sweep_reusing_neighbours_gives_the_individual_solves():
     with ThreadPoolExecutor(1) as pool:
         reused = sweep(BASE, points, executor=pool)
         alone = sweep(BASE, points, executor=pool, reuse=False)
-    assert [r["start"] for r in reused.records] == [None] + ["previous point"] * (len(points) - 1)
+    assert [r["start"] for r in reused.records] == ["previous point"] * (len(points) - 1) + [None]   # h down
     assert all(r["start"] is None for r in alone.records)
-    assert all(r["route"] == "Newton from the given nearby solution" for r in reused.records[1:])
+    assert all(r["route"] == "Newton from the given nearby solution" for r in reused.records[:-1])
     for a, b in zip(reused.records, alone.records):
         for q in ("T_base", "T_max", "chi_base", "flow_rate"):
             assert abs(a[q] - b[q]) <= ESTIMATE_FACTOR * (a[f"error_{q}"] + b[f"error_{q}"]), (a["h"], q)

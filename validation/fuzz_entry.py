@@ -195,7 +195,9 @@ def summarise(records: list[dict], *, mode: str, entry_point: str, oracle: str, 
         "non_convergences": counts["not_converged"],
         "non_convergence_rate": counts["not_converged"] / max(cases, 1),
         "fails_where_the_oracle_flows": sum(1 for r in records if r.get("fails_where_oracle_flows") is True),
-        "coverage": {"cases_compared_with_estimates": len(ratios),
+        "coverage": {"cases_compared_with_the_oracle": sum(1 for r in records
+                                                           if r.get("T_base_oracle") not in (None, "")),
+                     "cases_compared_with_estimates": len(ratios),
                      "fraction_of_cases": len(ratios) / max(cases, 1),
                      "criterion": f"|q - q_oracle| <= {ESTIMATE_FACTOR:g} (est + est_oracle) for "
                                   f"{', '.join(QUANTITIES)}",

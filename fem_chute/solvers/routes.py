@@ -215,11 +215,19 @@ def _check_start_branch(a: Attempt) -> None:
 
 
 def _newton_from_solution(a: Attempt):
-    """The start's own unknowns on its own mesh, coarsened where they do not need it (``coarsened``),
-    as Newton's guess for the scene (a small step)."""
+    """The start's own unknowns on its own mesh - coarsened where they do not need it
+    (``coarsened``) if it has more than COARSEN_ABOVE times the elements of the scene's first
+    mesh - as Newton's guess for the scene (a small step)."""
     _check_start_branch(a)
     eq, x = _start_guess(a)
-    return coarsened(eq, x, a.setup.scene.rtol)
+    if eq.space.n_elements > COARSEN_ABOVE * a.equations.space.n_elements:
+        return coarsened(eq, x, a.setup.scene.rtol)
+    return eq, x
+
+
+#: a start's mesh with more than this many times the elements of the scene's first mesh is coarsened
+#: (the adaptive loop typically adds a half to the first mesh; a coarsening test costs a transfer)
+COARSEN_ABOVE = 2.0
 
 
 #: pairs of neighbouring elements are merged where the merged element represents the solution to
@@ -277,7 +285,7 @@ def _continuation_from_solution(a: Attempt):
     """From the start on the union of its mesh and the scene's first one: in h, then in beta."""
     _check_start_branch(a)
     s, start = a.setup, a.start
-    own, x_own = coarsened(*_start_guess(a), s.scene.rtol)
+    own, x_own = _newton_from_solution(a)
     space = LayerSpace(union_mesh(own.space.nodes, a.equations.space.nodes), a.equations.space.order)
     target = equations_for(space, s)
     start_base = start.scene.base_condition
