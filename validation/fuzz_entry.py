@@ -182,7 +182,9 @@ def attribute(entry, oracle, scene) -> dict:
     return {**fields, "outcome": "disagree" if e_ratio > ESTIMATE_FACTOR else "agree", "detail": detail}
 
 
-def summarise(records: list[dict], *, mode: str, entry_point: str, oracle: str, n_scenes: int, **meta) -> dict:
+def summarise(records: list[dict], *, mode: str, entry_point: str, oracle: str, n_scenes: int,
+              commit: str | None = None, **meta) -> dict:
+    """The summary of a run (``commit``: of the code under test, taken when the run began)."""
     counts = Counter(r["outcome"] for r in records)
     cases = len(records) - counts["not_applicable"]
     ratios = [float(r["ratio_to_estimates"]) for r in records if r.get("ratio_to_estimates") not in (None, "")]
@@ -209,7 +211,7 @@ def summarise(records: list[dict], *, mode: str, entry_point: str, oracle: str, 
                                                             if r.get("oracle_outside_its_estimate") is True),
                      "entry_beyond_the_tolerance": sum(1 for r in records
                                                        if float(r.get("entry_error_over_tolerance") or 0) > 1)},
-        "commit": source_commit(), **meta}
+        "commit": commit or source_commit(), **meta}
 
 
 COLUMNS = ("index", "case", "model", "pair", "e_n", "e_t", "phi_o", "theta_deg", "h", "beta", "outcome", "entry",
@@ -270,9 +272,11 @@ def main(run_scene, *, mode: str, entry_point: str, oracle: str, description: st
     parser.add_argument("--max-seconds", type=float, default=30.0)
     parser.add_argument("--out", type=Path, default=RESULTS)
     args = parser.parse_args(argv)
+    commit = source_commit()
     records, wall = run(run_scene, args.n, seed=args.seed, start=args.start, workers=min(args.workers, 2),
                         max_seconds=args.max_seconds, indices=indices)
-    summary = summarise(records, mode=mode, entry_point=entry_point, oracle=oracle, n_scenes=args.n, seed=args.seed,
+    summary = summarise(records, mode=mode, entry_point=entry_point, oracle=oracle, n_scenes=args.n, commit=commit,
+                        seed=args.seed,
                         first_scene=args.start, workers=min(args.workers, 2), max_seconds=args.max_seconds,
                         wall_seconds=wall, **meta)
     write(records, summary, args.out, mode)

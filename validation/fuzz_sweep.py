@@ -143,10 +143,12 @@ def main(argv=None) -> int:
     parser.add_argument("--max-seconds", type=float, default=30.0)
     parser.add_argument("--out", type=Path, default=RESULTS)
     args = parser.parse_args(argv)
+    commit = fuzz_entry.source_commit()
     records, meta = run(args.n, seed=args.seed, workers=min(args.workers, 2), max_seconds=args.max_seconds)
     summary = fuzz_entry.summarise(
         records, mode="sweep", entry_point="sweep(..., reuse=True) on a process pool and on dask.distributed",
-        oracle="the individual cold solve(scene) of each point", n_scenes=meta["points"], seed=args.seed,
+        oracle="the individual cold solve(scene) of each point", n_scenes=meta["points"], commit=commit,
+        seed=args.seed,
         workers=min(args.workers, 2), max_seconds=args.max_seconds,
         grids=meta["grids"], scenes_sampled=meta["scenes_sampled"], wall_seconds=meta["wall_seconds"],
         by_executor={name: dict(Counter(r["outcome"] for r in records if r["case"].startswith(name)))
