@@ -46,7 +46,8 @@ from ..scene import Scene
 from .layer_setup import LayerSetup, setup
 from .newton import time_limit
 from .branches import OtherState, has_branches, other_states
-from .routes import Found, element_change, solve_on
+from .neighbour import element_change
+from .routes import Found, solve_on
 from .verification import verify, verify_outputs
 
 MAX_CYCLES = 14

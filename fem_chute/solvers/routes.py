@@ -45,12 +45,13 @@ import numpy as np
 
 from ..errors import (BelowHStop, BeyondFold, BranchEndsBeforeTarget, ConvergenceError, FemChuteError, NoSteadyFlow,
                       StressRatioUnattainable)
-from ..fem.mesh import initial_nodes, layer_mesh, subdivide, union_mesh
+from ..fem.mesh import initial_nodes, subdivide, union_mesh
 from ..fem.space import LayerSpace
 from ..physics.base import ADIABATIC, DISSIPATIVE, ENERGISING
 from ..results import ADIABATIC_BRANCH
 from .bordered import FoldReached, ZeroAmplitudeReached, reach
 from .branches import has_branches, on_adiabatic_side
+from .neighbour import continues_from, start_guess
 from .layer_setup import LayerSetup, asymptotic_guess, equations_for
 from .newton import newton
 
@@ -186,27 +187,6 @@ class Found:
     others: list = field(default_factory=list)
 
 
-def _start_guess(a: Attempt):
-    """The given nearby solution as unknowns of this scene's formulation and degree on its own final
-    mesh: (equations of the scene there, x). Exact from its ``dofs`` (carried to this degree if it
-    differs); a solution without them, or of the other formulation, is interpolated from its profiles."""
-    start, s = a.start, a.setup
-    nodes = np.sort(start.mesh_nodes) / start.M
-    nodes[0], nodes[-1] = 0.0, 1.0
-    mesh, order = layer_mesh(nodes), a.equations.space.order
-    eq = equations_for(LayerSpace(mesh, order), s)
-    if start.dofs is not None and start.formulation == s.scene.formulation:
-        if start.order == order:
-            return eq, np.array(start.dofs, dtype=float)
-        return eq, equations_for(LayerSpace(mesh, start.order), s).transfer_to(start.dofs, eq.space)
-    P = start.profiles
-    by_m = np.argsort(P.m)
-    xi_p, chi_p, T_p = P.m[by_m] / start.M, P.chi[by_m], P.T[by_m]
-    chi_0 = s.scene.material.pair.chi_0
-    return eq, eq.from_fields(lambda xi: np.interp(xi, np.append(0.0, xi_p), np.append(chi_0 * (1 + 1e-9), chi_p)),
-                              lambda xi: np.interp(xi, xi_p, T_p))
-
-
 def _check_start_branch(a: Attempt) -> None:
     if a.start.branch != ADIABATIC_BRANCH:
         raise ConvergenceError(f"the given start is a steady state past the fold (branch {a.start.branch!r}); "
@@ -215,77 +195,17 @@ def _check_start_branch(a: Attempt) -> None:
 
 
 def _newton_from_solution(a: Attempt):
-    """The start's own unknowns on its own mesh - coarsened where they do not need it
-    (``coarsened``) if it has more than COARSEN_ABOVE times the elements of the scene's first
-    mesh - as Newton's guess for the scene (a small step)."""
+    """The start's own unknowns on its own mesh (``neighbour.start_guess``), as Newton's guess for the
+    scene (a small step)."""
     _check_start_branch(a)
-    eq, x = _start_guess(a)
-    if eq.space.n_elements > COARSEN_ABOVE * a.equations.space.n_elements:
-        return coarsened(eq, x, a.setup.scene.rtol)
-    return eq, x
-
-
-#: a start's mesh with more than this many times the elements of the scene's first mesh is coarsened
-#: (the adaptive loop typically adds a half to the first mesh; a coarsening test costs a transfer)
-COARSEN_ABOVE = 2.0
-
-
-#: pairs of neighbouring elements are merged where the merged element represents the solution to
-#: within this fraction of the tolerance (relative change of T and chi at Gauss points)
-COARSENING = 0.1
-#: passes of pairwise merging (each at most halves the elements)
-COARSENING_PASSES = 3
-
-
-def coarsened(equations, x, rtol: float):
-    """(equations, x) on a mesh with neighbouring elements merged where one element of the same
-    degree represents x there to within COARSENING rtol (the L2 projection onto the merged
-    element, compared at its Gauss points), repeated COARSENING_PASSES times.
-
-    A chain of solves from neighbours (a sweep) inherits each mesh from the previous solution,
-    and the adaptive loop only refines: without this a mesh refined where one scene needed it
-    (near h_stop, or on a route's union mesh: 245 elements against 62-114 further on) would be
-    carried along the whole chain."""
-    for _ in range(COARSENING_PASSES):
-        nodes = equations.space.nodes
-        if nodes.size < 4:
-            break
-        pairs = np.append(nodes[::2], nodes[-1]) if (nodes.size - 1) % 2 else nodes[::2]
-        trial = equations.with_space(LayerSpace(layer_mesh(np.unique(pairs)), equations.space.order))
-        x_trial = equations.transfer_to(x, trial.space)
-        change = element_change(equations, x, trial, x_trial, trial.space)
-        merge = change <= COARSENING * rtol
-        if not merge.any():
-            break
-        keep = [trial.space.nodes[:1]]
-        for k, merged in enumerate(merge):
-            left, right = trial.space.nodes[k], trial.space.nodes[k + 1]
-            inside = nodes[(nodes > left) & (nodes < right)]
-            keep.append(np.array([right]) if merged else np.append(inside, right))
-        space = LayerSpace(layer_mesh(np.concatenate(keep)), equations.space.order)
-        if space.n_elements == equations.space.n_elements:
-            break
-        x, equations = equations.transfer_to(x, space), equations.with_space(space)
-    return equations, x
-
-
-def element_change(fine, x_fine, coarse, x_coarse, space) -> np.ndarray:
-    """Per element of ``space``: max |T_f - T_c|/|T_f| + |chi_f - chi_c|/|chi_f| at its Gauss points
-    (the adaptive loop's indicator, ``layer.element_indicator``, of two representations)."""
-    gauss = (np.polynomial.legendre.leggauss(space.order + 2)[0] + 1.0) / 2.0
-    nodes = space.nodes
-    points = (nodes[:-1, None] + np.diff(nodes)[:, None] * gauss[None, :]).ravel()
-    chi_f, T_f = fine.fields_at(points, x_fine)
-    chi_c, T_c = coarse.fields_at(points, x_coarse)
-    local = np.abs(T_f - T_c) / np.abs(T_f) + np.abs(chi_f - chi_c) / np.abs(chi_f)
-    return local.reshape(-1, gauss.size).max(axis=1)
+    return start_guess(a.start, a.setup, a.equations.space)
 
 
 def _continuation_from_solution(a: Attempt):
     """From the start on the union of its mesh and the scene's first one: in h, then in beta."""
     _check_start_branch(a)
     s, start = a.setup, a.start
-    own, x_own = _newton_from_solution(a)
+    own, x_own = start_guess(start, s, a.equations.space)
     space = LayerSpace(union_mesh(own.space.nodes, a.equations.space.nodes), a.equations.space.order)
     target = equations_for(space, s)
     start_base = start.scene.base_condition
@@ -562,16 +482,6 @@ def _from_a_guess(a: Attempt) -> bool:
 
 def _given_start(a: Attempt) -> bool:
     return a.start is not None
-
-
-def continues_from(start, s: LayerSetup) -> bool:
-    """Can a continuation in h and the base's homotopy parameter reach the scene from ``start``:
-    the same material, inclination and other base parameters?"""
-    base, start_base = s.base, start.scene.base_condition
-    homotopy = base.homotopy.name if base.homotopy else None
-    return (start.scene.material == s.scene.material and abs(start.theta_deg - s.state.theta_deg) <= 1e-9 *
-            s.state.theta_deg and all(v == getattr(start_base, k) for k, v in base.parameters().items()
-                                      if k != homotopy))
 
 
 def _continuing_start(a: Attempt) -> bool:
