@@ -75,3 +75,17 @@ def test_a_start_of_another_material_or_inclination_is_newtons_guess():
 def test_a_start_must_be_a_solution():
     with pytest.raises(InvalidInputError, match="start must be a LayerSolution"):
         solve(DEFAULT, start={"h": 100})
+
+
+def test_a_start_that_cannot_be_followed_gives_the_cold_solve_and_says_why():
+    """A state past the fold as the start: solve() returns the state on the branch from the
+    adiabatic base, found by the cold routes, and its route says the start was not followed."""
+    from fem_chute import solve_all_branches
+
+    scene = DEFAULT.with_changes(beta=-0.445)
+    cold, hot = solve_all_branches(scene).states
+    result = solve(scene.with_changes(beta=-0.4455), start=hot)
+    assert result.branch == "adiabatic" and result.T_base < cold.T_base + 5.0 < hot.T_base
+    assert "the given start was not followed: Newton from the given nearby solution: the given start is a steady " \
+           "state past the fold" in result.route
+    agree_within_estimates(result, solve(scene.with_changes(beta=-0.4455)))

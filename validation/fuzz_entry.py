@@ -261,6 +261,21 @@ def write(records: list[dict], summary: dict, out: Path, mode: str) -> None:
             writer.writerow({k: (f"{v:.7g}" if isinstance(v, float) else v) for k, v in r.items()})
 
 
+def timings(records: list[dict]) -> dict:
+    """Median wall times of the entry point and the oracle where both flowed, by the entry point's route."""
+    import numpy as np
+
+    both = [r for r in records if r.get("entry") == r.get("oracle") == "flowing" and r.get("seconds_oracle")]
+    out = {}
+    for route in sorted({(r.get("route") or "").split(" (")[0] for r in both}):
+        rows = [r for r in both if (r.get("route") or "").split(" (")[0] == route]
+        entry, oracle = np.array([r["seconds"] for r in rows]), np.array([r["seconds_oracle"] for r in rows])
+        out[route or "-"] = {"cases": len(rows), "median_seconds": float(np.median(entry)),
+                             "median_oracle_seconds": float(np.median(oracle)),
+                             "median_ratio_to_the_oracle": float(np.median(entry / oracle))}
+    return out
+
+
 def main(run_scene, *, mode: str, entry_point: str, oracle: str, description: str, argv=None, indices=None,
          **meta) -> int:
     """The command line of a mode; ``indices(seed, n, start)``: which scenes (default: consecutive)."""
@@ -278,7 +293,7 @@ def main(run_scene, *, mode: str, entry_point: str, oracle: str, description: st
     summary = summarise(records, mode=mode, entry_point=entry_point, oracle=oracle, n_scenes=args.n, commit=commit,
                         seed=args.seed,
                         first_scene=args.start, workers=min(args.workers, 2), max_seconds=args.max_seconds,
-                        wall_seconds=wall, **meta)
+                        wall_seconds=wall, seconds_by_route=timings(records), **meta)
     write(records, summary, args.out, mode)
     print(json.dumps({k: summary[k] for k in ("n_scenes", "n_cases", "outcomes", "wrong_no_flow", "disagreements",
                                               "non_convergence_rate")}, indent=2))
