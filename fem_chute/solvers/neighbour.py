@@ -21,13 +21,16 @@ from .layer_setup import LayerSetup, equations_for
 #: a start's mesh with more than this many times the elements of the scene's first mesh is coarsened
 #: (the adaptive loop typically adds a half to the first mesh; a coarsening test costs a transfer)
 COARSEN_ABOVE = 2.0
+#: a start's mesh with at most this many times the elements of the scene's first mesh is not used:
+#: the start's solution is carried to the scene's own first mesh
+NO_FINER = 1.1
 
 
 def start_guess(start, s: LayerSetup, first: LayerSpace):
     """A solved nearby scene (a LayerSolution) as unknowns of this scene's formulation and of the
     degree of its first space ``first``, on the start's own final mesh - coarsened where that has
-    more than COARSEN_ABOVE times the elements of ``first`` (``coarsened``): (the scene's equations
-    there, x). Exact from the start's ``dofs`` (carried to this degree if it differs); a solution
+    more than COARSEN_ABOVE times the elements of ``first`` (``coarsened``), replaced by ``first``
+    where it has at most NO_FINER times as many: (the scene's equations there, x). Exact from the start's ``dofs`` (carried to this degree if it differs); a solution
     without them, or of the other formulation, is interpolated from its profiles."""
     nodes = np.sort(start.mesh_nodes) / start.M
     nodes[0], nodes[-1] = 0.0, 1.0
@@ -45,6 +48,12 @@ def start_guess(start, s: LayerSetup, first: LayerSpace):
                            lambda xi: np.interp(xi, xi_p, T_p))
     if eq.space.n_elements > COARSEN_ABOVE * first.n_elements:
         return coarsened(eq, x, s.scene.rtol)
+    if eq.space.n_elements <= NO_FINER * first.n_elements:
+        # no finer than the scene's own first mesh, which follows the scene's scales: the start's
+        # mesh carries no refinement worth keeping (e_n 0.978 -> 0.980 on the neighbour's unrefined
+        # 15 elements took 5 adaptive cycles where the scene's own 16 needed one)
+        target = equations_for(first, s)
+        return target, eq.transfer_to(x, first)
     return eq, x
 
 
