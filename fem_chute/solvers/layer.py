@@ -154,16 +154,22 @@ def _solve(scene: Scene, progress, start=None, *, all_branches: bool = False):
     if not all_branches:
         return replace(solution, warnings=solution.warnings + tuple(_second_state_warning(s, eq, solution, others,
                                                                                           found)))
-    states = [solution]
+    states, lost = [solution], []
     for other in others:
-        _, _, state = _adapt(s, eq, other.x, _Work(), progress, reroute=False)
+        try:
+            _, _, state = _adapt(s, eq, other.x, _Work(), progress, reroute=False)
+        except ConvergenceError as exc:     # the other states found stand without this one (a timeout
+            # inside the bound is not an Exception: it ends the whole call)
+            lost.append(f"T_base ~ {other.T_base:.6g} (not converged on refinement: {str(exc).splitlines()[0]})")
+            continue
         states.append(replace(state, route="through the fold from the state on the branch from the adiabatic base",
                               branch=PAST_FOLD))
-    if len(states) > 1:
+    if len(states) > 1 or lost:
         listed = ", ".join(f"{state.T_base:.6g}" for state in states)
+        also = f"; also found, not returned: {'; '.join(lost)}" if lost else ""
         states = [replace(state, warnings=state.warnings + (ResultWarning(
-            "multiple_steady_states", f"the scene has {len(states)} steady states, T_base = {listed} g d; this one "
-                                      f"is on the branch {state.branch!r}"),)) for state in states]
+            "multiple_steady_states", f"the scene has {len(states) + len(lost)} steady states, T_base = {listed} g d"
+                                      f"{also}; this one is on the branch {state.branch!r}"),)) for state in states]
     return SteadyStates(scene, tuple(states), tuple(_stability(state) for state in states),
                         others[-1].folds if others else ())
 
