@@ -24,17 +24,18 @@ results name), whatever route finds it:
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import lru_cache
 
 import numpy as np
 
 from ..errors import ConvergenceError, InvalidInputError
+from ..fem.space import LayerSpace
 from ..physics.base import ENERGISING
-from ..results import ResultWarning
+from ..results import PAST_FOLD, LayerSolution, ResultWarning, SteadyStates
 from .banded import solve as linear_solve
 from .bordered import AmplitudeProblem, BranchPoint, branch_point, power_law_predictor
-from .layer_setup import LayerSetup
+from .layer_setup import LayerSetup, equations_for
 from .newton import newton
 
 #: how far the base temperature is followed from the state it starts at (a factor either way)
@@ -182,3 +183,70 @@ def _state_at(family, target: float, a: BranchPoint, b: BranchPoint, options):
         return newton(equations, guess if equations.admissible(guess) else b.x, **options).x
     except ConvergenceError:
         return None
+
+
+def with_other_states(s: LayerSetup, equations, x, solution: LayerSolution, known, adapted, *,
+                      all_branches: bool):
+    """The solution of an energising scene with what is known of its other steady states.
+
+    ``equations``, ``x``: its final discrete state; ``known``: (equations, x) of states past the fold
+    that routes converged to; ``adapted(x_other)``: the verified LayerSolution of another state
+    from its unknowns on the same space. ``solve`` gets the solution with a
+    ``multiple_steady_states`` warning naming the first other state on its curve (its T_base with
+    the estimate of degree p + 1 on the same mesh; else one a route found, on that route's mesh);
+    ``solve_all_branches`` gets :class:`SteadyStates` of every state on the curve.
+    """
+    options = {"parameters": s.context(equations.space)}
+    others = other_states(equations, x, s, options, first_only=not all_branches)
+    if not all_branches:
+        if others:
+            return _warned(solution, others[0].warning(s, solution.T_base, _p_plus_one_error(s, equations, others[0])))
+        if known:
+            eq_o, x_o = known[0]
+            return _warned(solution, OtherState(x_o, eq_o.base_values(x_o)[1], ()).warning(s, solution.T_base))
+        return solution
+    states, lost = [solution], []
+    for other in others:
+        try:
+            state = adapted(other.x)
+        except ConvergenceError as exc:     # the other states stand without this one (a timeout inside
+            # the bound is not an Exception: it ends the whole call)
+            lost.append(f"T_base ~ {other.T_base:.6g} (not converged on refinement: {str(exc).splitlines()[0]})")
+            continue
+        states.append(replace(state, route="through the fold from the state on the branch from the adiabatic base",
+                              branch=PAST_FOLD))
+    if len(states) > 1 or lost:
+        listed = ", ".join(f"{state.T_base:.6g}" for state in states)
+        also = f"; also found, not returned: {'; '.join(lost)}" if lost else ""
+        states = [_warned(state, ResultWarning(
+            "multiple_steady_states", f"the scene has {len(states) + len(lost)} steady states, T_base = {listed} g d"
+                                      f"{also}; this one is on the branch {state.branch!r}")) for state in states]
+    return SteadyStates(s.scene, tuple(states), tuple(stability(state) for state in states),
+                        others[-1].folds if others else ())
+
+
+def _warned(solution: LayerSolution, warning: ResultWarning) -> LayerSolution:
+    return replace(solution, warnings=solution.warnings + (warning,))
+
+
+def _p_plus_one_error(s: LayerSetup, equations, other: OtherState) -> float | None:
+    """|T_base(p + 1) - T_base(p)| of another state on the same mesh, or None where it fails."""
+    richer = equations_for(LayerSpace(equations.space.mesh, equations.space.order + 1), s)
+    try:
+        x_r = newton(richer, equations.transfer_to(other.x, richer.space), parameters=s.context(richer.space)).x
+    except ConvergenceError:
+        return None
+    return abs(richer.base_values(x_r)[1] - other.T_base)
+
+
+def stability(solution: LayerSolution):
+    """The linear stability of a steady state, or None where it is not available.
+
+    STABILITY CALL SITE (issue 16 items 0-1): ``solvers.stability.linear_stability`` comes with the
+    'dynamics' branch; until it is merged this returns None.
+    """
+    try:
+        from .stability import linear_stability
+    except ImportError:
+        return None
+    return linear_stability(solution)

@@ -41,11 +41,11 @@ from ..fem.equations import LayerEquations
 from ..fem.mesh import initial_mesh, subdivide
 from ..fem.outputs import Evaluator, base_upwards
 from ..fem.space import LayerSpace
-from ..results import PAST_FOLD, SCALARS, ErrorEstimate, LayerSolution, ResultWarning, SteadyStates
+from ..results import SCALARS, ErrorEstimate, LayerSolution, SteadyStates
 from ..scene import Scene
 from .layer_setup import LayerSetup, setup
 from .newton import time_limit
-from .branches import OtherState, has_branches, other_states
+from .branches import has_branches, stability, with_other_states
 from .neighbour import element_change
 from .routes import Found, solve_on
 from .verification import verify, verify_outputs
@@ -147,31 +147,10 @@ def _solve(scene: Scene, progress, start=None, *, all_branches: bool = False):
                               found=found))                                     # 2. start
     eq, x, solution = _adapt(s, eq, x, work, progress)
     solution = replace(solution, route=found.route)
-    if not has_branches(s):
-        return SteadyStates(scene, (solution,), (_stability(solution),)) if all_branches else solution
-    # the other steady states on the curve through this one (energising base)
-    others = other_states(eq, x, s, {"parameters": s.context(eq.space)}, first_only=not all_branches)
-    if not all_branches:
-        return replace(solution, warnings=solution.warnings + tuple(_second_state_warning(s, eq, solution, others,
-                                                                                          found)))
-    states, lost = [solution], []
-    for other in others:
-        try:
-            _, _, state = _adapt(s, eq, other.x, _Work(), progress, reroute=False)
-        except ConvergenceError as exc:     # the other states found stand without this one (a timeout
-            # inside the bound is not an Exception: it ends the whole call)
-            lost.append(f"T_base ~ {other.T_base:.6g} (not converged on refinement: {str(exc).splitlines()[0]})")
-            continue
-        states.append(replace(state, route="through the fold from the state on the branch from the adiabatic base",
-                              branch=PAST_FOLD))
-    if len(states) > 1 or lost:
-        listed = ", ".join(f"{state.T_base:.6g}" for state in states)
-        also = f"; also found, not returned: {'; '.join(lost)}" if lost else ""
-        states = [replace(state, warnings=state.warnings + (ResultWarning(
-            "multiple_steady_states", f"the scene has {len(states) + len(lost)} steady states, T_base = {listed} g d"
-                                      f"{also}; this one is on the branch {state.branch!r}"),)) for state in states]
-    return SteadyStates(scene, tuple(states), tuple(_stability(state) for state in states),
-                        others[-1].folds if others else ())
+    if not has_branches(s):                                                      # 8. which steady state
+        return SteadyStates(scene, (solution,), (stability(solution),)) if all_branches else solution
+    adapted = lambda x_other: _adapt(s, eq, x_other, _Work(), progress, reroute=False)[2]
+    return with_other_states(s, eq, x, solution, found.others, adapted, all_branches=all_branches)
 
 
 def _adapt(s: LayerSetup, eq, x, work: "_Work", progress, *, reroute: bool = True):
@@ -204,37 +183,6 @@ def _adapt(s: LayerSetup, eq, x, work: "_Work", progress, *, reroute: bool = Tru
         f"(last estimate {cycles[-1]['max_relative_estimate']:.3g} with {cycles[-1]['n_elements']} elements)",
         residual_history=work.histories[-1], parameters={"h": scene.h, "beta": scene.beta, "phi_o": s.state.phi_o},
         last_iterate=x)
-
-
-def _second_state_warning(s: LayerSetup, eq, solution: LayerSolution, others, found: Found):
-    """The ``multiple_steady_states`` warning: the first other state on the curve through the
-    solution's (its T_base with the estimate of degree p + 1 on the same mesh), else one that a
-    route converged to (on its own mesh), else none."""
-    if others:
-        other = others[0]
-        richer = LayerSpace(eq.space.mesh, eq.space.order + 1)
-        try:
-            eq_r, x_r, *_ = solve_on(richer, s, guess=eq.transfer_to(other.x, richer))
-            error = abs(eq_r.base_values(x_r)[1] - other.T_base)
-        except ConvergenceError:
-            error = None
-        yield other.warning(s, solution.T_base, error)
-    elif found.others:
-        eq_o, x_o = found.others[0]
-        yield OtherState(x_o, eq_o.base_values(x_o)[1], ()).warning(s, solution.T_base)
-
-
-def _stability(solution: LayerSolution):
-    """The linear stability of a steady state, or None where it is not available.
-
-    STABILITY CALL SITE (issue 16 items 0-1): ``solvers.stability.linear_stability`` comes with the
-    'dynamics' branch; until it is merged this returns None.
-    """
-    try:
-        from .stability import linear_stability
-    except ImportError:
-        return None
-    return linear_stability(solution)
 
 
 class _Work:
