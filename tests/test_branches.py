@@ -102,3 +102,14 @@ def test_the_continuation_from_the_adiabatic_base_does_not_jump_to_the_hot_state
     assert solution.T_base == pytest.approx(31.8719, rel=1e-4)
     T_continued, why = continued_from_adiabatic(solution, 60.0)
     assert T_continued == pytest.approx(solution.T_base, rel=1e-8), why
+
+
+def test_the_oracle_follows_the_branch_to_within_3e_4_of_its_fold():
+    """fuzz_branches scene 2356 (seed 8) at beta_fold (1 - 3e-4): the oracle's continuation used to stop
+    1e-4 short of the scene (a step's Newton noise counted as a jump; steps floored at 1e-7 of the way)."""
+    scene = Scene(model="partially-rough", pair="torquato", e_n=0.9160511641289777, e_t=0.8054889072791063,
+                  phi_o=0.5768912396337846, h=8.420045578343636, beta=-0.1503876)
+    solution = solve(scene)
+    T_continued, why = continued_from_adiabatic(solution, 60.0)
+    assert T_continued == pytest.approx(solution.T_base, rel=1e-8), why
+    assert other_T_base(solution) > solution.T_base

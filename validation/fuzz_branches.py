@@ -5,8 +5,8 @@ On an energising base a layer can have two steady states; ``solve`` claims (``br
 by another path: from the adiabatic state at the same h (a cold solve at beta d = 0, carried to
 the solution's own final mesh and degree) it follows the branch in beta d by natural
 continuation with a secant predictor and its own step control (a step is refused where Newton's
-base temperature lands further from the prediction than the prediction moved it, or takes more
-than 8 iterations) - only the library's discrete
+base temperature lands further from the prediction than the prediction moved it, beyond SAME_STATE,
+or takes more than 8 iterations) - only the library's discrete
 equations and Newton, none of its routes, branch tests or continuation drivers - and compares
 the state it reaches with the solution on the same discrete problem (the same mesh and degree,
 so they are the same state to Newton's tolerance or different states). A no-flow result must be
@@ -32,7 +32,7 @@ from validation import fuzz_entry
 #: tolerance is 1e-10 in the scaled unknowns; two states differ by O(1) away from a fold)
 SAME_STATE = 1e-7
 #: the oracle's continuation: first step (a fraction of the way), smallest step, steps at most
-FIRST_STEP, SMALLEST_STEP, MAX_STEPS = 1.0 / 16, 1e-7, 400
+FIRST_STEP, SMALLEST_STEP, MAX_STEPS = 1.0 / 16, 1e-10, 400
 
 
 def energising_scenes(seed: int, n: int, start: int = 0) -> list[int]:
@@ -89,7 +89,8 @@ def continued_from_adiabatic(solution, max_seconds: float):
             x = newton(equations, predicted if equations.admissible(predicted) else x_prev, max_iterations=8).x
             # a step whose base temperature lands further from the prediction than the prediction
             # moved it has left the branch (near the fold Newton can converge to the hot state)
-            if len(path) > 1 and abs(T_base(x) - T_base(predicted)) > abs(T_base(predicted) - T_base(x_prev)):
+            if len(path) > 1 and (abs(T_base(x) - T_base(predicted))
+                                  > abs(T_base(predicted) - T_base(x_prev)) + SAME_STATE * abs(T_base(x))):
                 raise ConvergenceError("left the branch")
         except ConvergenceError:
             step *= 0.5
