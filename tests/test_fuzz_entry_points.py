@@ -1,0 +1,59 @@
+"""The fuzz modes of the solve entry points (validation/fuzz_start.py, fuzz_branches.py,
+fuzz_sweep.py, fuzz_table.py) on a few scenes; the 10^3-scene runs are in validation/results/."""
+
+import json
+from types import SimpleNamespace
+
+import pytest
+
+from validation import fuzz_branches, fuzz_entry, fuzz_start, fuzz_table
+
+#: scene 5 of seed 8 flows (partially rough, h 53 d, beta d 0.018); 16 is energising and flows
+FLOWING, ENERGISING = 5, 16
+
+
+def test_start_mode_compares_every_neighbour_with_the_cold_solve():
+    records = fuzz_start.run_scene(8, FLOWING, 60.0)
+    assert [r["case"].split(":")[0] for r in records] == list(fuzz_start.STEPS)
+    assert all(r["outcome"] == "agree" and r["ratio_to_estimates"] <= fuzz_entry.ESTIMATE_FACTOR for r in records)
+    assert fuzz_start.run_scene(8, 0, 60.0)[0]["outcome"] == "not_applicable"       # scene 0 does not flow
+
+
+def test_branch_mode_checks_the_claimed_branch():
+    records = fuzz_branches.run_scene(8, ENERGISING, 60.0)
+    assert records and all(r["outcome"] in ("agree", "not_applicable", "no_flow") for r in records)
+    assert fuzz_branches.energising_scenes(8, 3) == [i for i in range(40) if fuzz_entry.sample_scene(8, i)["beta"] < 0][:3]
+
+
+def test_compare_classifies_wrong_no_flow_and_failures():
+    flowing = SimpleNamespace(T_base=1.0)
+    no_flow = SimpleNamespace(reason="below_h_stop", details={})
+    assert fuzz_entry.compare(("no_steady_flow", no_flow), ("flowing", flowing), None)["outcome"] == "wrong_no_flow"
+    failed = fuzz_entry.compare(("not_converged", "stalled"), ("flowing", flowing), None)
+    assert failed["outcome"] == "not_converged" and failed["fails_where_oracle_flows"]
+
+
+def test_the_table_has_a_row_per_summary(tmp_path):
+    (tmp_path / "fuzz_summary.json").write_text(json.dumps(
+        {"n_scenes": 10, "outcomes": {"flowing": 9, "not_converged": 1}, "unjustified_no_flow": 0,
+         "nan_or_inf_results": 0, "unclassified_exceptions": 0, "non_convergence_rate": 0.1, "commit": "a" * 40}))
+    (tmp_path / "fuzz_start_summary.json").write_text(json.dumps(
+        {"entry_point": "solve(scene, start=neighbour)", "oracle": "cold", "n_scenes": 5, "n_cases": 20,
+         "wrong_no_flow": 0, "disagreements": 0, "non_convergences": 0, "non_convergence_rate": 0.0,
+         "coverage": {"cases_compared_with_the_oracle": 20, "cases_compared_with_estimates": 20},
+         "commit": "b" * 40 + "+dirty"}))
+    (tmp_path / "fuzz_hstop_summary.json").write_text(json.dumps({"entry_point": "hstop", "n_scenes": 3}))
+    text = fuzz_table.table(tmp_path)
+    rows = [line for line in text.splitlines() if line.startswith("| ") and "entry point" not in line]
+    assert len(rows) == 3 and rows[0].startswith("| solve(scene), cold | 10 | 10 | 0 | 0 | 1 (10.00%)")
+    assert "20 compared; 20 to their estimates" in rows[2] and "bbbbbbbbbbbb+dirty" in rows[2]
+    assert "| hstop | 3 | - |" in rows[1]
+
+
+@pytest.mark.slow
+def test_sweep_mode_on_a_pool_and_dask(tmp_path):
+    pytest.importorskip("distributed")
+    from validation import fuzz_sweep
+
+    records, meta = fuzz_sweep.run(16, workers=2, max_seconds=60.0)
+    assert meta["grids"] == 1 and {r["outcome"] for r in records} <= {"agree", "no_flow", "not_converged"}
