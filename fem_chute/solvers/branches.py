@@ -67,9 +67,9 @@ def on_adiabatic_side(equations, x, s: LayerSetup) -> bool:
 
 @dataclass(frozen=True)
 class OtherState:
-    """Another steady state of the same scene, found on the branch through the solution's state:
-    its unknowns ``x`` (of the solution's equations), base temperature, the folds passed on the way
-    (beta, T_base of each) and whether it lies past an odd number of them (``past_fold``)."""
+    """Another steady state of the same scene, found on the curve through the solution's state: its
+    unknowns ``x`` (of the solution's equations), base temperature and the folds passed on the way
+    ((beta, T_base) of each)."""
 
     x: np.ndarray
     T_base: float
