@@ -4,7 +4,8 @@ The public API, re-exported here (each object lives in the module named beside i
 
 * ``Material`` (physics.material), ``Scene`` (scene): plain validated data in.
 * ``bulk_state`` (physics.bulk): the bulk state and boundary-layer parameters of sections 3-4.
-* ``solve`` (solvers.layer): the complete model, mesh-adaptive, with error estimates.
+* ``solve`` (solvers.layer): the complete model, mesh-adaptive, with error estimates;
+  ``solve_all_branches`` (solvers.layer): every steady state found through the folds of its curve.
 * ``solve_tiered`` (solvers.tiers.solve): the requested scalars from the cheapest model (bulk state,
   composite asymptotics, (6.4), complete model) whose error estimate meets a tolerance.
 * ``complete_hstop``, ``simplified_hstop_continuation`` (solvers.hstop): h_stop by continuation;
@@ -36,6 +37,7 @@ __version__ = "0.1.0"
 #: does not use (scikit-fem, scipy.optimize, matplotlib, numba; ``sweep`` imports them where it computes)
 _LAZY = {"Material": ("physics.material", "Material"), "Scene": ("scene", "Scene"),
          "bulk_state": ("physics.bulk", "bulk_state"), "solve": ("solvers.layer", "solve"),
+         "solve_all_branches": ("solvers.layer", "solve_all_branches"),
          "solve_tiered": ("solvers.tiers", "solve"), "complete_hstop": ("solvers.hstop", "complete_hstop"),
          "simplified_hstop_continuation": ("solvers.hstop", "simplified_hstop_continuation"),
          "simplified_hstop": ("physics.hstop", "simplified_hstop"),
@@ -59,7 +61,7 @@ def __dir__():
     return sorted(set(globals()) | set(_LAZY))
 
 
-__all__ = ["Material", "Scene", "bulk_state", "solve", "solve_tiered", "complete_hstop", "simplified_hstop_continuation",
+__all__ = ["Material", "Scene", "bulk_state", "solve", "solve_all_branches", "solve_tiered", "complete_hstop", "simplified_hstop_continuation",
            "simplified_hstop", "dense_limit_hstop", "sweep", "grid", "evolve", "linear_stability", "fit",
            "MeasuredProfile", "HStopTable", "read_data", "hstop_sensitivities", "FemChuteError", "InvalidInputError",
            "NoSteadyFlow", "BelowHStop", "NoBoundaryLayer", "BeyondFold", "StressRatioUnattainable", "NoBulkState",

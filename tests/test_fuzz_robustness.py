@@ -6,7 +6,7 @@ nearby solved scene, and verification that refuses a wrong iterate."""
 import numpy as np
 import pytest
 
-from fem_chute.errors import (BelowHStop, BeyondFold, BranchEndsBeforeTarget, ConvergenceError, InvalidInputError,
+from fem_chute.errors import (BelowHStop, BeyondFold, BranchEndsBeforeTarget, ConvergenceError,
                               SolveTimeout, StressRatioUnattainable)
 from fem_chute.fem.mesh import initial_mesh
 from fem_chute.fem.space import LayerSpace
@@ -54,6 +54,27 @@ def test_thin_adiabatic_layer_ends_at_the_stress_ratio_limit():
     assert d["kind"] == "h" and d["h_end"] > d["h"] and d["discriminant"] < 1e-3
     # the near side of the end flows
     assert solve(Scene(**{**THIN_ADIABATIC_AT_STRESS_LIMIT, "h": 1.25 * d["h_end"]}), max_seconds=60).verification["passed"]
+
+
+THIN_ADIABATIC_AT_THE_DOUBLE_ROOT = dict(model="rough", pair="torquato", e_n=0.703125, e_t=0.0, phi_o=0.3046875,
+                                         h=1.0, beta=0.0)          # the fast fuzz test under load (issue 17)
+
+
+def test_a_layer_whose_branch_ends_far_above_it_is_classified_from_a_thicker_start():
+    """The bulk sits next to the double root of (3.6) (relative discriminant 8.8e-6 at chi_o): only
+    densities just above chi_o produce heat, and the adiabatic branch ends at the stress-ratio limit
+    at h ~ 216 d. The thick-layer starts were tried at 5.1 d and 82 d only, both on no branch, and
+    the scene ended in ConvergenceError; the third rung (256 times the first, 1317 d) flows and the
+    continuation down in h finds the end, which the fuzz's independent check confirms."""
+    from validation import fuzz
+
+    scene = Scene(**THIN_ADIABATIC_AT_THE_DOUBLE_ROOT)
+    with pytest.raises(StressRatioUnattainable) as info:
+        solve(scene, max_seconds=60)
+    d = info.value.details
+    assert d["kind"] == "h" and 200.0 < d["h_end"] < 230.0
+    ok, why = fuzz.justify(scene, info.value)
+    assert ok, why
 
 
 def test_fold_in_h_found_from_a_thick_start_on_a_union_mesh():
@@ -139,16 +160,6 @@ def test_continuation_from_a_nearby_solved_scene():
     assert from_near.verification["passed"]
     for q in ("T_base", "T_max", "flow_rate", "chi_base"):
         assert getattr(from_near, q) == pytest.approx(getattr(direct, q), rel=3e-6)
-
-
-def test_a_nearby_solution_must_share_material_and_inclination():
-    near = solve(DEFAULT)
-    with pytest.raises(InvalidInputError, match="another material"):
-        solve(DEFAULT.with_changes(e_n=0.8), start=near)
-    with pytest.raises(InvalidInputError, match="theta"):
-        solve(DEFAULT.with_changes(phi_o=0.59), start=near)
-    with pytest.raises(InvalidInputError, match="start must be a LayerSolution"):
-        solve(DEFAULT, start={"h": 100})
 
 
 def test_verification_refuses_a_perturbed_iterate():

@@ -15,7 +15,7 @@
    that fails, the routes again on the new space (``_resolve``).
 4. Estimate: each cycle solves with degree p and, on the same mesh, degree p + 1 (Newton from
    the degree-p solution carried there exactly, stopped once its step is below ESTIMATE_STEP:
-   ``_richer_solution``). Their difference is, per reported scalar q, the estimate
+   ``_newton_only``). Their difference is, per reported scalar q, the estimate
    |q_(p+1) - q_p| of the degree-p error (the p+1 error is smaller by a factor of order h);
    unlike a two-level Richardson estimate in h it also follows the pointwise error of T_max,
    whose sign and size oscillate with the position of the maximum inside its element.
@@ -35,6 +35,7 @@ every route, continuation and adaptive cycle, through ``newton.time_limit``) and
 from __future__ import annotations
 
 import time
+from dataclasses import replace
 
 import numpy as np
 
@@ -42,18 +43,19 @@ from ..errors import ConvergenceError, FemChuteError, InvalidInputError, SolveTi
 from ..fem.mesh import first_resolutions, initial_mesh, subdivide
 from ..fem.outputs import Evaluator, base_upwards
 from ..fem.space import LayerSpace
-from ..physics.bulk import BulkState
 from ..physics.validity import layer_warnings
-from ..results import SCALARS, ErrorEstimate, LayerSolution
+from ..results import SCALARS, ErrorEstimate, LayerSolution, SteadyStates
 from ..scene import Scene
+from .branches import has_branches, stability, with_other_states
 from .layer_setup import LayerSetup, equations_for, setup
+from .neighbour import element_change
 from .newton import newton, time_limit
-from .routes import solve_on
+from .routes import Found, solve_on
 from .sensitivity import with_sensitivities
 from .verification import verify, verify_outputs
 
 MAX_CYCLES = 14
-#: the scaled Newton step below which the degree-(p+1) solve of the estimate stops (``_richer_solution``)
+#: the scaled Newton step below which the degree-(p+1) solve of the estimate stops (``_newton_only``)
 ESTIMATE_STEP = 1e-3
 
 
@@ -68,12 +70,18 @@ def solve(scene: Scene, *, max_seconds: float | None = None, progress=None,
     (every route, continuation and adaptive cycle included), SolveTimeout.
     ``progress(cycle, n_elements, worst)`` is called after each adaptive cycle.
     ``start``: a solution of a nearby scene (same material and inclination, other h
-    and/or beta) to continue from first; without it the result does not depend on
-    any earlier call. A scene with a fixed top (``scene.top`` other than 'free') is solved by
-    ``solvers.fixed_top``: the paper's condition at y = h, on the paper's spacing.
-    any earlier call. ``sensitivities=True`` adds ``solution.sensitivities``: the derivative of
-    every reported scalar in every scene parameter with its error estimate
+    and/or beta) to continue from first (Newton from its own unknowns on its own mesh, else
+    continuation from it); where that fails the cold routes follow, and ``route`` says so.
+    Without it the result does not depend on any earlier call. A scene with a fixed top
+    (``scene.top`` other than 'free') is solved by ``solvers.fixed_top``: the paper's condition
+    at y = h, on the paper's spacing. ``sensitivities=True`` adds ``solution.sensitivities``: the
+    derivative of every reported scalar in every scene parameter with its error estimate
     (``solvers.sensitivity``; a few extra linear solves on the final Jacobians).
+
+    On an energising base the result is the state on the branch connected to the adiabatic
+    base, whichever route finds it; where the scene has another steady state (past the fold of
+    that branch) a ``multiple_steady_states`` warning gives its T_base (``solve_all_branches``
+    solves every state).
     """
     if not isinstance(scene, Scene):
         raise InvalidInputError(f"solve() needs a Scene, got {type(scene).__name__} {scene!r}")
@@ -82,12 +90,30 @@ def solve(scene: Scene, *, max_seconds: float | None = None, progress=None,
         return solve_fixed_top(scene, max_seconds=max_seconds)
     if max_seconds is not None:
         max_seconds = check_range("max_seconds", max_seconds, 0.0, np.inf, unit="s")
+    return _guarded(scene, max_seconds, lambda: _solve(scene, progress, start, sensitivities=sensitivities))
+
+
+def solve_all_branches(scene: Scene, *, max_seconds: float | None = None, progress=None) -> SteadyStates:
+    """Every steady state of ``scene`` found by continuation through the folds of its curve in the
+    base condition's homotopy parameter (Robin: beta d), each solved like ``solve`` (adaptive,
+    estimated, verified) and with its linear stability where available: a :class:`SteadyStates`,
+    the state ``solve`` returns first. A scene with one steady state (a dissipative or adiabatic
+    base, or no fold) gives one. Raises as ``solve`` does."""
+    if not isinstance(scene, Scene):
+        raise InvalidInputError(f"solve_all_branches() needs a Scene, got {type(scene).__name__} {scene!r}")
+    if max_seconds is not None:
+        max_seconds = check_range("max_seconds", max_seconds, 0.0, np.inf, unit="s")
+    return _guarded(scene, max_seconds, lambda: _solve(scene, progress, all_branches=True))
+
+
+def _guarded(scene: Scene, max_seconds: float | None, compute):
+    """compute() within the wall-time bound, its failures turned into the documented exceptions."""
     started = time.perf_counter()
     try:
         # every returned number is checked finite by the verification: rounding-level overflows
         # in trial states (chi -> infinity at phi_c, say) are not worth a warning
         with time_limit(max_seconds), np.errstate(divide="ignore", over="ignore", invalid="ignore"):
-            return _solve(scene, progress, start, sensitivities)
+            return compute()
     except _CallbackError as wrapped:
         raise wrapped.original from None
     except SolveTimeout as exc:
@@ -125,19 +151,32 @@ class _CallbackError(Exception):
         self.original = original
 
 
-def _solve(scene: Scene, progress, start=None, sensitivities: bool = False) -> LayerSolution:
+def _solve(scene: Scene, progress, start=None, *, all_branches: bool = False, sensitivities: bool = False):
     s = setup(scene)                                                             # 1. set up
     if start is not None:
-        check_start(start, scene, s.state)
-    order, names = scene.order, scene.quantities
-    work = _Work()
-    resolution, base_resolution = first_resolutions(scene.rtol, order)
+        check_start(start, scene)
+    work, found = _Work(), Found()
+    resolution, base_resolution = first_resolutions(scene.rtol, scene.order)
     mesh = initial_mesh(s.scales, scene.mesh, resolution=resolution, base_resolution=base_resolution)
-    eq, x = work.add(solve_on(LayerSpace(mesh, order), s, start=start))         # 2. start
+    eq, x = work.add(solve_on(LayerSpace(mesh, scene.order), s, start=start, found=found))   # 2. start
+    eq, x, solution = _adapt(s, eq, x, work, progress, sensitivities=sensitivities)
+    solution = replace(solution, route=found.route)
+    if not has_branches(s):                                                      # 8. which steady state
+        return SteadyStates(scene, (solution,), (stability(solution),)) if all_branches else solution
+    adapted = lambda x_other: _adapt(s, eq, x_other, _Work(), progress, reroute=False)[2]
+    return with_other_states(s, eq, x, solution, found.others, adapted, all_branches=all_branches)
+
+
+def _adapt(s: LayerSetup, eq, x, work: "_Work", progress, *, reroute: bool = True, sensitivities: bool = False):
+    """Stages 3-7 from a first solution (eq, x): (final equations, x, verified LayerSolution).
+    ``reroute``: where Newton fails on a new space, try the routes there (a state past a fold is
+    followed by Newton only: the routes would find the adiabatic branch's)."""
+    scene, order, names = s.scene, s.scene.order, s.scene.quantities
+    resolve = _resolve if reroute else _newton_only
     cycles = []
     for cycle in range(MAX_CYCLES):
         richer = LayerSpace(eq.space.mesh, order + 1)
-        eq_r, x_r = work.add(_richer_solution(richer, s, eq.transfer_to(x, richer)))     # 4. estimate
+        eq_r, x_r = work.add(resolve(richer, s, eq.transfer_to(x, richer), xtol=ESTIMATE_STEP))  # 4. estimate
         evaluator = Evaluator(eq, x)
         q, q_r = scalars_of(evaluator, names), scalars(eq_r, x_r, names)
         estimate = {k: abs(q_r[k] - q[k]) for k in names}
@@ -151,10 +190,10 @@ def _solve(scene: Scene, progress, start=None, sensitivities: bool = False) -> L
                 raise _CallbackError(exc) from exc
         if worst <= scene.rtol:
             solution = package(s, evaluator, estimate, work, cycles, verify(eq, x))   # 6. verify, 7. package
-            return with_sensitivities(solution, s, eq, x, eq_r, x_r) if sensitivities else solution
+            return eq, x, with_sensitivities(solution, s, eq, x, eq_r, x_r) if sensitivities else solution
         eta = element_indicator(eq, x, eq_r, x_r)                                # 5. adapt
         refined = LayerSpace(subdivide(eq.space.mesh, refinement_pieces(eta, worst / scene.rtol, order)), order)
-        eq, x = work.add(_resolve(refined, s, eq_r.transfer_to(x_r, refined)))   # 3. Newton
+        eq, x = work.add(resolve(refined, s, eq_r.transfer_to(x_r, refined)))   # 3. Newton
     raise ConvergenceError(
         f"adaptive refinement did not reach rtol = {scene.rtol:g} in {MAX_CYCLES} cycles "
         f"(last estimate {cycles[-1]['max_relative_estimate']:.3g} with {cycles[-1]['n_elements']} elements)",
@@ -177,15 +216,11 @@ class _Work:
 
 
 def _resolve(space: LayerSpace, s: LayerSetup, guess, xtol: float | None = None):
-    """Newton on ``space`` from a transferred solution (to ``xtol``, Newton's default if None);
-    if that fails, the full routes of ``solve_on`` on the same space (a refined or richer space
-    is not always within Newton's reach of the coarse solution where a layer is barely resolved)."""
+    """Newton on ``space`` from a transferred solution (``_newton_only``); if that fails, the full
+    routes of ``solve_on`` on the same space (a refined or richer space is not always within
+    Newton's reach of the coarse solution where a layer is barely resolved)."""
     try:
-        if xtol is None:
-            return solve_on(space, s, guess=guess)
-        equations = equations_for(space, s)
-        result = newton(equations, guess, xtol=xtol, parameters=s.context(space))
-        return equations, result.x, [result.iterations], [result.residual_norms]
+        return _newton_only(space, s, guess, xtol)
     except ConvergenceError:
         eq, x, its, hist = solve_on(space, s)
         if eq.space is not space:     # a route moved to another mesh: come back to this one
@@ -194,32 +229,28 @@ def _resolve(space: LayerSpace, s: LayerSetup, guess, xtol: float | None = None)
         return eq, x, its, hist
 
 
-def _richer_solution(space: LayerSpace, s: LayerSetup, guess):
-    """The degree-(p+1) solution from the degree-p one carried to ``space`` (exactly: the spaces are
-    nested), to the accuracy the estimate needs: Newton stops once its scaled step is below
-    ESTIMATE_STEP, which it applies. The guess differs from the solution by about the
-    estimate e, so a step leaves an error of order e^2 (quadratic convergence): one step
-    usually gives every |q_(p+1) - q_p| to a relative ESTIMATE_STEP or better."""
-    return _resolve(space, s, guess, xtol=ESTIMATE_STEP)
+def _newton_only(space: LayerSpace, s: LayerSetup, guess, xtol: float | None = None):
+    """Newton on ``space`` from ``guess`` to ``xtol`` (Newton's default if None). The estimate's
+    degree-(p+1) solve starts from the degree-p solution carried exactly to the nested space and
+    stops at ESTIMATE_STEP: the guess differs from the solution by about the estimate e, so a
+    step leaves an error of order e^2 (quadratic convergence), and one step usually gives every
+    |q_(p+1) - q_p| to a relative ESTIMATE_STEP or better."""
+    if xtol is None:
+        return solve_on(space, s, guess=guess)
+    equations = equations_for(space, s)
+    result = newton(equations, guess, xtol=xtol, parameters=s.context(space))
+    return equations, result.x, [result.iterations], [result.residual_norms]
 
 
-def check_start(start, scene: Scene, state: BulkState) -> None:
-    """A nearby solution must be a LayerSolution of the same material, inclination and base condition
-    (continuation from it varies h and the base's homotopy parameter only)."""
+def check_start(start, scene: Scene) -> None:
+    """A nearby solution must be a LayerSolution on the same kind of base condition. Newton from it
+    takes any other parameters; continuation from it varies h and the base's homotopy parameter
+    only (``routes.continues_from``)."""
     if not isinstance(start, LayerSolution):
         raise InvalidInputError(f"start must be a LayerSolution (a solved nearby scene), got {type(start).__name__}")
-    base, start_base = scene.base_condition, start.scene.base_condition
-    homotopy = base.homotopy.name if base.homotopy else None
-    if type(start_base) is not type(base) or any(
-            v != getattr(start_base, k) for k, v in base.parameters().items() if k != homotopy):
-        raise InvalidInputError(f"start is a solution on another base ({start_base.describe()}); continuation from "
-                                f"it varies only h{f' and {homotopy}' if homotopy else ''} of {base.describe()}")
-    if start.scene.material != scene.material:
-        raise InvalidInputError(f"start is a solution for another material ({start.scene.material.describe()}); "
-                                f"continuation from it varies only h and the base of {scene.material.describe()}")
-    if not abs(start.theta_deg - state.theta_deg) <= 1e-9 * state.theta_deg:
-        raise InvalidInputError(f"start is at theta = {start.theta_deg:.10g} deg, this scene at "
-                                f"{state.theta_deg:.10g} deg: continuation from it varies only h and the base")
+    if type(start.scene.base_condition) is not type(scene.base_condition):
+        raise InvalidInputError(f"start is a solution on another kind of base ({start.scene.base_condition.describe()});"
+                                f" this scene has {scene.base_condition.describe()}")
 
 
 def scalars(equations, x, names) -> dict[str, float]:
@@ -241,13 +272,7 @@ def scalars_of(evaluator: Evaluator, names) -> dict[str, float]:
 def element_indicator(coarse, x_coarse, fine, x_fine) -> np.ndarray:
     """max over each element of the ``coarse`` equations' mesh of |T_f - T_c|/T_f +
     |chi_f - chi_c|/chi_f at Gauss points, where f is the better solution (higher degree)."""
-    gauss = (np.polynomial.legendre.leggauss(coarse.space.order + 2)[0] + 1.0) / 2.0
-    nodes = coarse.space.nodes
-    pts = (nodes[:-1, None] + np.diff(nodes)[:, None] * gauss[None, :]).ravel()
-    chi_c, T_c = coarse.fields_at(pts, x_coarse)
-    chi_f, T_f = fine.fields_at(pts, x_fine)
-    local = np.abs(T_f - T_c) / np.abs(T_f) + np.abs(chi_f - chi_c) / np.abs(chi_f)
-    return local.reshape(-1, gauss.size).max(axis=1)
+    return element_change(fine, x_fine, coarse, x_coarse, coarse.space)
 
 
 def refinement_pieces(eta, excess: float, order: int, *, safety: float = 0.5, most: int = 16) -> np.ndarray:
@@ -301,7 +326,7 @@ def package(s: LayerSetup, evaluator: Evaluator, estimate, work: _Work, cycles, 
                                                f"{space.order + 1} on the same mesh (p = {space.order})"),
         n_elements=space.n_elements, order=space.order, formulation=scene.formulation,
         newton_iterations=list(work.iterations), residual_history=[list(h_) for h_ in work.histories],
-        refinement_history=cycles, verification=verification, mesh_nodes=space.nodes * s.mass,
+        refinement_history=cycles, verification=verification, mesh_nodes=space.nodes * s.mass, dofs=np.array(x),
         warnings=layer_warnings(scene.material, state, h, float(np.max(profiles.chi))))
     estimates = {f"error_estimate[{k}]": v for k, v in estimate.items()}
     verification.update(verify_outputs({**scalars, **estimates}, profiles.as_dict(), phi_c=scene.material.pair.phi_c,
