@@ -347,3 +347,16 @@ def test_scene_files_carry_no_development_jargon():
     for path in sorted((Path(__file__).resolve().parents[1] / "scenes").glob("*.toml")):
         found = [line for line in path.read_text().splitlines() if jargon.search(line)]
         assert not found, f"{path.name}: {found}"
+
+
+def test_solve_all_branches_json_and_output(capsys, tmp_path):
+    code, out, _ = run(capsys, "solve", "--beta", "-0.445", "--all-branches", "--json", "--no-progress",
+                       "-o", tmp_path)
+    report = json.loads(out)
+    assert code == EXIT_OK and report["status"] == "flowing"
+    assert [(s["branch"], round(s["T_base"], 2)) for s in report["states"]] == [("adiabatic", 50.58),
+                                                                               ("past_fold", 84.55)]
+    assert -0.4476 < report["folds"][0]["beta"] < -0.4475
+    assert {"summary.json", "profiles.png", "profile_1.vtu", "profile_2.vtu"} <= {p.name for p in tmp_path.iterdir()}
+    code, out, _ = run(capsys, "solve", "--beta", "-0.445", "--no-progress")
+    assert code == EXIT_OK and "warning (multiple_steady_states): another steady state exists" in out

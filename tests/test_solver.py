@@ -215,7 +215,8 @@ def test_every_result_reports_its_validity_warnings_as_plain_data():
 
 def test_near_stop_scenes_try_the_thick_layer_continuation_first():
     """Within NEAR_STOP of h_stop the composite is no start for Newton: the continuation in h from a
-    thick layer comes right after the nearby-solution route; elsewhere the order of ROUTES holds."""
+    thick layer comes right after the two routes from a given nearby solution; elsewhere the order
+    of ROUTES holds."""
     from fem_chute.solvers import routes
 
     def order(h):
@@ -225,5 +226,6 @@ def test_near_stop_scenes_try_the_thick_layer_continuation_first():
     listed = [r.name for r in routes.ROUTES]
     h_stop = setup(SCENE).h_stop
     near = order(1.01 * h_stop)
-    assert near[1] == "continuation in h from a thick layer" and sorted(near) == sorted(listed)
+    assert near[:2] == listed[:2] and near[2] == "continuation in h from a thick layer"
+    assert sorted(near) == sorted(listed)
     assert order(1.3 * h_stop) == listed
