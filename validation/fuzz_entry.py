@@ -183,8 +183,9 @@ def attribute(entry, oracle, scene) -> dict:
 
 
 def summarise(records: list[dict], *, mode: str, entry_point: str, oracle: str, n_scenes: int,
-              commit: str | None = None, **meta) -> dict:
-    """The summary of a run (``commit``: of the code under test, taken when the run began)."""
+              commit: str | None = None, criterion: str | None = None, **meta) -> dict:
+    """The summary of a run (``commit``: of the code under test, taken when the run began;
+    ``criterion``: a mode's own agreement criterion, if not ``compare``'s)."""
     counts = Counter(r["outcome"] for r in records)
     cases = len(records) - counts["not_applicable"]
     ratios = [float(r["ratio_to_estimates"]) for r in records if r.get("ratio_to_estimates") not in (None, "")]
@@ -201,8 +202,8 @@ def summarise(records: list[dict], *, mode: str, entry_point: str, oracle: str, 
                                                            if r.get("T_base_oracle") not in (None, "")),
                      "cases_compared_with_estimates": len(ratios),
                      "fraction_of_cases": len(ratios) / max(cases, 1),
-                     "criterion": f"|q - q_oracle| <= {ESTIMATE_FACTOR:g} (est + est_oracle) for "
-                                  f"{', '.join(QUANTITIES)}",
+                     "criterion": criterion or f"|q - q_oracle| <= {ESTIMATE_FACTOR:g} (est + est_oracle) for "
+                                               f"{', '.join(QUANTITIES)}",
                      "beyond_the_plain_sum_of_estimates": sum(1 for x in ratios if x > 1.0),
                      "largest_ratio_to_the_sum_of_estimates": max(ratios, default=None),
                      "attributed_against_a_reference": sum(1 for r in records
@@ -251,11 +252,11 @@ def run(run_scene, n: int, *, seed: int = 8, start: int = 0, workers: int = 2, m
     return records, time.perf_counter() - began
 
 
-def write(records: list[dict], summary: dict, out: Path, mode: str) -> None:
+def write(records: list[dict], summary: dict, out: Path, mode: str, columns=COLUMNS) -> None:
     out.mkdir(parents=True, exist_ok=True)
     (out / f"fuzz_{mode}_summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     with gzip.open(out / f"fuzz_{mode}_cases.csv.gz", "wt", newline="") as fh:
-        writer = csv.DictWriter(fh, fieldnames=COLUMNS, extrasaction="ignore")
+        writer = csv.DictWriter(fh, fieldnames=columns, extrasaction="ignore")
         writer.writeheader()
         for r in records:
             writer.writerow({k: (f"{v:.7g}" if isinstance(v, float) else v) for k, v in r.items()})
@@ -277,8 +278,10 @@ def timings(records: list[dict]) -> dict:
 
 
 def main(run_scene, *, mode: str, entry_point: str, oracle: str, description: str, argv=None, indices=None,
-         **meta) -> int:
-    """The command line of a mode; ``indices(seed, n, start)``: which scenes (default: consecutive)."""
+         columns=COLUMNS, criterion: str | None = None, tally=None, **meta) -> int:
+    """The command line of a mode; ``indices(seed, n, start)``: which scenes (default: consecutive);
+    ``columns``: of the cases file (a mode's own fields after ``COLUMNS``); ``criterion``: see
+    ``summarise``; ``tally(records) -> dict``: a mode's own counts, added to the summary."""
     parser = argparse.ArgumentParser(prog=f"python -m validation.fuzz_{mode}", description=description)
     parser.add_argument("--n", type=int, default=1000, help="scenes of the box (validation.fuzz.sample_scene)")
     parser.add_argument("--start", type=int, default=0)
@@ -293,8 +296,9 @@ def main(run_scene, *, mode: str, entry_point: str, oracle: str, description: st
     summary = summarise(records, mode=mode, entry_point=entry_point, oracle=oracle, n_scenes=args.n, commit=commit,
                         seed=args.seed,
                         first_scene=args.start, workers=min(args.workers, 2), max_seconds=args.max_seconds,
-                        wall_seconds=wall, seconds_by_route=timings(records), **meta)
-    write(records, summary, args.out, mode)
+                        wall_seconds=wall, seconds_by_route=timings(records), criterion=criterion,
+                        **(tally(records) if tally else {}), **meta)
+    write(records, summary, args.out, mode, columns)
     print(json.dumps({k: summary[k] for k in ("n_scenes", "n_cases", "outcomes", "wrong_no_flow", "disagreements",
                                               "non_convergence_rate")}, indent=2))
     return 0 if summary["wrong_no_flow"] == summary["disagreements"] == 0 else 1
