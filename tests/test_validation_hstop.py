@@ -118,8 +118,8 @@ def test_committed_table_matches_a_fresh_computation(results):
 
 
 def test_run_all_finds_the_hstop_section():
-    # also after tests/test_cli.py has run its fake suites: fem_chute.cli.validation_suite puts
-    # the repository's own validation package back when a suite finishes
+    # also after tests/test_cli.py has run its fake suites (each in its own interpreter,
+    # ``fem_chute.suite``): this process still imports the repository's own validation package
     assert Path(run._section("hstop").__file__) == Path(hstop.__file__)
 
 

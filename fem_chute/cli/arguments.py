@@ -6,7 +6,7 @@ import argparse
 import re
 import sys
 
-from .errors import InvalidInputError
+from ..errors import InvalidInputError
 
 
 class Parser(argparse.ArgumentParser):

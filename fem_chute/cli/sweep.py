@@ -1,0 +1,99 @@
+"""``fem-chute sweep``: a parameter grid, its records and figures."""
+
+from __future__ import annotations
+
+import contextlib
+from pathlib import Path
+
+from ..errors import InvalidInputError
+from ..io.export import ProfileData
+from ..io.jsonio import write_json
+from ..io.scenefile import read_scene_file
+from ..scene import Scene
+from ..sweep import KINDS, grid, hstop_curve, parse_axis, points_from_table, sweep
+from .common import DEFAULT, EXIT_OK, MAX_PROFILE_CURVES, emit, files_line, scene_from_args, show_progress
+
+
+def sweep_points(args, table: dict | None) -> tuple[str, list[dict]]:
+    """(kind, points) from --grid axes if given, else from the scene file's [sweep] table."""
+    if args.grid:
+        axes = dict(parse_axis(text) for text in args.grid)
+        kind = args.kind or "solve"
+        return kind, grid(**axes)
+    if table is None:
+        raise InvalidInputError("nothing to sweep: give --grid NAME=VALUES (repeatable) or a scene file with a "
+                                "[sweep] table")
+    kind, points = points_from_table(table)
+    return (args.kind or kind), points
+
+
+@contextlib.contextmanager
+def sweep_executor(args):
+    """None (the sweep's own process pool) or a dask.distributed executor for --scheduler."""
+    if not args.scheduler:
+        yield None
+        return
+    try:
+        from distributed import Client
+    except ImportError:
+        raise InvalidInputError("--scheduler needs dask.distributed: pip install 'dask[distributed]'") from None
+    with Client(args.scheduler) as client:
+        yield client.get_executor()
+
+
+def sweep_figures(result, kind: str, outdir: Path, base: Scene) -> list[Path]:
+    """h_stop curves (h_stop kinds); for solve, an existence map (2 or more parameters, with the
+    h_stop boundary when one of them is h) and the profiles of the flowing points (when there are
+    at most MAX_PROFILE_CURVES). Titles name the material and the scene."""
+    from ..io.plots import (describe_scene, plot_existence_map, plot_hstop_curves, plot_profiles, point_label,
+                            save_figure)
+
+    names = result.parameters
+    scene = base.to_dict()
+    if kind != "solve":
+        title = ("$h_\\mathrm{stop}$ of the simplified equation (6.4)" if kind == "hstop-simplified" else
+                 "$h_\\mathrm{stop}$ of the complete model: " + describe_scene(scene, names, leave_out=("h",)))
+        return save_figure(plot_hstop_curves(result.records, names[0], names[1:], title=title), outdir / "hstop")
+    paths = []
+    title = describe_scene(scene, names)
+    if len(names) >= 2:
+        x, y = names[0], names[1]
+        other = x if y == "h" else y if x == "h" else None
+        boundary = (hstop_curve(base, other, [r[other] for r in result.records if r.get(other) is not None])
+                    if other in KINDS["hstop"] else None)
+        paths += save_figure(plot_existence_map(result.records, x, y, title=title, hstop=boundary),
+                             outdir / "existence")
+    flowing = [(r, s) for r, s in zip(result.records, result.solutions) if s is not None]
+    if 0 < len(flowing) <= MAX_PROFILE_CURVES:
+        labels = [point_label(r, names) for r, _ in flowing]
+        paths += save_figure(plot_profiles([ProfileData.from_solution(s) for _, s in flowing], labels, title=title),
+                             outdir / "profiles")
+    return paths
+
+
+def command_sweep(args) -> int:
+    file = read_scene_file(args.scene) if args.scene else None
+    scene = scene_from_args(args, base=file.scene if file else DEFAULT)
+    kind, points = sweep_points(args, file.sweep if file else None)
+    outdir = Path(args.output) if args.output else None
+    with sweep_executor(args) as executor:
+        result = sweep(scene, points, kind=kind, executor=executor, max_workers=args.workers,
+                       progress=show_progress(args), keep_solutions=outdir is not None and kind == "solve",
+                       max_seconds=args.max_seconds)
+    report = {"kind": kind, "n_points": len(result.records), "counts": result.counts(),
+              "parameters": result.parameters, "scene": scene.to_dict(), "records": result.records}
+    lines = [f"sweep ({kind}) of {len(points)} points over {', '.join(result.parameters)}: "
+             + ", ".join(f"{n} {status}" for status, n in result.counts().items())]
+    value = "T_max" if kind == "solve" else "h_stop"
+    for r in result.records:
+        where = ", ".join(f"{n} = {r[n]:g}" for n in result.parameters if r.get(n) is not None)
+        shown = f"{value} = {r[value]:.6g}" if r.get(value) is not None else (r["reason"] or r["error_type"] or "")
+        noted = "; ".join(w["code"] for w in r.get("warnings") or ())
+        lines.append(f"  [{r['index']}] {where}: {r['status']} {shown}" + (f" (warnings: {noted})" if noted else ""))
+    if outdir is not None:
+        files = [result.write_csv(outdir / "sweep.csv"), write_json(report, outdir / "sweep.json")]
+        files += sweep_figures(result, kind, outdir, scene)
+        report["output_files"] = [str(p) for p in files]
+        lines.append(files_line(files))
+    emit(args, report, lines)
+    return EXIT_OK
