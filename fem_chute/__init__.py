@@ -8,7 +8,9 @@ The public API, re-exported here (each object lives in the module named beside i
   ``solve_all_branches`` (solvers.layer): every steady state found through the folds of its curve.
 * ``solve_tiered`` (solvers.tiers.solve): the requested scalars from the cheapest model (bulk state,
   composite asymptotics, (6.4), complete model) whose error estimate meets a tolerance.
-* ``complete_hstop``, ``simplified_hstop_continuation`` (solvers.hstop): h_stop by continuation;
+* ``complete_hstop``, ``simplified_model_hstop`` (solvers.hstop): h_stop, the minimum flowing
+  thickness, of the complete model and of (6.4): the closed form where it is exact, else (or as
+  the check, ``method='continuation'``) by continuation of the flowing branch;
   ``simplified_hstop``, ``dense_limit_hstop`` (physics.hstop): the closed forms of the linear limit.
 * ``sweep``, ``grid`` (sweep): parameter grids through any concurrent.futures executor.
 * ``evolve`` (solvers.evolve): time integration of a layer; ``linear_stability``
@@ -39,7 +41,7 @@ _LAZY = {"Material": ("physics.material", "Material"), "Scene": ("scene", "Scene
          "bulk_state": ("physics.bulk", "bulk_state"), "solve": ("solvers.layer", "solve"),
          "solve_all_branches": ("solvers.layer", "solve_all_branches"),
          "solve_tiered": ("solvers.tiers", "solve"), "complete_hstop": ("solvers.hstop", "complete_hstop"),
-         "simplified_hstop_continuation": ("solvers.hstop", "simplified_hstop_continuation"),
+         "simplified_model_hstop": ("solvers.hstop", "simplified_model_hstop"),
          "simplified_hstop": ("physics.hstop", "simplified_hstop"),
          "dense_limit_hstop": ("physics.hstop", "dense_limit_hstop"),
          "evolve": ("solvers.evolve", "evolve"), "linear_stability": ("solvers.stability", "linear_stability"),
@@ -61,7 +63,8 @@ def __dir__():
     return sorted(set(globals()) | set(_LAZY))
 
 
-__all__ = ["Material", "Scene", "bulk_state", "solve", "solve_all_branches", "solve_tiered", "complete_hstop", "simplified_hstop_continuation",
+__all__ = ["Material", "Scene", "bulk_state", "solve", "solve_all_branches", "solve_tiered", "complete_hstop",
+           "simplified_model_hstop",
            "simplified_hstop", "dense_limit_hstop", "sweep", "grid", "evolve", "linear_stability", "fit",
            "MeasuredProfile", "HStopTable", "read_data", "hstop_sensitivities", "FemChuteError", "InvalidInputError",
            "NoSteadyFlow", "BelowHStop", "NoBoundaryLayer", "BeyondFold", "StressRatioUnattainable", "NoBulkState",

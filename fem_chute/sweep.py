@@ -49,8 +49,7 @@ from tqdm import tqdm
 
 from .errors import ConvergenceError, InvalidInputError, NoSteadyFlow
 from .physics.pair import pair_label
-from .physics.validity import hstop_warnings
-from .results import LayerSolution, warnings_summary
+from .results import LayerSolution
 from .scene import Scene, bulk_for
 
 # the solvers (scikit-fem, numba) and the closed forms (scipy.optimize, scipy.special) are imported
@@ -135,50 +134,33 @@ def flatten_solution(solution: LayerSolution) -> dict:
     return out
 
 
-CLOSED_FORM_METHOD = ("closed form of the linear limit T -> 0: Bessel root of J1(k)/J0(k) = b by a bracketed "
-                      "search to machine precision (rtol 8.9e-16), so error_estimate = 0")
+def hstop_record(scene: Scene, method: str = "auto") -> dict:
+    """h_stop of the complete model for the scene's material, bulk state and base, as a flat record
+    (what ``fem-chute hstop`` prints; the scene's h is not used).
 
-
-HSTOP_METHODS = ("continuation", "closed-form")
-
-
-def hstop_record(scene: Scene, method: str = "continuation") -> dict:
-    """h_stop of the complete model for the scene's material, bulk state and beta d, as a flat record.
-
-    ``method='continuation'`` follows the flowing branch to the stop
-    (:func:`fem_chute.solvers.hstop.complete_hstop`, about 1.5 s) and reports the
-    closed form beside it; ``'closed-form'`` evaluates only the linear limit (a
-    Bessel root, microseconds), which is what the continuation converges to where
-    the flow stops continuously. ``h_stop`` = M_stop/phi_o in d (the height
-    convention of every other output); ``compacted_thickness`` = M_stop/phi_c is
-    the layer's thickness as it stops; ``boundary_layer_exists`` says whether a
-    thick layer of this material flows at all (R_c > 0).
+    ``method`` (:func:`fem_chute.solvers.hstop.complete_hstop`): 'auto' - the closed form of the
+    linear limit where it is the minimum flowing thickness (microseconds), else the fold of the
+    flowing branch by continuation; 'continuation' - the branch followed to its bifurcation and
+    its folds, with the closed form beside it (tens of milliseconds); 'closed-form' - the closed
+    form only, where it is h_stop. ``h_stop`` = M_stop/phi_o in d (the height convention of every
+    other output); ``compacted_thickness`` = M_stop/phi_c is the layer's thickness as it stops;
+    ``boundary_layer_exists`` says whether a thick layer of this material flows at all (R_c > 0).
+    Where no h_stop exists the NoSteadyFlow that says why is raised.
     """
-    if method not in HSTOP_METHODS:
-        raise InvalidInputError(f"h_stop method must be one of {', '.join(HSTOP_METHODS)}, got {method!r}")
     state = bulk_for(scene)
     common = {"theta_deg": state.theta_deg, "phi_o": state.phi_o, "beta": scene.beta, "e_n": scene.e_n,
               "e_t": scene.e_t, "particle_model": scene.material.model.name, "pair": pair_label(scene.material.pair),
               "boundary_layer_exists": bool(state.boundary_layer_exists), "R_c": state.R_c}
-    if method == "continuation":
-        from .solvers.hstop import complete_hstop
+    from .solvers.hstop import complete_hstop
 
-        result = complete_hstop(scene.material, phi_o=state.phi_o, beta=scene.base_condition)
-        summary = result.summary()
-        summary.pop("material", None)
-        return {"status": "ok", **summary, **common}
-    from .physics.hstop import dense_limit_hstop
-
-    stop = dense_limit_hstop(scene.material, state, scene.base_condition)
-    warnings = hstop_warnings(stop.h_stop, scene.material, state, scene.material.pair.phi_c)
-    return {"status": "ok", "model": "complete", "method": CLOSED_FORM_METHOD, "h_stop": stop.h_stop,
-            "closed_form": stop.h_stop, "error_estimate": 0.0, "M_stop": stop.M_stop,
-            "compacted_thickness": stop.compacted_thickness, "lambda": stop.lam, "k": stop.k, "Q_c": stop.Q_c,
-            "G_c": stop.G_c, **common, "warnings": warnings_summary(warnings)}
+    summary = complete_hstop(scene.material, phi_o=state.phi_o, beta=scene.base_condition, method=method).summary()
+    summary.pop("material", None)
+    return {**summary, **common}
 
 
 def hstop_curve(base: Scene, name: str, values: Iterable[float], n: int = 60) -> list[tuple[float, float | None]]:
-    """h_stop (in d) of the complete model's closed form along one scene parameter.
+    """h_stop (in d) of the complete model along one scene parameter (``hstop_record``'s default method:
+    the closed form where it is h_stop, else the fold by continuation).
 
     ``name`` is phi_o, theta_deg, e_n, e_t or beta; ``n`` points span the range of
     ``values`` (geometrically when it is positive and spans a factor 4 or more).
@@ -196,26 +178,18 @@ def hstop_curve(base: Scene, name: str, values: Iterable[float], n: int = 60) ->
     out = []
     for value in grid:
         try:
-            out.append((float(value), hstop_record(base.with_changes(**{name: float(value)}), "closed-form")["h_stop"]))
-        except (NoSteadyFlow, InvalidInputError):
+            out.append((float(value), hstop_record(base.with_changes(**{name: float(value)}))["h_stop"]))
+        except (NoSteadyFlow, InvalidInputError, ConvergenceError):
             out.append((float(value), None))
     return out
 
 
-def simplified_hstop_record(A_d2: float, beta: float, method: str = "continuation") -> dict:
-    """h_stop (in d) of the simplified equation (6.4) for A d^2 and beta d, as a flat record."""
-    if method not in HSTOP_METHODS:
-        raise InvalidInputError(f"h_stop method must be one of {', '.join(HSTOP_METHODS)}, got {method!r}")
-    if method == "continuation":
-        from .solvers.hstop import simplified_hstop_continuation
+def simplified_hstop_record(A_d2: float, beta: float, method: str = "auto") -> dict:
+    """h_stop (in d) of the simplified equation (6.4) for A d^2 and beta d, as a flat record
+    (:func:`fem_chute.solvers.hstop.simplified_model_hstop`)."""
+    from .solvers.hstop import simplified_model_hstop
 
-        return {"status": "ok", **simplified_hstop_continuation(A_d2, beta).summary()}
-    from .physics.hstop import simplified_hstop
-
-    value = simplified_hstop(A_d2, beta)
-    return {"status": "ok", "model": "simplified", "method": CLOSED_FORM_METHOD, "h_stop": value,
-            "closed_form": value, "error_estimate": 0.0, "A_d2": float(A_d2), "beta": float(beta),
-            "warnings": warnings_summary(hstop_warnings(value))}
+    return {**simplified_model_hstop(A_d2, beta, method=method).summary(), "A_d2": float(A_d2), "beta": float(beta)}
 
 
 def fixed_parameters(kind: str, base: dict, point: dict) -> dict:
@@ -256,6 +230,8 @@ def _evaluate(kind: str, base: dict, point: dict, max_seconds: float | None, sta
                 values = hstop_record(scene)
     except Exception as exc:  # a sweep records every failure of a point, whatever it is
         values = outcome_of(exc)
+        if kind == "hstop" and isinstance(exc, NoSteadyFlow) and "h_end" in exc.details:
+            values["h_end"] = exc.details["h_end"]     # where the branch ends abruptly (no h_stop of T -> 0)
     record = {"kind": kind, **point, **fixed, **NO_FAILURE, **values, "seconds": time.perf_counter() - began,
               "start": None if start is None else "previous point"}
     record.update(point)  # the swept values exactly as given (a computed theta_deg may differ in the last bit)

@@ -14,7 +14,7 @@ from fem_chute.physics.asymptotics import top_layer_far_field_coefficients
 from fem_chute.physics.bulk import bulk_state
 from fem_chute.physics.material import Material
 from fem_chute.scene import Scene, bulk_for
-from fem_chute.solvers.hstop import simplified_hstop_continuation
+from fem_chute.solvers.hstop import simplified_model_hstop
 from fem_chute.solvers.layer import solve
 from fem_chute.sweep import hstop_record, simplified_hstop_record
 
@@ -122,12 +122,13 @@ def test_thin_layers_and_dense_packings():
 # --- every result carries them, and they change no number ----------------------------------------------------
 
 def test_library_results_carry_warnings():
-    thin = simplified_hstop_continuation(1.0, 1.0)
+    thin = simplified_model_hstop(1.0, 1.0, method="continuation")
     assert codes(thin.warnings) == {"thinner_than_a_particle"} and codes(thin.summary()["warnings"]) == codes(
         thin.warnings)
     assert codes(simplified_hstop_record(1.0, 1.0, "closed-form")["warnings"]) == {"thinner_than_a_particle"}
     cs = Scene(pair="carnahan-starling")
-    assert codes(hstop_record(cs)["warnings"]) == codes(hstop_record(cs, "closed-form")["warnings"]) == {
+    # (its stop is subcritical: 'closed-form' refuses, the default gives the fold)
+    assert codes(hstop_record(cs)["warnings"]) == codes(hstop_record(cs, "continuation")["warnings"]) == {
         "packing_above_random_close"}
     tiers = []
     for scene, tolerance in ((Scene(h=40.0), 0.3), (Scene(e_n=0.8, h=60.0), 0.5)):

@@ -32,7 +32,7 @@ from fem_chute.io.jsonio import write_json
 from fem_chute.physics.hstop import dense_limit_hstop
 from fem_chute.scene import bulk_for
 from fem_chute.solvers import layer, simplified
-from fem_chute.solvers.hstop import linear_limit_length
+from fem_chute.solvers.stop_branch import linear_limit_length
 
 from .benchmark_scenes import COMPLETE_QUANTITIES, SCENES, BenchmarkScene
 from .peers import chebyshev

@@ -27,7 +27,8 @@ import sys
 from ..errors import ConvergenceError, InvalidInputError, NoSteadyFlow
 from ..io.export import FORMATS
 from ..io.jsonio import dumps
-from ..sweep import HSTOP_METHODS, KINDS, outcome_of
+from ..results import HSTOP_METHODS
+from ..sweep import KINDS, outcome_of
 from .arguments import Parser
 from .common import (EXIT_INVALID, EXIT_NO_FLOW, EXIT_NOT_CONVERGED, EXIT_OK, EXIT_UNEXPECTED, EXIT_VALIDATION_FAILED,
                      add_beta_argument, add_output_arguments, add_scene_arguments, report_no_flow)
@@ -71,9 +72,11 @@ def build_parser() -> argparse.ArgumentParser:
     add_beta_argument(p)
     p.add_argument("--simplified", action="store_true", help="the simplified equation (6.4) instead")
     p.add_argument("--A-d2", dest="A_d2", type=float, help="A d^2 of (6.4) (with --simplified)")
-    p.add_argument("--method", choices=HSTOP_METHODS, default="continuation",
-                   help="continuation to the stop, with the closed form beside it (default), or the "
-                        "closed form of the linear limit only")
+    p.add_argument("--method", choices=HSTOP_METHODS, default="auto",
+                   help="auto (default): the closed form of the linear limit where it is the minimum flowing "
+                        "thickness, else the fold of the flowing branch by continuation; continuation: the branch "
+                        "followed to its bifurcation and folds, checked against the closed form; closed-form: "
+                        "the closed form only, where it is h_stop")
     p.add_argument("--sensitivities", action="store_true",
                    help="add dh_stop/d(e_n, e_t, phi_o or theta, base parameters) from the closed form")
     add_output_arguments(p, "", progress=False)

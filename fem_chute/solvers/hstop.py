@@ -1,314 +1,256 @@
-"""h_stop by continuation in h to the stop, checked against the linear limit.
+"""h_stop, the minimum flowing thickness: the closed form where it is exact, continuation as the check.
 
-The stop is where the flowing branch meets the static state T = 0: a
-bifurcation, not a fold, so natural continuation in h stalls there (the
-Jacobian becomes singular). Instead the branch is parameterised by an
-amplitude tau and h (or the hold-up M) is solved for (``bordered``):
+The continuation's machinery (meshes, bordered solves) is ``solvers.stop_branch``, imported only
+where a continuation runs: the closed form costs microseconds and no mesh.
 
-* complete model: tau = int_0^1 T dxi (condensed formulation, exact momentum
-  balance at the quadrature points, so the vanishing free-surface layer needs
-  no resolution); near the stop M(tau) = M_stop + a tau + ..., T being linear
-  in h - h_stop;
-* simplified (6.4): tau = int_0^1 v dY*; v ~ eps J0 with h - h_stop ~ eps^2,
-  so h(tau) = h_stop + a tau^2 + ...
+Methods (``METHODS``):
 
-The amplitude is marched geometrically down ``decades`` decades and h is
-extrapolated to tau = 0 as a quadratic in tau^n (n = 1 or 2) through the values
-and exact tangents at the last two points (``extrapolate_to_zero``). The
-estimate adds the change of that extrapolation from the pair one step earlier
-and the discretisation error (the last point re-solved with degree p+1).
+* ``'closed-form'``: the Bessel relation of the linear limit (``physics.hstop``). It is where the
+  flowing branch bifurcates from the static state T = 0, and it is h_stop where the branch leaves
+  the bifurcation towards thicker layers (supercritical, ``physics.hstop.stop_criticality``); its
+  error estimate is rounding. Where the branch leaves towards thinner layers (subcritical) it folds
+  below the bifurcation, the fold is h_stop, and this method refuses.
+* ``'continuation'``: the flowing branch itself, parameterised by an amplitude tau (the mean
+  temperature of the complete model, condensed formulation; int v dY* of (6.4)) with the hold-up M
+  (or h) solved for in a bordered system (``bordered``; banded block elimination), which stays
+  regular at the bifurcation. It starts next to the stop, at the amplitude where the first-order
+  shift of M is 1e-3 M_stop, from the linear limit's eigenfunction T ~ J0(k m/M)^2 (so no thick
+  layer, and no scene, is needed: any hold-up works, the tiny ones of beta d -> 0 included). Near
+  the stop M(tau) = M_stop + a tau^p + ... (p from the criticality): the march goes down in tau,
+  three points a decade, extrapolating to tau = 0 through the values at the last four points
+  (``extrapolate_to_zero``) until two successive changes of the extrapolation are below 1e-10;
+  up in tau it follows the branch to twice the bifurcation's hold-up, locating every fold on the
+  way (``bordered.locate_fold``). h_stop is the thinnest state found: the lowest fold, or the
+  bifurcation. Estimates: the last changes of the extrapolation plus its discretisation error (the
+  changes with degrees p + 1 and p + 2 at the same amplitudes over 1 - their ratio;
+  at a fold, at the fold's amplitude). The closed form is reported beside it;
+  the reported h_stop is the value with the smaller estimate, and a continuation whose bifurcation
+  differs from the closed form by more than both estimates raises ConvergenceError. (6.4) also
+  reports the linear limit solved as a finite element eigenproblem (``linear_limit_length``).
+* ``'auto'`` (the default): the closed form where it is h_stop, else the continuation's h_stop.
 
-Two further routes give the same number and are reported beside it: the
-closed form of ``physics.hstop`` (a Bessel relation), and the linear limit
-solved as a finite element eigenproblem (``linear_limit_length``).
+Where the closed form does not exist (no real dense-limit stress ratio, Q_c <= 0, or a base without
+a jammed Robin limit) the branch is followed down from a thick flowing layer to where it ends
+(``stop_branch.end_of_branch``); where no thick layer flows, there is no h_stop and the NoSteadyFlow
+that says why is raised. An adiabatic base (beta d = 0) has h_stop = 0 exactly ((7.4), k = 0).
 """
 
 from __future__ import annotations
 
 import time
+from dataclasses import replace
 
 import numpy as np
-import scipy.linalg
-from scipy.optimize import brentq
-from skfem import BilinearForm
 
-from ..errors import ConvergenceError, InvalidInputError, NoBoundaryLayer, StressRatioUnattainable, check_range
-from ..fem.condensed import CondensedLayerEquations
-from ..fem.mesh import initial_mesh, layer_mesh
-from ..fem.space import LayerSpace
+from ..errors import ConvergenceError, InvalidInputError, NoBoundaryLayer, check_range
 from ..physics.base import BaseCondition, as_base
-from ..physics.bulk import bulk_state, dense_limit
-from ..physics.hstop import J01, dense_limit_hstop, simplified_hstop
+from ..physics.bulk import bulk_of, dense_limit
+from ..physics.hstop import DenseStop, dense_limit_hstop, simplified_hstop, stop_criticality
 from ..physics.material import Material
 from ..physics.validity import hstop_warnings
-from ..results import HStopResult
-from ..scene import Scene
-from .bordered import BranchPoint, branch_point, follow_amplitude
-from .layer_setup import asymptotic_guess, setup
-from .newton import newton
-from .routes import FOLD, STRESS_LIMIT, BranchEnd, follow, solve_on
+from ..results import HSTOP_METHODS, HStopResult
+
+METHODS = HSTOP_METHODS
 
 
-def _dissipative(beta) -> float:
-    """beta d, which must be positive: only a dissipative base has an h_stop."""
-    value = check_range("beta", beta, -np.inf, np.inf, unit="1/d")
-    if not value > 0:
+def _base_coefficient(base: BaseCondition, material: Material, limit, tan_theta: float) -> float | None:
+    """The base's Robin coefficient as the layer jams (``physics.base``), which must not be negative
+    (None where it has no closed form)."""
+    beta_j = base.jammed_robin_coefficient(material, limit, tan_theta)
+    if beta_j is not None and not beta_j >= 0:
         raise InvalidInputError(
-            f"h_stop exists only for a dissipative base beta d > 0, got beta d = {value:g}: with beta <= 0 the "
-            "static state is unstable at every height in the linear limit (an energising base instead has a "
-            "fold in beta, which solve() locates)")
-    return value
+            f"h_stop exists only for a dissipative or adiabatic base (as the layer jams); the {base.describe()} "
+            f"energises it (jammed Robin coefficient beta_j d = {beta_j:.6g} < 0): the static state is unstable at "
+            "every height in the linear limit, so there is no h_stop (an energising base has a fold in beta "
+            "instead, which solve() locates; docs/derivations.md, Base conditions)")
+    return beta_j
 
 
-def _jammed_coefficient(base: BaseCondition, material: Material, state, limit) -> float | None:
-    """The base's Robin coefficient as the layer jams (``physics.base``), which must be positive;
-    None where it has no closed form."""
-    beta_j = base.jammed_robin_coefficient(material, limit, state.tan_theta)
-    if beta_j is None or base.flux_is_robin or beta_j > 0:
-        return None if beta_j is None else _dissipative(beta_j)
-    raise InvalidInputError(
-        f"h_stop exists only on a base that dissipates as the layer jams; the {base.describe()} energises it "
-        f"(jammed Robin coefficient beta_j d = {beta_j:.6g} <= 0): the static state is unstable at every height "
-        "in the linear limit, so there is no h_stop (docs/derivations.md, Base conditions)")
-
-
-def extrapolate_to_zero(a: BranchPoint, b: BranchPoint, power: int) -> float:
-    """p at tau = 0 from the values and slopes at two branch points, with t = tau^power:
-
-        p = p0 + c1 t + c2 t^2 ln t + c3 t^2      (four conditions, four unknowns).
-
-    The t^2 ln t term is there because the complete model's branch has one: the
-    error of a linear extrapolation falls with a local exponent 1.83, 1.85, 1.87 ...
-    towards 2 as tau decreases (tests/test_hstop.py). The error left is O(t^3 ln t).
-    """
-    rows, rhs = [], []
-    for point in (a, b):
-        t = point.tau**power
-        slope = point.dp_dtau / (power * point.tau ** (power - 1))
-        rows.append([1.0, t, t * t * np.log(t), t * t])
-        rhs.append(point.p)
-        rows.append([0.0, 1.0, 2.0 * t * np.log(t) + t, 2.0 * t])
-        rhs.append(slope)
-    return float(np.linalg.solve(np.array(rows), np.array(rhs))[0])
-
-
-def march_to_stop(family, name: str, ell, start: BranchPoint, *, vanishing_power: int, decades: float,
-                  steps_per_decade: int = 3, callback=None) -> tuple[float, float, list[BranchPoint]]:
-    """Follow the branch from ``start`` down ``decades`` decades of amplitude; extrapolate p to tau = 0.
-
-    Returns (p_0, estimate of its error, branch points). p_0 comes from the last
-    point and the last one at least one step back (a factor 10^(1/steps_per_decade)
-    in tau); the estimate is its change from the pair one step earlier.
-    """
-    points = follow_amplitude(family, name, ell, start, start.tau * 10.0**-decades,
-                              steps=max(int(np.ceil(decades * steps_per_decade)), 3))
-    if callback is not None:
-        for point in points:
-            callback(point)
-    last, previous, earlier = separated_points(points, steps_per_decade)
-    p0 = extrapolate_to_zero(previous, last, vanishing_power)
-    return p0, abs(p0 - extrapolate_to_zero(earlier, previous, vanishing_power)), points
-
-
-def separated_points(points, steps_per_decade: int = 3) -> list[BranchPoint]:
-    """The last branch point and the two before it that are each at least one step (a factor
-    10^(1/steps_per_decade) in tau) further back: the pairs the extrapolation to tau = 0 uses."""
-    spacing = 10.0 ** (1.0 / steps_per_decade) * 0.999
-    separated = [points[-1]]
-    for point in reversed(points[:-1]):
-        if point.tau >= spacing * separated[-1].tau:
-            separated.append(point)
-        if len(separated) == 3:
-            break
-    if len(separated) < 3:
-        raise InvalidInputError("the march towards the stop needs at least three well-separated points")
-    return separated
-
-
-def discretisation_change(family, richer_family, name: str, ell, ell_richer, point: BranchPoint, x_richer) -> float:
-    """How much p at the amplitude of ``point`` changes with the richer (degree p+1) space."""
-    richer = branch_point(richer_family, name, ell_richer, point.tau, x_richer, point.p)
-    return abs(richer.p - point.p)
-
-
-@BilinearForm
-def _weighted_stiffness(u, v, w):
-    return w.x[0] * u.grad[0] * v.grad[0]
-
-
-@BilinearForm
-def _weighted_mass(u, v, w):
-    return w.x[0] * u * v
-
-
-def linear_limit_length(kappa: float, b: float, *, order: int = 4, elements: int = 16) -> float:
-    """The length L at which -(x s')' + b L s(1) delta_1 = kappa L^2 x s has its first eigenvalue.
-
-    This is the linear limit of both stop problems on [0, 1], solved as a finite
-    element generalised eigenproblem: the lowest eigenvalue mu(L) of the pencil
-    (inverse iteration with the Rayleigh quotient, accurate relative to mu even
-    when mu ~ 2 b L is tiny), then mu(L) = kappa L^2 by a bracketed root.
-    Complete model: kappa = lambda, b = beta/(2 phi_c), L = M; simplified:
-    kappa = A, b = beta/2, L = h. The eigenfunction (J0) is smooth: a uniform mesh.
-    """
-    space = LayerSpace(layer_mesh(np.linspace(0.0, 1.0, elements + 1)), order)
-    K = _weighted_stiffness.assemble(space.basis).toarray()
-    B = _weighted_mass.assemble(space.basis).toarray()
-    i = space.base_dof
-
-    def lowest_eigenvalue(L):
-        A = K.copy()
-        A[i, i] += b * L
-        factor = scipy.linalg.lu_factor(A)
-        s = np.ones(K.shape[0])
-        mu = np.inf
-        for _ in range(100):
-            s = scipy.linalg.lu_solve(factor, B @ s)
-            s /= np.sqrt(s @ B @ s)
-            new = (s @ A @ s) / (s @ B @ s)
-            if abs(new - mu) <= 1e-15 * new:
-                break
-            mu = new
-        return new
-
-    def excess(L):
-        return lowest_eigenvalue(L) / (kappa * L * L) - 1.0
-
-    hi = J01 / np.sqrt(kappa)        # mu(L) < j01^2 (the Dirichlet limit), so excess(hi) < 0
-    lo = min(b / kappa, 0.5 * hi)     # mu ~ 2 b L for small L, so excess > 0 below 2 b / kappa
-    return brentq(excess, lo, hi, xtol=1e-15 * lo, rtol=1e-15)
+def _state_of(material: Material, phi_o, theta):
+    """The bulk state, by ``bulk_of`` (cached per material and phi_o or theta: a sweep in beta, or a
+    second method on the same scene, finds it there)."""
+    if (phi_o is None) == (theta is None):
+        raise InvalidInputError("give exactly one of phi_o or theta")
+    return bulk_of(material, phi_o, None if theta is None else float(np.degrees(theta)))
 
 
 def complete_hstop(material: Material, *, phi_o: float | None = None, theta: float | None = None,
-                   beta: float | BaseCondition, order: int = 4, decades: float = 4.0, callback=None) -> HStopResult:
-    """h_stop of the complete model (3.1), (3.3) for a material and bulk state, on a base that is
-    dissipative as the layer jams: ``beta`` is beta d > 0 of a Robin base, or a base condition
-    (``physics.base``). Where the base has no closed-form linear limit, or the dense limit has
-    no bifurcation from the static state, the branch is followed down from a thick layer to
-    where it ends (``_end_of_branch``).
+                   beta: float | BaseCondition, method: str = "auto", order: int = 4, callback=None) -> HStopResult:
+    """h_stop of the complete model (3.1), (3.3), the minimum thickness of a steady flow, for a
+    material and bulk state (phi_o, or theta in radians) on a base that is dissipative or adiabatic
+    as the layer jams: ``beta`` is beta d >= 0 of a Robin base, or a base condition
+    (``physics.base``). ``method``: 'auto', 'closed-form' or 'continuation' (module docstring);
+    ``callback(point)`` sees every branch point of a continuation.
 
-    Raises NoBoundaryLayer (R_c <= 0), StressRatioUnattainable (no real G as the
-    flow stops, with what the branch does instead), InvalidInputError (beta <= 0).
+    Raises NoBoundaryLayer (R_c <= 0), the NoSteadyFlow of a thick layer where none flows (no
+    h_stop exists), StressRatioUnattainable where the branch ends at finite temperature (with
+    where), InvalidInputError (an energising base, an unknown method, or 'closed-form' where the
+    closed form is not h_stop) and ConvergenceError (a continuation that fails, or disagrees with
+    the closed form beyond both estimates). ``warnings``: those of ``physics.validity.hstop_warnings``
+    (with the layer at phi_c as it stops where the static state it stops to is jammed, the closed form's).
     """
+    result = _complete_hstop(material, phi_o, theta, beta, method, order, callback)
+    jammed = np.isfinite(result.closed_form)
+    return replace(result, warnings=hstop_warnings(result.h_stop, material, _state_of(material, phi_o, theta),
+                                                   material.pair.phi_c if jammed else None))
+
+
+def _complete_hstop(material: Material, phi_o, theta, beta, method: str, order: int, callback) -> HStopResult:
     started = time.perf_counter()
+    if method not in METHODS:
+        raise InvalidInputError(f"h_stop method must be one of {', '.join(METHODS)}, got {method!r}")
     base = as_base(beta)
-    state = bulk_state(material, phi_o=phi_o, theta=theta)
+    state = _state_of(material, phi_o, theta)
     limit = dense_limit(material, state.tan_theta, material.pair.phi_c)
-    beta_j = _jammed_coefficient(base, material, state, limit)
-    if not state.boundary_layer_exists:
-        raise NoBoundaryLayer(f"R_c = {state.R_c:.4g} <= 0: no flowing state of any thickness", R_c=state.R_c)
-    if beta_j is None or limit.G_c is None or not limit.Q_c > 0:
-        return _end_of_branch(material, state, base, limit, started)
-    stop = dense_limit_hstop(material, state, base)
-    equations, ell, family, start = stop_branch(material, state, base, 2.0 * stop.h_stop, order)
-    space = equations.space
-    M0, extrapolation_change, points = march_to_stop(family, "mass", ell, start, vanishing_power=1,
-                                                     decades=decades, callback=callback)
-    richer = equations.with_space(LayerSpace(space.mesh, order + 1))
-    last = points[-1]
-    change = discretisation_change(family, lambda M: richer.with_parameters(mass=M), "mass", ell,
-                                   richer.amplitude_functional("mean_temperature"), last,
-                                   equations.transfer_to(last.x, richer.space))
-    eigen = linear_limit_length(stop.lam, beta_j / (2.0 * material.pair.phi_c)) / state.phi_o
-    estimate = (extrapolation_change + change) / state.phi_o
-    return HStopResult(
-        model="complete", h_stop=M0 / state.phi_o, error_estimate=estimate,
-        method=(f"amplitude continuation in the mean temperature over {decades:g} decades, extrapolated "
-                f"to zero amplitude (condensed formulation, degree {order}, {space.n_elements} elements)"),
-        closed_form=stop.h_stop, eigenproblem=eigen, M_stop=M0, compacted_thickness=M0 / material.pair.phi_c,
-        parameters={"material": material.describe(), "phi_o": state.phi_o, "theta_deg": state.theta_deg,
-                    **base.parameters(), "lambda": stop.lam, "Q_c": stop.Q_c},
-        branch=[{"h": p.p / state.phi_o, "mean_T": p.tau} for p in points],
-        seconds=time.perf_counter() - started,
-        warnings=hstop_warnings(M0 / state.phi_o, material, state, material.pair.phi_c))
-
-
-def stop_branch(material: Material, state, base: BaseCondition, h: float, order: int):
-    """The start of the amplitude-parameterised branch towards the stop at a layer of height h:
-    (condensed equations, the mean-temperature functional ell, the family M -> equations, the
-    first branch point)."""
-    scene = Scene(model=material.model.name, e_n=material.e_n, e_t=material.e_t, pair=material.pair,
-                  phi_o=state.phi_o, h=h, **base.scene_entries(), formulation="condensed", order=order)
-    s = setup(scene)
-    equations = CondensedLayerEquations(LayerSpace(initial_mesh(s.scales, s.scene.mesh), order), s.parameters)
-    x = newton(equations, asymptotic_guess(equations, s, s.mass)).x
-    ell = equations.amplitude_functional("mean_temperature")
-    family = lambda M: equations.with_parameters(mass=M)
-    return equations, ell, family, branch_point(family, "mass", ell, float(ell @ x), x, s.mass)
-
-
-def _end_of_branch(material: Material, state, base: BaseCondition, limit, started: float) -> HStopResult:
-    """Where the flowing branch ends when no linear-limit stop gives it.
-
-    From a thick flowing layer, continuation in h downwards ends at a fold (returned as
-    h_stop, a saddle-node rather than a bifurcation: with Q_c <= 0 the static state never
-    loses stability), where the base density reaches the largest chi at which (3.6) has a
-    root (no real G_c: the branch stops at finite temperature and
-    :class:`StressRatioUnattainable` reports where), or - on a base without a closed-form
-    linear limit - at T = 0 (h_stop extrapolated linearly in the amplitude from the last
-    branch point).
-    """
-    thick_h = max(100.0, 40.0 * state.delta / state.alpha)
-    scene = Scene(model=material.model.name, e_n=material.e_n, e_t=material.e_t, pair=material.pair,
-                  phi_o=state.phi_o, h=thick_h, **base.scene_entries(), order=3)
-    s = setup(scene)
-    space = LayerSpace(initial_mesh(s.scales, s.scene.mesh), scene.order)
-    equations, x, *_ = solve_on(space, s)
-    family = lambda M: equations.with_parameters(mass=M)
+    beta_j = _base_coefficient(base, material, limit, state.tan_theta)
     common = {"material": material.describe(), "phi_o": state.phi_o, "theta_deg": state.theta_deg,
               **base.parameters(), "Q_c": limit.Q_c, "dense_discriminant": limit.discriminant}
-    try:
-        follow(family, "mass", "mean_temperature", equations, s, x, s.mass, 1e-3 * s.mass, {})
-    except BranchEnd as end:
-        if end.kind == STRESS_LIMIT:
-            h_end = end.parameter / state.phi_o
-            chi_b, T_b = equations.base_values(end.state)
-            raise StressRatioUnattainable(
-                f"as the flow stops the stress ratio (3.6) loses its real root (dense-limit discriminant "
-                f"{limit.discriminant:.3g} < 0): decreasing h, the flowing branch ends at h = {h_end:.6g} d, where "
-                f"the base reaches chi = {chi_b:.4g} with T_base = {T_b:.4g} > 0 - the flow stops abruptly "
-                "there instead of continuously at T = 0, and no h_stop of the linear limit exists",
-                h_end=h_end, chi_base=chi_b, T_base=T_b, **common) from None
-        method = ("fold of the flowing branch, located by amplitude continuation in h (Q_c <= 0: the static "
-                  "state stays stable, so the branch cannot end at T = 0)" if end.kind == FOLD else
-                  "the flowing branch meets the static state: amplitude continuation in h to a hundredth of a "
-                  "percent of the thick layer's mean temperature, extrapolated linearly to zero amplitude")
+    if not state.boundary_layer_exists:
+        raise NoBoundaryLayer(f"R_c = {state.R_c:.4g} <= 0: no flowing state of any thickness, so no h_stop",
+                              R_c=state.R_c, h_stop=None, **common)
+    if beta_j is None or limit.G_c is None or not limit.Q_c > 0:
+        if method == "closed-form":
+            raise InvalidInputError(f"no closed form of h_stop here: {why_no_closed_form(beta_j, limit)}; use "
+                                    "method 'auto' or 'continuation'")
+        from .stop_branch import end_of_branch
+
+        return end_of_branch(material, state, base, limit, started, common)
+    stop = dense_limit_hstop(material, state, base)
+    closed = {"closed_form": stop.h_stop, "closed_form_estimate": stop.relative_error * stop.h_stop,
+              "compacted_thickness": stop.compacted_thickness}
+    parameters = {**common, "lambda": stop.lam, "k": stop.k, "G_c": stop.G_c}
+    if stop.M_stop == 0.0:
+        return HStopResult(model="complete", h_stop=0.0, error_estimate=0.0, method="closed_form",
+                           description="adiabatic base: the Bessel root k = 0, so h_stop = M_stop = 0 exactly "
+                                       "((7.4): h_stop -> beta/A); every layer flows",
+                           M_stop=0.0, **closed, parameters=parameters, seconds=time.perf_counter() - started)
+    criticality = stop_criticality(material, state, base)
+    modelled = criticality is not None or base.flux_is_robin
+    if not modelled:     # a wall's own first-order correction is not modelled: the Robin base of its jammed
+        criticality = stop_criticality(material, state, beta_j)    # coefficient starts the branch, which decides
+    supercritical = criticality is not None and criticality.supercritical
+    parameters["criticality"] = None if criticality is None else ("supercritical" if supercritical else "subcritical")
+    if criticality is not None:
+        parameters.update(criticality_coefficient=criticality.coefficient, criticality_exponent=criticality.exponent)
+    if method != "continuation" and supercritical and modelled:
+        return HStopResult(model="complete", h_stop=stop.h_stop, error_estimate=closed["closed_form_estimate"],
+                           method="closed_form", description=CLOSED_FORM_DESCRIPTION, M_stop=stop.M_stop, **closed,
+                           parameters=parameters, seconds=time.perf_counter() - started)
+    if method == "closed-form":
+        raise InvalidInputError(
+            f"the closed form h = {stop.h_stop:.10g} d is where the flowing branch bifurcates from the static "
+            f"state, but here the branch leaves it towards thinner layers ({parameters['criticality']}) and folds "
+            "below it: h_stop is that fold, found by method 'auto' or 'continuation'" if modelled and criticality else
+            f"the closed form h = {stop.h_stop:.10g} d cannot be shown to be h_stop here (the side the branch leaves "
+            "the bifurcation on is undecided): use method 'auto' or 'continuation'")
+    if criticality is None:
+        raise ConvergenceError("the branch next to the stop cannot be started: the first-order shift of the "
+                               "hold-up with amplitude is undecided (zero, or of changing sign)", parameters=parameters)
+    from .stop_branch import follow_stop_branch
+
+    branch = follow_stop_branch(material, state, base, stop, criticality, order=order,
+                     bifurcation=method == "continuation" or not modelled, callback=callback)
+    if not modelled:     # supercritical where every branch point is above the bifurcation
+        supercritical = all(point.p > stop.M_stop for point in branch.points)
+        parameters["criticality"] = f"{'super' if supercritical else 'sub'}critical (by continuation)"
+    return _result(material, stop, state, branch, closed, parameters, supercritical, started)
+
+
+CLOSED_FORM_DESCRIPTION = ("closed form of the linear limit T -> 0: the Bessel root of J1(k)/J0(k) = b to machine "
+                           "precision; the flowing branch leaves this bifurcation towards thicker layers "
+                           "(supercritical), so it is the minimum flowing thickness; estimate: rounding")
+
+
+def why_no_closed_form(beta_j, limit) -> str:
+    return ("the base has no jammed Robin limit" if beta_j is None else
+            f"the dense-limit stress ratio (3.6) has no real root (discriminant {limit.discriminant:.4g})"
+            if limit.G_c is None else f"Q_c = {limit.Q_c:.4g} <= 0: the branch does not bifurcate from the static state")
+
+
+def _result(material: Material, stop: DenseStop, state, branch, closed: dict, parameters: dict,
+            supercritical: bool, started: float) -> HStopResult:
+    """The HStopResult of a continuation: h_stop the thinnest state of the branch (the lowest fold or the
+    bifurcation), the value with the smaller estimate where both the closed form and the continuation
+    give the bifurcation; ConvergenceError where the two disagree beyond both estimates."""
+    from .stop_branch import TOP_FACTOR
+
+    phi_o, phi_c = state.phi_o, material.pair.phi_c
+    out = {**closed, "eigenproblem": np.nan, "continuation": np.nan, "continuation_estimate": np.nan}
+    if branch.M_bifurcation is not None:
+        h_cont, est_cont = branch.M_bifurcation / phi_o, branch.bifurcation_estimate / phi_o
+        out.update(continuation=h_cont, continuation_estimate=est_cont)
+        if not abs(h_cont - stop.h_stop) <= est_cont + closed["closed_form_estimate"]:
+            raise ConvergenceError(
+                f"h_stop: the continuation's bifurcation {h_cont:.10g} d (estimate {est_cont:.2g}) and the closed form "
+                f"{stop.h_stop:.10g} d (estimate {closed['closed_form_estimate']:.2g}) disagree beyond both estimates",
+                parameters={**parameters, "continuation": h_cont, "closed_form": stop.h_stop})
+    how = (f"amplitude continuation of the flowing branch (condensed formulation, degree {branch.order}, "
+           f"{branch.n_elements} elements)")
+    points = [{"h": p.p / phi_o, "mean_T": p.tau} for p in sorted(branch.points, key=lambda p: p.tau)]
+    if branch.fold is not None and branch.fold.p < stop.M_stop:
+        M = branch.fold.p
+        shape = "subcritical" if not supercritical else "supercritical at first order, the branch S-shaped"
         return HStopResult(
-            model="complete", h_stop=end.parameter / state.phi_o, error_estimate=float("nan"), method=method,
-            closed_form=float("nan"), eigenproblem=float("nan"), M_stop=end.parameter,
-            parameters=common, seconds=time.perf_counter() - started,
-            warnings=hstop_warnings(end.parameter / state.phi_o, material, state))
-    raise ConvergenceError("continuation in h reached h = 0 without a fold or a limit", parameters=common)
-
-
-def simplified_hstop_continuation(A: float, beta: float, *, order: int = 4, decades: float = 4.0,
-                                  callback=None) -> HStopResult:
-    """h_stop of the simplified equation (6.4) by continuation, with A d^2 > 0 and beta d > 0."""
-    from ..fem.simplified import SimplifiedEquations, SimplifiedParameters
-    from .simplified import composite_guess, mesh_for
-
-    started = time.perf_counter()
-    closed = simplified_hstop(A, _dissipative(beta))
-    parameters = SimplifiedParameters(A, 2.0 * closed, beta)
-    space = LayerSpace(mesh_for(parameters), order)
-    equations = SimplifiedEquations(space, parameters)
-    x = newton(equations, composite_guess(space, parameters)).x
-    ell = space.integrals
-    family = lambda h: equations.with_parameters(h=h)
-    start = branch_point(family, "h", ell, float(ell @ x), x, parameters.h)
-    h0, extrapolation_change, points = march_to_stop(family, "h", ell, start, vanishing_power=2,
-                                                     decades=decades, callback=callback)
-    richer_space = LayerSpace(space.mesh, order + 1)
-    richer = SimplifiedEquations(richer_space, parameters)
-    last = points[-1]
-    change = discretisation_change(family, lambda h: richer.with_parameters(h=h), "h", ell, richer_space.integrals,
-                                   last, richer_space.transfer(space, last.x))
-    eigen = linear_limit_length(A, beta / 2.0)
+            model="complete", h_stop=M / phi_o, error_estimate=branch.fold_estimate / phi_o, method="fold",
+            description=(f"the fold of the flowing branch below its bifurcation from the static state at the closed "
+                         f"form ({shape}), by {how}; estimate: the changes with degrees p + 1 and p + 2 at the "
+                         "fold"),
+            M_stop=M, **{**out, "compacted_thickness": M / phi_c}, parameters=parameters, branch=points,
+            seconds=time.perf_counter() - started)
+    if not supercritical:
+        raise ConvergenceError("the branch leaves the stop towards thinner layers, yet no fold was found on the way up",
+                               parameters=parameters)
+    use_closed = not out["continuation_estimate"] < closed["closed_form_estimate"]
+    h = stop.h_stop if use_closed else out["continuation"]
     return HStopResult(
-        model="simplified", h_stop=h0, error_estimate=extrapolation_change + change,
-        method=(f"amplitude continuation in int v dY* over {decades:g} decades, extrapolated to zero "
-                f"amplitude (degree {order}, {space.n_elements} elements)"),
-        closed_form=closed, eigenproblem=eigen, parameters={"A_d2": A, "beta": beta},
-        branch=[{"h": p.p, "mean_v": p.tau, "x": p.x} for p in points], seconds=time.perf_counter() - started,
-        warnings=hstop_warnings(h0))
+        model="complete", h_stop=h, method="closed_form" if use_closed else "continuation",
+        error_estimate=closed["closed_form_estimate"] if use_closed else out["continuation_estimate"],
+        description=(f"{'the closed form' if use_closed else 'the continuation'} (the smaller estimate), the other "
+                     f"beside it; {how}, extrapolated to zero amplitude, the branch followed up to {TOP_FACTOR:g} "
+                     "M_stop without a fold"),
+        M_stop=h * phi_o, **out, parameters=parameters, branch=points, seconds=time.perf_counter() - started)
 
+
+# -- the simplified equation (6.4) -----------------------------------------------------------------------------
+
+def simplified_model_hstop(A: float, beta: float, *, method: str = "auto", order: int = 4,
+                           callback=None) -> HStopResult:
+    """h_stop of the simplified equation (6.4), A d^2 > 0, beta d >= 0: the closed form (Bessel
+    relation, exact: the branch leaves it towards thicker layers) or, with method 'continuation',
+    the branch followed to the stop in h and extrapolated (h - h_stop ~ tau^2), reported beside it
+    (the smaller estimate is h_stop; a disagreement beyond both raises ConvergenceError)."""
+    started = time.perf_counter()
+    if method not in METHODS:
+        raise InvalidInputError(f"h_stop method must be one of {', '.join(METHODS)}, got {method!r}")
+    A = check_range("A_d2", A, 0.0, np.inf, unit="1/d^2")
+    beta = check_range("beta", beta, -np.inf, np.inf, unit="1/d")
+    if beta < 0:
+        raise InvalidInputError(f"h_stop exists only for a dissipative or adiabatic base beta d >= 0, got {beta:g}")
+    closed = simplified_hstop(A, beta)
+    closed_estimate = 16.0 * np.finfo(float).eps * closed
+    common = {"A_d2": A, "beta": beta}
+    if method != "continuation" or closed == 0.0:
+        description = ("adiabatic base: the Bessel root k = 0, so h_stop = 0 exactly ((7.4): h_stop -> beta/A)"
+                       if closed == 0.0 else "closed form of the linear limit: the Bessel root of J1(k)/J0(k) = "
+                       "beta/(2 A^(1/2)) to machine precision; estimate: rounding")
+        return HStopResult(model="simplified", h_stop=closed, error_estimate=closed_estimate, method="closed_form",
+                           description=description, closed_form=closed, closed_form_estimate=closed_estimate,
+                           parameters=common, seconds=time.perf_counter() - started, warnings=hstop_warnings(closed))
+    from .stop_branch import TOP_FACTOR, linear_limit_length, simplified_branch
+
+    h0, estimate, points, n_elements = simplified_branch(A, beta, closed, order, callback)
+    if not abs(h0 - closed) <= estimate + closed_estimate:
+        raise ConvergenceError(f"h_stop of (6.4): the continuation {h0:.10g} d (estimate {estimate:.2g}) and the closed "
+                               f"form {closed:.10g} d disagree beyond both estimates",
+                               parameters={**common, "continuation": h0, "closed_form": closed})
+    use_closed = not estimate < closed_estimate
+    return HStopResult(
+        model="simplified", h_stop=closed if use_closed else h0, method="closed_form" if use_closed else "continuation",
+        error_estimate=closed_estimate if use_closed else estimate,
+        description=(f"{'the closed form' if use_closed else 'the continuation'} (the smaller estimate), the other "
+                     f"beside it: amplitude continuation in int v dY*, extrapolated to zero amplitude, the branch "
+                     f"followed up to {TOP_FACTOR:g} h_stop without a fold (degree {order}, {n_elements} elements)"),
+        closed_form=closed, closed_form_estimate=closed_estimate, continuation=h0, continuation_estimate=estimate,
+        eigenproblem=linear_limit_length(A, beta / 2.0), parameters=common,
+        branch=[{"h": p.p, "mean_v": p.tau} for p in points],
+        seconds=time.perf_counter() - started, warnings=hstop_warnings(closed if use_closed else h0))

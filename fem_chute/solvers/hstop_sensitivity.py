@@ -33,6 +33,8 @@ import copy
 import numpy as np
 
 from ..errors import InvalidInputError
+from ..fem.condensed import CondensedLayerEquations
+from ..fem.mesh import initial_mesh
 from ..fem.space import LayerSpace
 from ..physics.constitutive import rheology_of
 from ..physics.dual import Dual, derivative, sqrt, value
@@ -43,8 +45,10 @@ from ..physics.bulk import BulkState, dense_limit
 from ..physics.parameters import LOCAL_PARAMETERS, direction
 from ..scene import Scene, bulk_for
 from . import banded
+from .layer_setup import asymptotic_guess, setup
+from .newton import newton
 from .bordered import bordered, branch_point
-from .hstop import march_to_stop, separated_points, stop_branch
+from .stop_branch import march_to_stop
 from .sensitivity import Sensitivities, scene_directions, scene_parameters
 
 #: how many units of rounding of the value the closed-form derivative is taken to carry
@@ -82,6 +86,21 @@ def stop_mass_rates(material: Material, state: BulkState, base) -> dict[str, flo
     return rates
 
 
+def stop_branch(material: Material, state, base, h: float, order: int):
+    """The start of the amplitude-parameterised branch towards the stop at a layer of height h:
+    (condensed equations, the mean-temperature functional ell, the family M -> equations, the
+    first branch point). From a flowing layer, so that a wall without a closed-form linear limit
+    has a start too."""
+    scene = Scene(model=material.model.name, e_n=material.e_n, e_t=material.e_t, pair=material.pair,
+                  phi_o=state.phi_o, h=h, **base.scene_entries(), formulation="condensed", order=order)
+    s = setup(scene)
+    equations = CondensedLayerEquations(LayerSpace(initial_mesh(s.scales, s.scene.mesh), order), s.parameters)
+    x = newton(equations, asymptotic_guess(equations, s, s.mass)).x
+    ell = equations.amplitude_functional("mean_temperature")
+    family = lambda M: equations.with_parameters(mass=M)
+    return equations, ell, family, branch_point(family, "mass", ell, float(ell @ x), x, s.mass)
+
+
 def _bordered_rates(family, ell, point, names) -> np.ndarray:
     """dM/dp at fixed amplitude at a branch point, for the layer parameters ``names``."""
     eq = family(point.p)
@@ -96,11 +115,12 @@ def continuation_stop_rates(material: Material, state: BulkState, base, *, order
     names = ("e_n", "e_t", "tan_theta", *base.parameter_names)
     try:
         h_start = 2.0 * dense_limit_hstop(material, state, base).h_stop
-    except InvalidInputError:         # no closed form: from a thick layer, as solvers.hstop._end_of_branch
+    except InvalidInputError:         # no closed form: from a thick layer, as solvers.stop_branch.end_of_branch
         h_start = max(100.0, 40.0 * state.delta / state.alpha)
     equations, ell, family, start = stop_branch(material, state, base, h_start, order)
-    M0, _, points = march_to_stop(family, "mass", ell, start, vanishing_power=1, decades=decades)
-    last, previous, earlier = separated_points(points)
+    M0, _, points = march_to_stop(family, "mass", ell, start, power=1.0, parameter_floor=1e-3 * start.p,
+                                  max_decades=decades)
+    last, previous, earlier = points[-1], points[-2], points[-3]      # a step (10^(1/3) in tau) apart
     r_last, r_previous, r_earlier = (_bordered_rates(family, ell, p, names) for p in (last, previous, earlier))
 
     def at_zero(a, r_a, b, r_b):
