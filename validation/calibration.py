@@ -51,6 +51,7 @@ from fem_chute.solvers.fit import identifiability
 from fem_chute.solvers.layer import solve
 
 from .common import check, main, quick_note
+from .report import figure
 from .hstop import CASES, POULIQUEN_B, material
 
 #: the bottom-layer cases: (e_n, e_t) and bulk densities
@@ -312,8 +313,32 @@ def compute(quick: bool = False) -> dict:
                    for f in froude],
         "pouliquen_glass_beads": {"theta_1_deg": POULIQUEN_GLASS[0], "theta_2_deg": POULIQUEN_GLASS[1],
                                   "b": POULIQUEN_B}}
-    return {"quick": quick, "checks": checks, "summary": summary,
+    return {"quick": quick, "checks": checks, "summary": summary, "report": {"figures": figure_records(summary)},
             "figures": {"alpha": alpha, "pouliquen": pouliquen, "froude": froude}}
+
+
+def figure_records(summary: dict) -> list[dict]:
+    """The report's lines on this section's figures (from the summary alone)."""
+    alpha = summary["alpha"]
+    errors = [abs(c["R_c_420_error"]) for c in alpha]
+    noisy = [c["noisy"]["R_c_relative_sd"] for c in alpha if c.get("noisy")]
+    return [
+        figure(None, "calibration_alpha",
+               "The paper's proposal (section 8): alpha, and from it R_c, from the bottom-layer temperature profile of "
+               f"the complete model. Fitted on the decaying tail, R_c by the exact identity (4.20) is within "
+               f"{100 * max(errors):.1f} % at every chi_o; by the paper's dense-limit (4.24) it is low by O(1/chi_o); "
+               + (f"with 0.5 % noise one fit gives R_c to {100 * max(noisy):.1f} % (one standard deviation)."
+                  if noisy else ""),
+               title="R_c from the bottom-layer temperature"),
+        figure(None, "calibration_pouliquen",
+               "Pouliquen's (1999) law tan(theta_stop) = tan(theta_1) + (tan(theta_2) - tan(theta_1))/(1 + h/(L d)) "
+               "fitted to the model's h_stop(theta) for the paper's four materials; right, the curves collapsed on the "
+               "law's shape.", title="Pouliquen's h_stop law fitted to the model"),
+        figure(None, "calibration_froude",
+               "The flow rule Fr = b h/h_stop - c fitted per angle (left) and the slope b at each angle (right): "
+               "a constant b is a collapse of the angles, as Pouliquen found for glass beads (b = "
+               f"{summary['pouliquen_glass_beads']['b']:g}).", title="The flow rule per angle"),
+    ]
 
 
 def make_figures(results: dict, outdir) -> list:

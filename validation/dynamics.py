@@ -59,6 +59,7 @@ from fem_chute.solvers.stability import linear_stability, spectrum
 from fem_chute.solvers.timestepping import ESDIRK32, integrate
 
 from .common import check
+from .report import figure
 from .dynamics_figures import make_figures
 
 FIG10 = Scene(e_n=0.8, phi_o=0.6, h=40.0, beta=1.0)
@@ -312,7 +313,38 @@ def compute(quick: bool = False) -> dict:
         summary["thresholds"] = results["arrest"]["thresholds"]
         summary["arrest_times"] = results["arrest"]["arrest_times"]
         summary["growth"] = results["arrest"]["growth"]
-    return {"summary": summary, "checks": checks, **results}
+    return {"summary": summary, "checks": checks, "report": {"figures": figure_records(summary)}, **results}
+
+
+def figure_records(summary: dict) -> list[dict]:
+    """The report's lines on the figures of ``dynamics_figures`` (from the summary alone)."""
+    fold, orders = summary["fold"], summary["time_orders"]
+    return [
+        figure(None, "dynamics_spectrum",
+               f"The linear stability of the default steady layer (-J v = s B v of the time-dependent discretisation): "
+               f"every eigenvalue real and negative, the slowest decaying at {-summary['leading_eigenvalue_default']:.3g} "
+               "(g/d)^(1/2); right, the leading eigenvectors against the overburden.",
+               title="Linear stability of the default layer"),
+        figure(None, "dynamics_fold",
+               f"The two steady states of the energising base (default scene): the branch from the adiabatic base "
+               f"(stable, dots) folds at beta d = {fold['fold']['beta']:.7g} (T_base {fold['fold']['T_base']:.4g} g d) "
+               "into the hotter branch (unstable, crosses); the leading eigenvalue crosses zero there as "
+               "|beta - beta_fold|^(1/2) on both sides (bottom left). Bottom right, evolve at beta d = "
+               f"{fold['beta']}: perturbed, the cold state ({fold['cold_T_base']:.5g}) returns to itself, the hot one "
+               f"({fold['hot_T_base']:.5g}) is a saddle: cooled it falls to the cold state, heated it runs away.",
+               title="Steady states and stability through the energising fold"),
+        figure(None, "dynamics_decay_and_order",
+               "A perturbed steady state decays at the leading eigenvalue's rate (left, dotted); the integrator "
+               f"(ESDIRK3(2), fixed steps on a fixed mesh) converges at orders {', '.join(f'{q:.2f}' for q in orders)} "
+               "(right).",
+               title="Return to the steady state and the integrator's order"),
+        figure(None, "dynamics_arrest",
+               "Flow arrest: the Fig. 10 scene (h = 40 d, below h_stop = 42.38 d) stops from a Bagnold start; the "
+               "arrest time grows like (1 - h/h_stop)^(-1/2) as the normal form (D11) predicts; a static layer with a "
+               "small temperature grows or decays linearly in T^(1/2) (D9), with the sign of h - h_stop; the outcome "
+               "changes at h_stop (experimentalists' deposit thickness is the model's h_stop).",
+               title="Flow arrest and h_stop from the time-dependent layer"),
+    ]
 
 
 if __name__ == "__main__":
