@@ -49,7 +49,7 @@ from tqdm import tqdm
 
 from .errors import ConvergenceError, InvalidInputError, NoSteadyFlow
 from .physics.pair import pair_label
-from .results import HSTOP_METHODS, LayerSolution  # noqa: F401 - HSTOP_METHODS: the CLI takes it from here
+from .results import LayerSolution
 from .scene import Scene, bulk_for
 
 # the solvers (scikit-fem, numba) and the closed forms (scipy.optimize, scipy.special) are imported
