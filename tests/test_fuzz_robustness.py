@@ -3,6 +3,8 @@ bounded meshes for thick layers, the thick-layer start on a union mesh, continua
 (fold, stress-ratio limit, zero base temperature), timeouts through continuation, continuation from a
 nearby solved scene, and verification that refuses a wrong iterate."""
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -288,3 +290,21 @@ def test_an_unclassified_stress_ratio_failure_is_internal(monkeypatch):
     with pytest.raises(ConvergenceError, match="unclassified StressRatioUnattainable") as info:
         solve(DEFAULT.with_changes(phi_o=0.5))      # closed form unavailable there: the bound is evaluated
     assert isinstance(info.value.__cause__, StressRatioUnattainable)
+
+
+def test_the_thickest_rung_gets_its_mesh_without_laying_millions_of_elements():
+    """Fuzz scene 3163 (seed 8): the thick-layer start's third rung (h ~ 1e6 d) marched the graded
+    mesh node by node before falling back to the geometric one - 80 s inside one route, beyond
+    max_seconds (30 s) and the fuzz's alarm. graded_nodes now stops counting at ``most``."""
+    from fem_chute.fem.mesh import MAX_INITIAL_ELEMENTS, graded_nodes, initial_nodes
+    from validation.fuzz import justify
+
+    scene = Scene(model="partially-rough", pair="carnahan-starling", e_n=0.3946426, e_t=0.2280876,
+                  phi_o=0.3184463, h=609.3775, beta=0.01693123)
+    scales = replace(setup(scene).scales, mass=1e6 * scene.phi_o)
+    assert graded_nodes(scales, most=MAX_INITIAL_ELEMENTS) is None
+    assert initial_nodes(scales).size - 1 <= 2 * MAX_INITIAL_ELEMENTS
+    with pytest.raises(StressRatioUnattainable) as stop:
+        solve(scene, max_seconds=30)
+    assert stop.value.details["kind"] == "beta"
+    assert justify(scene, stop.value)[0]

@@ -51,14 +51,15 @@ def name_boundaries(mesh: MeshLine) -> MeshLine:
 
 
 def graded_nodes(scales: LayerScales, *, resolution: float = 1.0, growth: float = 1.25,
-                 base_resolution: float | None = None) -> np.ndarray:
+                 base_resolution: float | None = None, most: int | None = None) -> np.ndarray | None:
     """Node positions on [0, M] graded geometrically from both ends.
 
     The element size is h(m) = min(h_bulk, h_top + g m, h_base + g_b (M - m)) with
     g = (growth - 1)/resolution^(1/2), h_top = top_drop/8, h_bulk = min(top_layer, bottom_layer)/2, all
     divided by ``resolution`` (resolution 2 halves every size), and at the base
     h_base = min(bottom_layer, base)/8 and g_b the same with ``base_resolution`` (default:
-    ``resolution``). Sizes are capped so that at least four elements span the layer.
+    ``resolution``). Sizes are capped so that at least four elements span the layer. With ``most``,
+    None where that needs more than ``most`` elements (found without laying them all).
     """
     M = scales.mass
     if not (np.isfinite(M) and M > 0):
@@ -68,13 +69,16 @@ def graded_nodes(scales: LayerScales, *, resolution: float = 1.0, growth: float 
     h_bulk = min(scales.top_layer, scales.bottom_layer, M / 4.0) / (2.0 * resolution)
     h_top = min(scales.top_drop / 8.0 / resolution, h_bulk)
     h_base = min(min(scales.bottom_layer, scales.base) / 8.0 / base_resolution, h_bulk)
-    return _march(lambda m: min(h_bulk, h_top + g * m, h_base + g_base * (M - m)), M)
+    return _march(lambda m: min(h_bulk, h_top + g * m, h_base + g_base * (M - m)), M, most)
 
 
-def _march(size, M: float) -> np.ndarray:
-    """Nodes from 0 with spacing size(m), stretched so that the last lands on M without a sliver element."""
+def _march(size, M: float, most: int | None = None) -> np.ndarray | None:
+    """Nodes from 0 with spacing size(m), stretched so that the last lands on M without a sliver element;
+    None once more than ``most`` elements (+1 for the sliver) would be needed."""
     nodes = [0.0]
     while nodes[-1] < M:
+        if most is not None and len(nodes) > most + 1:
+            return None
         nodes.append(nodes[-1] + size(nodes[-1]))
     nodes = np.array(nodes)
     if len(nodes) > 2 and (nodes[-1] - M) > 0.5 * (nodes[-1] - nodes[-2]):
@@ -99,8 +103,8 @@ def initial_nodes(scales: LayerScales, resolution: float = 1.0, base_resolution:
     bulk correction (3.17) algebraically, which the geometric growth g = 0.25 per element
     follows), beyond which the elements grow geometrically to the middle.
     """
-    nodes = graded_nodes(scales, resolution=resolution, base_resolution=base_resolution)
-    if nodes.size - 1 <= MAX_INITIAL_ELEMENTS:
+    nodes = graded_nodes(scales, resolution=resolution, base_resolution=base_resolution, most=MAX_INITIAL_ELEMENTS)
+    if nodes is not None and nodes.size - 1 <= MAX_INITIAL_ELEMENTS:
         return nodes
     M = scales.mass
     base_resolution = resolution if base_resolution is None else base_resolution
