@@ -10,7 +10,8 @@
 5. the tier estimates against the complete model (``benchmark_tiers``);
 6. the compiled kernels against the reference path (``benchmark_kernels``);
 7. the 1000-point sweep of the Froude number against h/h_stop on 2 cores, reusing neighbours and
-   cold (``benchmark_sweep``).
+   cold (``benchmark_sweep``);
+8. one complete-model h_stop by its closed form and by continuation (``benchmark_hstop``).
 
 Tables and PDF figures are written to ``validation/results/`` (committed), every value and the
 PNG figures to ``validation/output/benchmark/``, the references to ``validation/reference/``.
@@ -31,7 +32,7 @@ import sys  # noqa: E402
 from .benchmark_scenes import SCENES  # noqa: E402
 
 STEPS = ("benchmark_solve", "benchmark_work_precision", "benchmark_profile", "benchmark_tiers", "benchmark_kernels",
-         "benchmark_sweep")
+         "benchmark_sweep", "benchmark_hstop")
 
 
 def main() -> None:
