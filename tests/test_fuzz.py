@@ -33,6 +33,9 @@ from validation import fuzz  # noqa: E402
 #: with other jobs a solve of a few seconds can take several times longer
 PER_SOLVE_SECONDS = 120.0
 NO_FLOW_REASONS = {"below_h_stop", "no_boundary_layer", "beyond_fold", "stress_ratio_unattainable", "no_bulk_state"}
+#: docs/errors.md's one region of plain ConvergenceErrors: dilute bulks (phi_o below this, reached by
+#: a steep theta_deg), whose rheology is not monotone below the bulk density and which no route reaches
+DILUTE_BULK_PHI_O = 0.1
 
 e_t = st.one_of(st.sampled_from([-1.0, 1.0]), st.floats(-1.0, 1.0))
 density = st.one_of(st.tuples(st.just("phi_o"), st.floats(0.3, 0.635)),
@@ -61,6 +64,8 @@ def outcome_is_documented(kwargs: dict) -> str:
         assert exc.path_ends and exc.residual_history is not None and exc.parameters, exc
         return "branch_ends_before_target"
     except ConvergenceError as exc:
+        if exc.parameters.get("phi_o", 1.0) < DILUTE_BULK_PHI_O:
+            return "not_converged_dilute_bulk"
         pytest.fail(f"not converged outside the documented regions: {kwargs}\n{exc}")
     except FemChuteError as exc:
         pytest.fail(f"undocumented fem_chute error {type(exc).__name__}: {exc}")
