@@ -111,5 +111,5 @@ def test_quick_run_draws_every_figure_its_report_names(tmp_path):
         if "skipped" in s:
             continue
         written = {Path(p).stem for p in s["figures"] if Path(p).suffix == ".png"}
-        assert {f["stem"] for f in s["report"]["figures"]} <= written, name
+        assert {f["stem"] for f in s["report"].get("figures", [])} <= written, name   # fixed_top names none
     assert "Not drawn in this run" not in (tmp_path / "report.md").read_text(encoding="utf-8")

@@ -319,6 +319,13 @@ def compute(quick: bool = False) -> dict:
 def figure_records(summary: dict) -> list[dict]:
     """The report's lines on the figures of ``dynamics_figures`` (from the summary alone)."""
     fold, orders = summary["fold"], summary["time_orders"]
+    arrest = [] if "arrest_times" not in summary else [     # the quick run does not draw it
+        figure(None, "dynamics_arrest",
+               "Flow arrest: the Fig. 10 scene (h = 40 d, below h_stop = 42.38 d) stops from a Bagnold start; the "
+               "arrest time grows like (1 - h/h_stop)^(-1/2) as the normal form (D11) predicts; a static layer with a "
+               "small temperature grows or decays linearly in T^(1/2) (D9), with the sign of h - h_stop; the outcome "
+               "changes at h_stop (experimentalists' deposit thickness is the model's h_stop).",
+               title="Flow arrest and h_stop from the time-dependent layer")]
     return [
         figure(None, "dynamics_spectrum",
                f"The linear stability of the default steady layer (-J v = s B v of the time-dependent discretisation): "
@@ -338,13 +345,7 @@ def figure_records(summary: dict) -> list[dict]:
                f"(ESDIRK3(2), fixed steps on a fixed mesh) converges at orders {', '.join(f'{q:.2f}' for q in orders)} "
                "(right).",
                title="Return to the steady state and the integrator's order"),
-        figure(None, "dynamics_arrest",
-               "Flow arrest: the Fig. 10 scene (h = 40 d, below h_stop = 42.38 d) stops from a Bagnold start; the "
-               "arrest time grows like (1 - h/h_stop)^(-1/2) as the normal form (D11) predicts; a static layer with a "
-               "small temperature grows or decays linearly in T^(1/2) (D9), with the sign of h - h_stop; the outcome "
-               "changes at h_stop (experimentalists' deposit thickness is the model's h_stop).",
-               title="Flow arrest and h_stop from the time-dependent layer"),
-    ]
+    ] + arrest
 
 
 if __name__ == "__main__":
