@@ -63,9 +63,6 @@ def __dir__():
     return sorted(set(globals()) | set(_LAZY))
 
 
-__all__ = ["Material", "Scene", "bulk_state", "solve", "solve_all_branches", "solve_tiered", "complete_hstop",
-           "simplified_model_hstop",
-           "simplified_hstop", "dense_limit_hstop", "sweep", "grid", "evolve", "linear_stability", "fit",
-           "MeasuredProfile", "HStopTable", "read_data", "hstop_sensitivities", "FemChuteError", "InvalidInputError",
-           "NoSteadyFlow", "BelowHStop", "NoBoundaryLayer", "BeyondFold", "StressRatioUnattainable", "NoBulkState",
-           "ConvergenceError", "SolveTimeout", "BranchEndsBeforeTarget"]
+__all__ = [*_LAZY, "sweep", "grid", "FemChuteError", "InvalidInputError", "NoSteadyFlow", "BelowHStop",
+           "NoBoundaryLayer", "BeyondFold", "StressRatioUnattainable", "NoBulkState", "ConvergenceError",
+           "SolveTimeout", "BranchEndsBeforeTarget"]

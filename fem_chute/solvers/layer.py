@@ -262,10 +262,8 @@ def _newton_only(space: LayerSpace, s: LayerSetup, guess, xtol: float | None = N
     stops at ESTIMATE_STEP: the guess differs from the solution by about the estimate e, so a
     step leaves an error of order e^2 (quadratic convergence), and one step usually gives every
     |q_(p+1) - q_p| to a relative ESTIMATE_STEP or better."""
-    if xtol is None:
-        return solve_on(space, s, guess=guess)
     equations = equations_for(space, s)
-    result = newton(equations, guess, xtol=xtol, parameters=s.context(space))
+    result = newton(equations, guess, parameters=s.context(space), **({} if xtol is None else {"xtol": xtol}))
     return equations, result.x, [result.iterations], [result.residual_norms]
 
 
