@@ -110,16 +110,9 @@ def command_solve(args) -> int:
         lines.append("  first-order standard deviations from " + ", ".join(f"{k} +- {v:g}" for k, v in inputs.items())
                      + ": " + ", ".join(f"{q} {v:.3g}" for q, v in report["standard_deviation"].items()))
     if outdir is not None:
-        from ..io.plots import plot_profiles, save_figure
-
-        data = ProfileData.from_solution(solution)
-        files = {"summary": outdir / "summary.json", "scene": outdir / "scene.toml"}
-        figures = save_figure(plot_profiles([data], title=scene_title(report)), outdir / "profiles")
-        files.update(png=figures[0], pdf=figures[1], vtu=write_vtu(data, outdir / "profile.vtu"))
-        write_scene_file(files["scene"], scene, header="the scene solved by fem-chute solve")
-        report["output_files"] = {k: str(v) for k, v in files.items()}
-        write_json(report, files["summary"])
-        lines.append(f"outputs in {outdir.resolve()}/: " + ", ".join(Path(p).name for p in files.values()))
+        scene_file = write_scene_file(outdir / "scene.toml", scene, header="the scene solved by fem-chute solve")
+        lines.append(write_outputs(outdir, report, {"vtu": ("profile.vtu", ProfileData.from_solution(solution))},
+                                   title=scene_title(report), files={"scene": scene_file}))
     emit(args, report, lines)
     return EXIT_OK
 
@@ -144,22 +137,29 @@ def command_solve_all_branches(args, scene: Scene, outdir: Path | None) -> int:
             lines.append(f"  linearly {'stable' if stability['stable'] else 'unstable'}: leading eigenvalue "
                          f"{stability['leading']['re']:.6g} + {stability['leading']['im']:.6g} i (g/d)^(1/2)")
     if outdir is not None:
-        from ..io.plots import plot_profiles, save_figure
-
-        data = [ProfileData.from_solution(state) for state in result.states]
-        files = {"summary": outdir / "summary.json"}
-        figures = save_figure(plot_profiles(data, labels=[f"{st.branch}: T_base = {st.T_base:.4g}"
-                                                          for st in result.states],
-                                            title=scene_title({**report["states"][0], "scene": report["scene"]})),
-                              outdir / "profiles")
-        files.update(png=figures[0], pdf=figures[1])
-        for k, d in enumerate(data, 1):
-            files[f"vtu_{k}"] = write_vtu(d, outdir / f"profile_{k}.vtu")
-        report["output_files"] = {k: str(v) for k, v in files.items()}
-        write_json(report, files["summary"])
-        lines.append(f"outputs in {outdir.resolve()}/: " + ", ".join(Path(p).name for p in files.values()))
+        profiles = {f"vtu_{k}": (f"profile_{k}.vtu", ProfileData.from_solution(state))
+                    for k, state in enumerate(result.states, 1)}
+        lines.append(write_outputs(outdir, report, profiles,
+                                   title=scene_title({**report["states"][0], "scene": report["scene"]}),
+                                   labels=[f"{st.branch}: T_base = {st.T_base:.4g}" for st in result.states]))
     emit(args, report, lines)
     return EXIT_OK
+
+
+def write_outputs(outdir: Path, report: dict, profiles: dict, *, title: str, labels=None, files=None) -> str:
+    """The outputs of a solve in ``outdir``: the figure of the profiles (``profiles``: {key: (VTU file name,
+    ProfileData)}), one VTU each, and summary.json (``report`` with ``output_files``, ``files`` and these
+    among them); returns the line naming them."""
+    from ..io.plots import plot_profiles, save_figure
+
+    files = {"summary": outdir / "summary.json", **(files or {})}
+    png, pdf = save_figure(plot_profiles([data for _, data in profiles.values()], labels, title=title),
+                           outdir / "profiles")
+    files.update(png=png, pdf=pdf)
+    files.update({key: write_vtu(data, outdir / name) for key, (name, data) in profiles.items()})
+    report["output_files"] = {k: str(v) for k, v in files.items()}
+    write_json(report, files["summary"])
+    return f"outputs in {outdir.resolve()}/: " + ", ".join(Path(p).name for p in files.values())
 
 
 def scene_title(summary: dict) -> str:
