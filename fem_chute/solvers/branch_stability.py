@@ -19,7 +19,7 @@ from ..fem.dynamics import LayerDynamics
 from ..results import LayerSolution
 from .bordered import BranchPoint, branch_point, follow_amplitude, locate_fold
 from .dynamic_setup import SteadyDynamics, steady_dynamics
-from .stability import spectrum, stability_of
+from .stability import spectrum
 
 
 @dataclass(frozen=True)
@@ -76,11 +76,6 @@ class BetaBranch:
     def state(self, point: BranchPoint, n: int = 6) -> BranchState:
         s, _ = spectrum(self.family(point.p), point.x)
         return BranchState(point.p, point.tau, point.dp_dtau, s[:n], point.x)
-
-    def estimated_state(self, point: BranchPoint, n: int = 6):
-        """(BranchState, error estimates of its eigenvalues from degree p + 1)."""
-        result = stability_of(SteadyDynamics(self.family(point.p), point.x, 0), n)
-        return BranchState(point.p, point.tau, point.dp_dtau, result.eigenvalues, point.x), result.error_estimate
 
 
 def fold_exponent(fold: BranchPoint, states: list[BranchState]) -> float:

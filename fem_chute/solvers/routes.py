@@ -472,10 +472,6 @@ class Route:
     newton: dict = field(default_factory=dict)
 
 
-def _always(a: Attempt) -> bool:
-    return True
-
-
 def _from_a_guess(a: Attempt) -> bool:
     return not a.past_fold
 
