@@ -168,18 +168,13 @@ def _factorised(J):
     return lambda rhs, transpose=False: lu.solve(rhs, trans="T" if transpose else "N")
 
 
-def temperature_maximum_level(equations, x) -> float:
-    """xi of T_max, found as ``solvers.layer`` finds the value."""
-    return Evaluator(equations, x).maximum_temperature[1]
-
-
 def layer_sensitivities(equations, x, method: str = "auto") -> tuple[dict, str]:
     """{output: {layer parameter: total derivative}} at the converged x, for ``LAYER_OUTPUTS``.
 
     ``method``: 'direct', 'adjoint' or 'auto' (the one with fewer solves). Returns the
     derivatives and the method used."""
     names = layer_parameters(equations)
-    outputs = output_derivatives(equations, x, names, temperature_maximum_level(equations, x))
+    outputs = output_derivatives(equations, x, names, Evaluator(equations, x).maximum_temperature[1])
     residual_rates = {name: equations.parameter_derivative(x, name) for name in names}
     solve = _factorised(equations.linearize(x)[1])
     if method == "auto":
